@@ -1,0 +1,1 @@
+"""sdt_kg package."""
