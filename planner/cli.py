@@ -14,9 +14,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
-# (module, function) pairs; each function is register(subparsers) -> None.
+# Each module exposes register(subparsers, context: CliContext) -> None.
 _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sdt_kg.cli",
     "sim.cli",
@@ -26,6 +27,20 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+@dataclass(frozen=True)
+class CliContext:
+    """What the top-level CLI hands to each package's subcommands (keeps sdt_kg free of sim imports)."""
+
+    scene_loader: Callable[[str], dict[str, Any]]  # scene name -> ai2thor-style metadata dict
+    scene_names: Callable[[], list[str]]
+
+
+def default_context() -> CliContext:
+    from sim.scenes import list_scenes, load_scene_metadata
+
+    return CliContext(scene_loader=load_scene_metadata, scene_names=list_scenes)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``sdt`` argument parser with every available subcommand."""
     parser = argparse.ArgumentParser(
@@ -33,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Semantic Digital Twin planner for AI2-THOR: query, check, plan, evaluate, serve.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    context = default_context()
     for name in _SUBCOMMAND_MODULES:
         try:
             module = importlib.import_module(name)
@@ -40,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
             if exc.name != name:  # a real missing dependency inside the module
                 raise
             continue
-        module.register(sub)
+        module.register(sub, context)
     return parser
 
 
