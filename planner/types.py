@@ -109,6 +109,35 @@ class ObjectView:
 
 
 @dataclass
+class RuleView:
+    """One ontology rule in structured form (what ``rules`` says in words)."""
+
+    name: str
+    produces: list[str] = field(default_factory=list)  # state names
+    applies_to: list[str] = field(default_factory=list)  # disposition names
+    placed_in: list[str] = field(default_factory=list)  # container classes
+    activated_by: list[str] = field(default_factory=list)  # classes switched on
+    activator_relation: str | None = None  # "self", "controls", "flowsInto"
+    requires_closed: bool = False
+    tools: list[str] = field(default_factory=list)  # classes held while acting
+    priority: float = 0.0
+    text: str = ""
+
+
+@dataclass
+class ClassView:
+    """TBox facts about one task-relevant class."""
+
+    name: str
+    affordances: list[str] = field(default_factory=list)
+    superclasses: list[str] = field(default_factory=list)  # e.g. MustBeOpenToPlaceReceptacle
+    slices_into: str | None = None
+    accepts: list[str] = field(default_factory=list)  # relevant classes this receptacle accepts
+    rules: list[str] = field(default_factory=list)  # names of rules that apply to this class
+    description: str = ""
+
+
+@dataclass
 class PlanningContext:
     """The SDT context a proposer sees: relevant objects, their affordances, rules, examples."""
 
@@ -119,6 +148,16 @@ class PlanningContext:
     examples: list[dict[str, Any]] = field(default_factory=list)  # worked examples (never the task itself)
     oracle_goal: Goal | None = None  # from ALFRED pddl_params when --goal oracle
     holding: str | None = None
+    parsed_goal: Goal | None = None  # the SDT's reading of the instruction (ontology labels)
+    rule_views: list[RuleView] = field(default_factory=list)  # ``rules`` in structured form
+    classes: dict[str, ClassView] = field(default_factory=dict)  # TBox facts of the relevant classes
+
+    def objects_of(self, object_type: str) -> list[ObjectView]:
+        """The relevant objects of one type."""
+        return [o for o in self.objects if o.object_type == object_type]
+
+    def object(self, object_id: str) -> ObjectView | None:
+        return next((o for o in self.objects if o.object_id == object_id), None)
 
 
 @dataclass
@@ -153,3 +192,4 @@ class FailureContext:
     tried: list[list[ActionPair]] = field(default_factory=list)  # adaptive memory at this failure point
     feedback: list[str] = field(default_factory=list)  # what happened to earlier attempts
     facts: list[str] = field(default_factory=list)  # SDT relations about the objects concerned
+    relations: list[tuple[str, str, Any]] = field(default_factory=list)  # the same facts as (subject, property, value)

@@ -1,0 +1,494 @@
+"""What the planner reads from the SDT: the TBox (cached) and a snapshot of the scene ABox.
+
+Every planner stage asks the SDT through this module only, with plain SPARQL over the
+vocabulary of ``docs/ARCHITECTURE.md``; no stage knows an object type by name.
+
+* :class:`Knowledge` — TBox facts (labels, dispositions, receptacle compatibility,
+  interaction and slicing rules, state semantics, actions), read once per SDT.
+* :class:`SceneState` — the ABox as plain objects (types, states, containment,
+  visibility, the held object), re-read after every sync.
+
+Both work with anything that has ``select(query) -> rows`` (the real ``sdt_kg.SDT``
+or a test fake), where a row is a ``{var: value}`` dict or a tuple.
+"""
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Protocol, Sequence
+
+SDT_NS = "https://w3id.org/sdt-planner/ontology#"
+
+
+class SelectsSPARQL(Protocol):
+    def select(self, query: str) -> Any: ...
+
+
+def local(value: Any) -> str:
+    """``<https://…ontology#Apple>`` or ``sdt:Apple`` → ``Apple``; other values as strings.
+
+    >>> local("https://w3id.org/sdt-planner/ontology#Apple"), local("Fridge")
+    ('Apple', 'Fridge')
+    """
+    s = str(value).strip("<>")
+    if s.startswith(SDT_NS):
+        return s[len(SDT_NS):]
+    if "#" in s:
+        return s.rsplit("#", 1)[-1]
+    return s
+
+
+def pyvalue(value: Any) -> Any:
+    """An rdflib/oxigraph term or plain value → bool/float/int/str (None stays None)."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, int, float)):
+        return value
+    to_py = getattr(value, "toPython", None)
+    if to_py is not None:
+        v = to_py()
+        return str(v) if not isinstance(v, (bool, int, float, str)) else v
+    s = str(value)
+    if s in ("true", "false"):
+        return s == "true"
+    return s
+
+
+def rows(sdt: SelectsSPARQL, query: str) -> list[dict[str, Any]]:
+    """Run a SELECT and return ``[{var: value}]`` whatever row shape the SDT uses."""
+    res = sdt.select(query)
+    if isinstance(res, tuple) and len(res) == 2 and isinstance(res[0], list):  # (vars, tuples) store shape
+        names, data = res
+        return [{n: r[i] for i, n in enumerate(names)} for r in data]
+    out = []
+    for r in res:
+        if isinstance(r, dict):
+            out.append({k.lstrip("?"): v for k, v in r.items()})
+        else:
+            out.append(dict(r.asdict()) if hasattr(r, "asdict") else dict(enumerate(r)))
+    return out
+
+
+def _truthy(v: Any) -> bool:
+    v = pyvalue(v)
+    return v is True or str(v).lower() in ("true", "1")
+
+
+# ---------------------------------------------------------------------------------- TBox
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One contextual interaction rule (or slicing rule) read from the ontology."""
+
+    name: str
+    kind: str  # local name of the rule's class, e.g. "InteractionRule", "SlicingRule"
+    produces: tuple[str, ...] = ()
+    applies_to: tuple[str, ...] = ()  # disposition classes
+    placed_in: tuple[str, ...] = ()  # container classes the object must be in/on
+    activated_by: tuple[str, ...] = ()  # classes switched on to make the rule act
+    activator_relation: str | None = None  # "self", "controls", "flowsInto"
+    requires_closed: bool = False
+    tools: tuple[str, ...] = ()  # classes held while acting (sdt:usesTool)
+    priority: float = 0.0
+    comment: str = ""
+
+    def text(self) -> str:
+        """A one-line description for a proposer's context."""
+        parts = [f"{self.name}: produces {', '.join(self.produces) or '-'}"]
+        if self.applies_to:
+            parts.append(f"for {', '.join(self.applies_to)} objects")
+        if self.placed_in:
+            parts.append(f"when placed in {' or '.join(self.placed_in)}")
+        if self.activated_by:
+            rel = f" ({self.activator_relation})" if self.activator_relation else ""
+            parts.append(f"while {' or '.join(self.activated_by)}{rel} is on")
+        if self.requires_closed:
+            parts.append("with the container closed")
+        if self.tools:
+            parts.append(f"holding {' or '.join(self.tools)}")
+        s = ", ".join(parts)
+        return f"{s}. {self.comment}".strip() if self.comment else s
+
+
+@dataclass(frozen=True)
+class Label:
+    phrase: str  # lower-case words
+    kind: str  # "class" | "state"
+    name: str  # local name of the class or state
+    preferred: bool  # rdfs:label (True) or skos:altLabel (False)
+
+
+@dataclass(frozen=True)
+class StateSemantics:
+    name: str
+    prop: str  # ABox property local name, e.g. "temperature"
+    value: Any  # literal value, e.g. "Cold" or True
+
+
+@dataclass(frozen=True)
+class ActionInfo:
+    name: str
+    arity: int
+    recovery: bool
+
+
+class Knowledge:
+    """TBox facts of one SDT, read once with a handful of SELECTs and cached.
+
+    >>> from planner.knowledge import Knowledge
+    >>> class Fake:
+    ...     def select(self, q):
+    ...         return [{"c": "https://w3id.org/sdt-planner/ontology#Fridge", "d": "https://w3id.org/sdt-planner/ontology#Receptacle"}] if "affords" in q else []
+    >>> Knowledge(Fake()).affords("Fridge")
+    frozenset({'Receptacle'})
+    """
+
+    _cache: "weakref.WeakKeyDictionary[Any, Knowledge]" = weakref.WeakKeyDictionary()
+
+    def __init__(self, sdt: SelectsSPARQL) -> None:
+        self.sdt = sdt
+        self._affords: dict[str, set[str]] | None = None
+        self._supers: dict[str, set[str]] | None = None
+        self._accepts: dict[str, set[str]] | None = None
+        self._rules: list[Rule] | None = None
+        self._labels: list[Label] | None = None
+        self._states: dict[str, StateSemantics] | None = None
+        self._slices: dict[str, str] | None = None
+        self._actions: dict[str, ActionInfo] | None = None
+        self._classes: dict[str, str] | None = None
+
+    @classmethod
+    def of(cls, sdt: SelectsSPARQL) -> "Knowledge":
+        """The cached Knowledge of ``sdt`` (built on first use)."""
+        try:
+            k = cls._cache.get(sdt)
+        except TypeError:  # unhashable/non-weakrefable fake
+            return cls(sdt)
+        if k is None:
+            k = cls(sdt)
+            try:
+                cls._cache[sdt] = k
+            except TypeError:
+                pass
+        return k
+
+    @classmethod
+    def invalidate(cls, sdt: SelectsSPARQL) -> None:
+        """Forget the cache of ``sdt`` (after an ontology edit)."""
+        try:
+            cls._cache.pop(sdt, None)
+        except TypeError:
+            pass
+
+    # -- object classes ----------------------------------------------------------------
+    def classes(self) -> dict[str, str]:
+        """Object class local name → its rdfs:comment (every class with an ``sdt:thorType``)."""
+        if self._classes is None:
+            self._classes = {}
+            for r in rows(self.sdt, "SELECT ?c ?comment WHERE { ?c sdt:thorType ?t . OPTIONAL { ?c rdfs:comment ?comment } }"):
+                self._classes.setdefault(local(r["c"]), str(pyvalue(r.get("comment")) or ""))
+        return self._classes
+
+    def affords(self, cls: str) -> frozenset[str]:
+        """Dispositions of a class (``sdt:affords`` shortcuts of the inferred closure)."""
+        if self._affords is None:
+            self._affords = {}
+            for r in rows(self.sdt, "SELECT ?c ?d WHERE { ?c sdt:affords ?d }"):
+                self._affords.setdefault(local(r["c"]), set()).add(local(r["d"]))
+        return frozenset(self._affords.get(cls, ()))
+
+    def supers(self, cls: str) -> frozenset[str]:
+        """Named superclasses of a class (the closure), without the class itself."""
+        if self._supers is None:
+            self._supers = {}
+            q = "SELECT ?c ?s WHERE { ?c sdt:thorType ?t . ?c rdfs:subClassOf ?s . FILTER(isIRI(?s)) }"
+            for r in rows(self.sdt, q):
+                c, s = local(r["c"]), local(r["s"])
+                if c != s:
+                    self._supers.setdefault(c, set()).add(s)
+        return frozenset(self._supers.get(cls, ()))
+
+    def is_a(self, cls: str, marker: str) -> bool:
+        """``cls ⊑ marker`` (e.g. ``is_a("Fridge", "MustBeOpenToPlaceReceptacle")``)."""
+        return cls == marker or marker in self.supers(cls)
+
+    def accepts(self, receptacle: str, cls: str) -> bool:
+        """Whether the ontology lets ``cls`` be placed in ``receptacle`` (``sdt:accepts``)."""
+        if self._accepts is None:
+            self._accepts = {}
+            for r in rows(self.sdt, "SELECT ?r ?c WHERE { ?r sdt:accepts ?c }"):
+                self._accepts.setdefault(local(r["r"]), set()).add(local(r["c"]))
+        return cls in self._accepts.get(receptacle, ())
+
+    def slices_into(self, cls: str) -> str | None:
+        """The class of the pieces ``cls`` turns into when sliced or broken, if any."""
+        if self._slices is None:
+            self._slices = {}
+            q = "SELECT ?c ?p WHERE { { ?c sdt:slicesInto ?p } UNION { ?c sdt:breaksInto ?p } }"
+            for r in rows(self.sdt, q):
+                self._slices.setdefault(local(r["c"]), local(r["p"]))
+        return self._slices.get(cls)
+
+    def piece_source(self, piece_cls: str) -> str | None:
+        """Inverse of :meth:`slices_into`: ``AppleSliced`` → ``Apple``."""
+        self.slices_into("")
+        assert self._slices is not None
+        for src, piece in self._slices.items():
+            if piece == piece_cls:
+                return src
+        return None
+
+    # -- rules ---------------------------------------------------------------------------
+    def rules(self) -> list[Rule]:
+        """Every individual with ``sdt:producesState``: interaction and slicing rules."""
+        if self._rules is None:
+            q = """SELECT ?r ?k ?state ?applies ?placed ?act ?rel ?closed ?tool ?prio ?comment WHERE {
+                ?r sdt:producesState ?state .
+                OPTIONAL { ?r a ?k . FILTER(?k IN (sdt:InteractionRule, sdt:SlicingRule)) }
+                OPTIONAL { ?r sdt:appliesTo ?applies }
+                OPTIONAL { ?r sdt:placedIn ?placed }
+                OPTIONAL { ?r sdt:activatedBy ?act }
+                OPTIONAL { ?r sdt:activatorRelation ?rel }
+                OPTIONAL { ?r sdt:requiresClosed ?closed }
+                OPTIONAL { ?r sdt:usesTool ?tool }
+                OPTIONAL { ?r sdt:priority ?prio }
+                OPTIONAL { ?r rdfs:comment ?comment }
+            }"""
+            acc: dict[str, dict[str, Any]] = {}
+            for r in rows(self.sdt, q):
+                name = local(r["r"])
+                a = acc.setdefault(name, {"kind": "", "produces": [], "applies": [], "placed": [], "act": [], "tool": [],
+                                          "rel": None, "closed": False, "prio": 0.0, "comment": ""})
+                if r.get("k") is not None:
+                    a["kind"] = local(r["k"])
+                for key in ("produces", "applies", "placed", "act", "tool"):
+                    var = {"produces": "state"}.get(key, key)
+                    if r.get(var) is not None and local(r[var]) not in a[key]:
+                        a[key].append(local(r[var]))
+                if r.get("rel") is not None:
+                    a["rel"] = local(r["rel"])
+                if r.get("closed") is not None:
+                    a["closed"] = a["closed"] or _truthy(r["closed"])
+                if r.get("prio") is not None:
+                    try:
+                        a["prio"] = float(pyvalue(r["prio"]))
+                    except (TypeError, ValueError):
+                        pass
+                if r.get("comment") is not None:
+                    a["comment"] = str(pyvalue(r["comment"]))
+            self._rules = [
+                Rule(name=n, kind=a["kind"] or "InteractionRule", produces=tuple(a["produces"]), applies_to=tuple(sorted(a["applies"])),
+                     placed_in=tuple(sorted(a["placed"])), activated_by=tuple(sorted(a["act"])), activator_relation=a["rel"],
+                     requires_closed=a["closed"], tools=tuple(sorted(a["tool"])), priority=a["prio"], comment=a["comment"])
+                for n, a in sorted(acc.items())
+            ]
+        return self._rules
+
+    def rules_producing(self, state: str, cls: str | None = None) -> list[Rule]:
+        """Rules producing ``state`` (for objects of ``cls`` when given), best ``sdt:priority`` first."""
+        out = [r for r in self.rules() if state in r.produces and (cls is None or self.rule_applies(r, cls))]
+        return sorted(out, key=lambda r: (-r.priority, r.name))
+
+    def rule_applies(self, rule: Rule, cls: str) -> bool:
+        """A rule applies to a class that affords one of its dispositions (or any class if none given)."""
+        if not rule.applies_to:
+            return True
+        aff = self.affords(cls)
+        return any(d in aff or self.is_a(cls, d) for d in rule.applies_to)
+
+    def transforms(self, state: str) -> bool:
+        """Whether reaching ``state`` turns objects into pieces of another class (a slicing-like rule)."""
+        return any(r.tools and not r.placed_in for r in self.rules_producing(state)) and bool(self._any_slices())
+
+    def _any_slices(self) -> bool:
+        self.slices_into("")
+        return bool(self._slices)
+
+    # -- words ---------------------------------------------------------------------------
+    def labels(self) -> list[Label]:
+        """rdfs:label and skos:altLabel of object classes and ObjectState individuals."""
+        if self._labels is None:
+            q = """SELECT ?x ?kind ?l ?pref WHERE {
+                { ?x sdt:thorType ?t . BIND("class" AS ?kind) } UNION { ?x a sdt:ObjectState . BIND("state" AS ?kind) }
+                { ?x rdfs:label ?l . BIND(true AS ?pref) } UNION { ?x skos:altLabel ?l . BIND(false AS ?pref) }
+            }"""
+            seen: set[tuple[str, str, str]] = set()
+            out: list[Label] = []
+            for r in rows(self.sdt, q):
+                phrase = " ".join(str(pyvalue(r["l"])).lower().split())
+                key = (phrase, str(pyvalue(r["kind"])), local(r["x"]))
+                if key in seen or not phrase:
+                    continue
+                seen.add(key)
+                out.append(Label(phrase, key[1], key[2], _truthy(r["pref"])))
+            self._labels = sorted(out, key=lambda lab: (lab.kind, lab.name, not lab.preferred, lab.phrase))
+        return self._labels
+
+    def state_semantics(self) -> dict[str, StateSemantics]:
+        """ObjectState name → the ABox property and value that mean it."""
+        if self._states is None:
+            q = "SELECT ?s ?p ?v WHERE { ?s a sdt:ObjectState ; sdt:stateProperty ?p ; sdt:stateValue ?v }"
+            self._states = {}
+            for r in rows(self.sdt, q):
+                v = pyvalue(r["v"])
+                if isinstance(v, str) and v.lower() in ("true", "false"):
+                    v = v.lower() == "true"
+                self._states[local(r["s"])] = StateSemantics(local(r["s"]), local(r["p"]), v)
+        return self._states
+
+    # -- actions ---------------------------------------------------------------------------
+    def actions(self) -> dict[str, ActionInfo]:
+        """Thor action name → arity and whether it is a recovery action."""
+        if self._actions is None:
+            q = """SELECT ?name ?arity ?k WHERE { ?a sdt:thorAction ?name . OPTIONAL { ?a sdt:arity ?arity }
+                   OPTIONAL { ?a a ?k . FILTER(?k IN (sdt:HighLevelAction, sdt:RecoveryAction)) } }"""
+            acc: dict[str, ActionInfo] = {}
+            for r in rows(self.sdt, q):
+                name = str(pyvalue(r["name"]))
+                arity = int(pyvalue(r.get("arity")) or 1) if r.get("arity") is not None else 1
+                rec = r.get("k") is not None and local(r["k"]) == "RecoveryAction"
+                prev = acc.get(name)
+                acc[name] = ActionInfo(name, arity, rec or (prev.recovery if prev else False))
+            self._actions = acc
+        return self._actions
+
+    def high_level_actions(self) -> list[str]:
+        return sorted(n for n, a in self.actions().items() if not a.recovery)
+
+    def recovery_actions(self) -> list[str]:
+        return sorted(n for n, a in self.actions().items() if a.recovery)
+
+
+# ---------------------------------------------------------------------------------- ABox
+
+
+@dataclass
+class ObjState:
+    """One object instance as the SDT currently sees it."""
+
+    object_id: str
+    object_type: str
+    props: dict[str, Any] = field(default_factory=dict)  # isOpen, isDirty, temperature, …
+    parents: list[str] = field(default_factory=list)  # sdt:inReceptacle
+    contains: list[str] = field(default_factory=list)  # sdt:contains
+    controls: list[str] = field(default_factory=list)  # sdt:controls
+    slice_of: str | None = None
+    pos: tuple[float, float, float] | None = None
+
+    def get(self, prop: str, default: Any = None) -> Any:
+        return self.props.get(prop, default)
+
+    @property
+    def visible(self) -> bool:
+        return bool(self.props.get("isVisible", False))
+
+    @property
+    def distance(self) -> float:
+        d = self.props.get("distance")
+        return float(d) if isinstance(d, (int, float)) else math.inf
+
+
+@dataclass
+class AgentState:
+    holds: str | None = None
+    standing: bool = True
+    horizon: float = 0.0
+    pos: tuple[float, float, float] | None = None
+
+
+_REL_PROPS = {"inReceptacle": "parents", "contains": "contains", "controls": "controls"}
+
+
+@dataclass
+class SceneState:
+    """A plain snapshot of the scene ABox (one SELECT per call of :meth:`read`)."""
+
+    objects: dict[str, ObjState] = field(default_factory=dict)
+    agent: AgentState = field(default_factory=AgentState)
+
+    @classmethod
+    def read(cls, sdt: SelectsSPARQL) -> "SceneState":
+        """Read every instance (``sdt:objectId``) and the agent from the SDT."""
+        q = """SELECT ?id ?p ?o ?oid WHERE { ?s sdt:objectId ?id . ?s ?p ?o .
+               FILTER(?p != rdf:type && ?p != sdt:objectId) OPTIONAL { ?o sdt:objectId ?oid } }"""
+        objs: dict[str, ObjState] = {}
+        for r in rows(sdt, q):
+            oid = str(pyvalue(r["id"]))
+            o = objs.get(oid)
+            if o is None:
+                o = objs[oid] = ObjState(oid, oid.split("|", 1)[0])
+            p = local(r["p"])
+            if p in _REL_PROPS:
+                ref = r.get("oid")
+                if ref is not None:
+                    getattr(o, _REL_PROPS[p]).append(str(pyvalue(ref)))
+            elif p == "sliceOf":
+                ref = r.get("oid")
+                o.slice_of = str(pyvalue(ref)) if ref is not None else None
+            elif p == "objectType":
+                o.object_type = str(pyvalue(r["o"]))
+            else:
+                o.props[p] = pyvalue(r["o"])
+        for o in objs.values():
+            if all(k in o.props for k in ("posX", "posY", "posZ")):
+                o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+            if o.slice_of is None and o.object_id.count("|") >= 4:  # `<src>|AppleSliced_0` id form
+                src = o.object_id.rsplit("|", 1)[0]
+                o.slice_of = src if src in objs else None
+        agent = AgentState()
+        qa = "SELECT ?p ?o ?oid WHERE { ?a a sdt:Agent ; ?p ?o . OPTIONAL { ?o sdt:objectId ?oid } }"
+        pos: dict[str, float] = {}
+        for r in rows(sdt, qa):
+            p = local(r["p"])
+            if p == "holds" and r.get("oid") is not None:
+                agent.holds = str(pyvalue(r["oid"]))
+            elif p == "isStanding":
+                agent.standing = _truthy(r["o"])
+            elif p == "cameraHorizon":
+                agent.horizon = float(pyvalue(r["o"]))
+            elif p in ("posX", "posY", "posZ"):
+                pos[p] = float(pyvalue(r["o"]))
+        if len(pos) == 3:
+            agent.pos = (pos["posX"], pos["posY"], pos["posZ"])
+        return cls(objs, agent)
+
+    def of_type(self, cls: str) -> list[ObjState]:
+        """Instances whose asserted type is ``cls``, in objectId order."""
+        return sorted((o for o in self.objects.values() if o.object_type == cls), key=lambda o: o.object_id)
+
+    def types(self) -> set[str]:
+        return {o.object_type for o in self.objects.values()}
+
+    def pieces_of(self, object_id: str) -> list[ObjState]:
+        """Pieces produced by slicing ``object_id``."""
+        return sorted((o for o in self.objects.values() if o.slice_of == object_id), key=lambda o: o.object_id)
+
+    def parents_of(self, object_id: str, exclude_types: Iterable[str] = ()) -> list[str]:
+        o = self.objects.get(object_id)
+        if o is None:
+            return []
+        ex = set(exclude_types)
+        return [p for p in o.parents if p in self.objects and self.objects[p].object_type not in ex]
+
+    def distance_between(self, a: str, b: str) -> float:
+        pa, pb = self.objects.get(a), self.objects.get(b)
+        if pa is None or pb is None or pa.pos is None or pb.pos is None:
+            return math.inf
+        return math.dist(pa.pos, pb.pos)
+
+
+def innermost_parent(scene: SceneState, object_id: str, knowledge: Knowledge) -> str | None:
+    """The most specific receptacle holding an object (the one that is not itself holding the others)."""
+    parents = [p for p in scene.parents_of(object_id)]
+    if not parents:
+        return None
+    # a parent that contains another parent is the outer one (e.g. Floor ⊃ Drawer)
+    inner = [p for p in parents if not any(q != p and q in scene.objects[p].contains for q in parents)]
+    cands = inner or parents
+    return min(cands, key=lambda p: (len(scene.objects[p].contains) if scene.objects[p].contains else 0, p))
+
+
+def sequence_str(items: Sequence[Any]) -> str:
+    return ", ".join(str(i) for i in items)

@@ -1,0 +1,248 @@
+"""C_a: action preconditions read from the ontology and evaluated as SPARQL ASK.
+
+Each ``sdt:Action`` individual carries ordered ``sdt:Precondition`` parts (an ASK
+template and an explanation template, see ``ontology/sdt-actions.ttl``). This module
+compiles them once per TBox:
+
+* the *fast path* is one ASK, the conjunction of all parts, evaluated with the
+  variables ``?agent ?object ?target`` bound (prepared-query style, no string
+  substitution);
+* only when it fails are the parts evaluated one by one, to name every failing part
+  and fill the explanation of the first one (optionally with its ``sdt:detailQuery``).
+
+Nothing about a particular action lives in code: editing a template in the Turtle
+changes the condition.
+"""
+from __future__ import annotations
+
+import re
+import string
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from rdflib import Literal, URIRef
+from rdflib.term import Node
+
+from .errors import SDTError, SDTQueryError
+from .namespaces import INST_BASE, SDT, local_name, object_id_of
+from .store import Store
+
+_VARS = ("agent", "object", "target")
+# VALUES with UNDEF puts the three variables in scope, which SEP-0007 substitution needs
+_VALUES = "VALUES (?agent ?object ?target) { (UNDEF UNDEF UNDEF) } "
+_ASK_RE = re.compile(r"^\s*ASK\s*(?:WHERE\s*)?\{(?P<body>.*)\}\s*$", re.S | re.I)
+
+
+@dataclass(frozen=True)
+class Part:
+    """One precondition part of an action."""
+
+    order: int
+    label: str
+    ask: str  # the template as written in the ontology
+    explanation: str
+    detail: str | None
+    query: str  # the executable ASK (variables put in scope)
+    detail_query: str | None
+
+
+@dataclass(frozen=True)
+class Effect:
+    """An expected effect: ``on`` ∈ {object, target, agent} gets ``property`` = ``value``."""
+
+    on: str
+    property: URIRef
+    value: Any
+
+
+@dataclass(frozen=True)
+class ActionSpec:
+    """An action as the ontology defines it."""
+
+    name: str
+    iri: URIRef
+    arity: int
+    kind: str  # HighLevelAction | RecoveryAction | Action
+    parts: tuple[Part, ...]
+    effects: tuple[Effect, ...]
+    combined: str  # the conjunction of all parts, as one ASK
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The verdict of C_a for one grounded action; ``bool(result) == result.valid``."""
+
+    valid: bool
+    explanation: str
+    failed_parts: tuple[str, ...]
+    action: str
+    object_id: str | None = None
+    target_id: str | None = None
+    candidates_tried: int = 1
+    extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    def __bool__(self) -> bool:
+        return self.valid
+
+    @property
+    def failed(self) -> list[str]:
+        """Labels of the failing precondition parts (ARCHITECTURE.md name)."""
+        return list(self.failed_parts)
+
+    def triplet(self) -> list[Any]:
+        """The paper's triplet form ``[Action, Object1, Object2 | 0]``."""
+        return [self.action, self.object_id or 0, self.target_id or 0]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "valid": self.valid,
+            "explanation": self.explanation,
+            "failed_parts": list(self.failed_parts),
+            "action": self.action,
+            "object": self.object_id,
+            "target": self.target_id,
+        }
+
+
+def _body(template: str, where: str) -> str:
+    m = _ASK_RE.match(template)
+    if not m:
+        raise SDTError(f"{where}: the askTemplate must have the form 'ASK {{ ... }}', got: {template.strip()[:120]!r}")
+    return m.group("body")
+
+
+def _in_scope(query: str) -> str:
+    """Insert the VALUES clause just inside the first '{' (the WHERE group)."""
+    i = query.find("{")
+    if i < 0:
+        raise SDTError(f"query has no group pattern: {query[:120]!r}")
+    return query[: i + 1] + " " + _VALUES + query[i + 1 :]
+
+
+_ACTIONS_Q = """
+SELECT ?a ?name ?arity ?kind WHERE {
+  ?a a ?kind ; sdt:thorAction ?name .
+  FILTER (?kind IN (sdt:HighLevelAction, sdt:RecoveryAction, sdt:Action))
+  OPTIONAL { ?a sdt:arity ?arity }
+}"""
+_PARTS_Q = """
+SELECT ?a ?order ?label ?ask ?expl ?detail WHERE {
+  ?a sdt:thorAction ?name ; sdt:hasPrecondition ?p .
+  ?p sdt:askTemplate ?ask .
+  OPTIONAL { ?p sdt:order ?order }
+  OPTIONAL { ?p rdfs:label ?label }
+  OPTIONAL { ?p sdt:explanation ?expl }
+  OPTIONAL { ?p sdt:detailQuery ?detail }
+}"""
+_EFFECTS_Q = """
+SELECT ?a ?on ?prop ?val WHERE {
+  ?a sdt:thorAction ?name ; sdt:hasEffect ?e .
+  ?e sdt:effectOn ?on ; sdt:stateProperty ?prop ; sdt:stateValue ?val .
+}"""
+
+
+def load_actions(store: Store) -> dict[str, ActionSpec]:
+    """Read every action from the store's TBox and compile its C_a queries (validated by parsing)."""
+    _, rows = store.select(_ACTIONS_Q)
+    heads: dict[URIRef, dict[str, Any]] = {}
+    rank = {SDT.HighLevelAction: 2, SDT.RecoveryAction: 2, SDT.Action: 1}
+    for a, name, arity, kind in rows:
+        h = heads.setdefault(a, {"name": str(name), "arity": None, "kind": kind})
+        if arity is not None:
+            h["arity"] = int(arity.toPython())
+        if rank.get(kind, 0) > rank.get(h["kind"], 0):
+            h["kind"] = kind
+    parts: dict[URIRef, list[Part]] = {a: [] for a in heads}
+    _, prow = store.select(_PARTS_Q)
+    for a, order, label, ask, expl, detail in prow:
+        if a not in heads:
+            continue
+        where = f"{heads[a]['name']} precondition {order}"
+        body = _body(str(ask), where)
+        n = int(order.toPython()) if order is not None else 999
+        parts[a].append(
+            Part(
+                order=n,
+                label=str(label) if label is not None else f"part {n}",
+                ask=str(ask),
+                explanation=str(expl) if expl is not None else f"{{action}}: precondition {n} does not hold",
+                detail=str(detail) if detail is not None else None,
+                query="ASK { " + _VALUES + body + " }",
+                detail_query=_in_scope(str(detail)) if detail is not None else None,
+            )
+        )
+    effects: dict[URIRef, list[Effect]] = {a: [] for a in heads}
+    _, erow = store.select(_EFFECTS_Q)
+    for a, on, prop, val in erow:
+        if a in effects:
+            effects[a].append(Effect(str(on), URIRef(prop), val.toPython() if isinstance(val, Literal) else val))
+    out: dict[str, ActionSpec] = {}
+    for a, h in heads.items():
+        ps = tuple(sorted(parts[a], key=lambda p: (p.order, p.label)))
+        combined = "ASK { " + _VALUES + " ".join("{ " + _body(p.ask, h["name"]) + " }" for p in ps) + " }"
+        arity = h["arity"] if h["arity"] is not None else 1
+        spec = ActionSpec(
+            name=h["name"], iri=URIRef(a), arity=arity, kind=local_name(h["kind"]), parts=ps,
+            effects=tuple(sorted(effects[a], key=lambda e: (e.on, str(e.property)))), combined=combined,
+        )
+        for q in [spec.combined] + [p.query for p in ps] + [p.detail_query for p in ps if p.detail_query]:
+            try:  # parse now, so a broken template fails at load with its action named
+                store.ask(q) if q.lstrip().upper().startswith("ASK") else store.select(q)
+            except SDTQueryError as exc:
+                raise SDTError(f"action {spec.name}: a precondition template does not parse: {exc.message}") from exc
+        out[spec.name] = spec
+    return out
+
+
+class _Fill(dict):  # type: ignore[type-arg]
+    """format_map dict that leaves unknown placeholders visible instead of raising."""
+
+    def __missing__(self, key: str) -> str:
+        return "{" + key + "}"
+
+
+def display(term: Node | None) -> str:
+    """Instance IRI → objectId, class IRI → local name, literal → its value."""
+    if term is None:
+        return "nothing"
+    if isinstance(term, URIRef):
+        s = str(term)
+        if s.startswith(INST_BASE):
+            return object_id_of(s)
+        return local_name(s)
+    if isinstance(term, Literal):
+        v = term.toPython()
+        if isinstance(v, float) and v.is_integer():
+            v = int(v)
+        return str(v)
+    return str(term)
+
+
+def explain(store: Store, part: Part, bindings: Mapping[str, Node], context: Mapping[str, str]) -> str:
+    """Fill a part's explanation template from the context and its detail query."""
+    values: dict[str, str] = dict(context)
+    if part.detail_query:
+        names, rows = store.select(part.detail_query, bindings)
+        for i, n in enumerate(names):
+            vals = [display(r[i]) for r in rows if r[i] is not None]
+            if vals:
+                values[n] = ", ".join(dict.fromkeys(vals))
+    return string.Formatter().vformat(part.explanation, (), _Fill(values))
+
+
+def evaluate(
+    store: Store,
+    spec: ActionSpec,
+    bindings: Mapping[str, Node],
+    context: Mapping[str, str],
+    object_id: str | None,
+    target_id: str | None,
+) -> CheckResult:
+    """C_a for bound arguments: fast conjunction first, parts one by one only on failure."""
+    if store.ask(spec.combined, bindings):
+        return CheckResult(True, "", (), spec.name, object_id, target_id)
+    failed = [p for p in spec.parts if not store.ask(p.query, bindings)]
+    if not failed:  # cannot happen for a well-formed conjunction; say so rather than guess
+        return CheckResult(False, f"{spec.name}: the preconditions do not hold together", (), spec.name, object_id, target_id)
+    text = explain(store, failed[0], bindings, context)
+    return CheckResult(False, text, tuple(p.label for p in failed), spec.name, object_id, target_id)

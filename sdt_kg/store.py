@@ -1,0 +1,375 @@
+"""Quad stores behind one small interface (the rdflib "store plugin" idea).
+
+Callers (the SDT, C_a, the CLI, a SPARQL service) only use :class:`Store`; a backend
+is chosen by name with :func:`open_store` and a new one is added with
+:func:`register_store`, without touching any caller.
+
+Terms crossing the interface are always rdflib terms (``URIRef``, ``Literal``,
+``BNode``); query bindings are ``{"var": term}`` (no ``?``) and follow SEP-0007
+substitution semantics, so a bound variable must be in scope in the query pattern.
+Queries see the union of all named graphs as their default graph, with the
+``sdt: rdf: rdfs: owl: xsd: skos:`` prefixes predeclared.
+
+>>> from rdflib import URIRef, Literal
+>>> st = open_store("oxigraph")
+>>> g = URIRef("https://example.org/g")
+>>> st.add(g, [(URIRef("https://example.org/a"), URIRef("https://example.org/p"), Literal(1))])
+>>> st.ask("ASK { ?s <https://example.org/p> 1 }")
+True
+>>> st.select("SELECT ?o WHERE { ?s <https://example.org/p> ?o }")[1]
+[(rdflib.term.Literal('1', datatype=rdflib.term.URIRef('http://www.w3.org/2001/XMLSchema#integer')),)]
+"""
+from __future__ import annotations
+
+import abc
+import functools
+from typing import Callable, Iterable, Iterator, Mapping, Sequence
+
+from rdflib import BNode, Dataset, Graph, Literal, URIRef
+from rdflib.namespace import RDF, XSD
+from rdflib.term import Node
+
+from .errors import SDTError, SDTQueryError
+from .namespaces import PREFIXES
+
+Triple = tuple[Node, Node, Node]
+Bindings = Mapping[str, Node]
+Rows = list[tuple[Node | None, ...]]
+
+_PREFIX_HEADER = "".join(f"PREFIX {p}: <{iri}>\n" for p, iri in PREFIXES.items())
+
+
+class Store(abc.ABC):
+    """A quad store holding the TBox, the inferred closure and scene ABoxes as named graphs."""
+
+    #: registry name of the backend (``"rdflib"``, ``"oxigraph"``, ...)
+    name: str = "abstract"
+
+    # -- writing -----------------------------------------------------------------
+    @abc.abstractmethod
+    def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        """Add triples to the named graph ``graph``."""
+
+    @abc.abstractmethod
+    def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        """Remove triples (absent ones are ignored) from the named graph ``graph``."""
+
+    @abc.abstractmethod
+    def clear(self, graph: URIRef) -> None:
+        """Remove every triple of the named graph ``graph``."""
+
+    def load_turtle(self, data: str, graph: URIRef) -> None:
+        """Parse Turtle text into the named graph ``graph``."""
+        g = Graph()
+        try:
+            g.parse(data=data, format="turtle")
+        except Exception as exc:  # rdflib raises many parser types; give one
+            raise SDTError(f"cannot parse Turtle for graph <{graph}>: {exc}") from exc
+        self.add(graph, g)
+
+    # -- reading -----------------------------------------------------------------
+    @abc.abstractmethod
+    def triples(self, graph: URIRef) -> Iterator[Triple]:
+        """Iterate over the triples of one named graph."""
+
+    @abc.abstractmethod
+    def graphs(self) -> list[URIRef]:
+        """Names of the non-empty named graphs."""
+
+    def graph(self, graph: URIRef) -> Graph:
+        """A copy of one named graph as an rdflib ``Graph``."""
+        g = Graph()
+        for p, iri in PREFIXES.items():
+            g.bind(p, iri)
+        for t in self.triples(graph):
+            g.add(t)
+        return g
+
+    @abc.abstractmethod
+    def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
+        """Run a SELECT; return (variable names, rows of terms or None)."""
+
+    @abc.abstractmethod
+    def ask(self, query: str, bindings: Bindings | None = None) -> bool:
+        """Run an ASK and return its boolean."""
+
+    @abc.abstractmethod
+    def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
+        """Run a CONSTRUCT (or DESCRIBE) and return an rdflib ``Graph``."""
+
+    def __len__(self) -> int:
+        return sum(sum(1 for _ in self.triples(g)) for g in self.graphs())
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release resources (files, connections); the default does nothing."""
+
+
+# ------------------------------------------------------------------------------------
+# rdflib
+
+
+class RdflibStore(Store):
+    """rdflib ``Dataset`` in memory; queries are parsed once (``prepareQuery``) and cached."""
+
+    name = "rdflib"
+
+    def __init__(self) -> None:
+        self.ds = Dataset(default_union=True)  # union default graph, as the templates expect
+        for p, iri in PREFIXES.items():
+            self.ds.bind(p, iri)
+
+    def _g(self, graph: URIRef) -> Graph:
+        return self.ds.graph(URIRef(graph))
+
+    def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        g = self._g(graph)
+        g.addN((s, p, o, g) for s, p, o in triples)
+
+    def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        g = self._g(graph)
+        for t in list(triples):
+            g.remove(t)
+
+    def clear(self, graph: URIRef) -> None:
+        self._g(graph).remove((None, None, None))
+
+    def load_turtle(self, data: str, graph: URIRef) -> None:
+        try:
+            self._g(graph).parse(data=data, format="turtle")
+        except Exception as exc:
+            raise SDTError(f"cannot parse Turtle for graph <{graph}>: {exc}") from exc
+
+    def triples(self, graph: URIRef) -> Iterator[Triple]:
+        yield from self._g(graph).triples((None, None, None))
+
+    def graphs(self) -> list[URIRef]:
+        return [URIRef(g.identifier) for g in self.ds.graphs() if isinstance(g.identifier, URIRef) and len(g) and str(g.identifier) != "urn:x-rdflib:default"]
+
+    @staticmethod
+    @functools.lru_cache(maxsize=1024)
+    def _prepare(query: str):  # type: ignore[no-untyped-def]
+        from rdflib.plugins.sparql import prepareQuery
+
+        try:
+            return prepareQuery(query, initNs=PREFIXES)
+        except Exception as exc:
+            raise SDTQueryError(query, str(exc)) from exc
+
+    def _run(self, query: str, bindings: Bindings | None):  # type: ignore[no-untyped-def]
+        prepared = self._prepare(query)
+        try:
+            return self.ds.query(prepared, initBindings=dict(bindings) if bindings else None)
+        except SDTQueryError:
+            raise
+        except Exception as exc:
+            raise SDTQueryError(query, str(exc)) from exc
+
+    def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
+        res = self._run(query, bindings)
+        if res.type != "SELECT":
+            raise SDTQueryError(query, f"expected a SELECT query, got {res.type}")
+        names = [str(v) for v in res.vars or []]
+        return names, [tuple(row) for row in res]
+
+    def ask(self, query: str, bindings: Bindings | None = None) -> bool:
+        res = self._run(query, bindings)
+        if res.type != "ASK":
+            raise SDTQueryError(query, f"expected an ASK query, got {res.type}")
+        return bool(res.askAnswer)
+
+    def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
+        res = self._run(query, bindings)
+        if res.type not in ("CONSTRUCT", "DESCRIBE"):
+            raise SDTQueryError(query, f"expected a CONSTRUCT or DESCRIBE query, got {res.type}")
+        g = Graph()
+        for p, iri in PREFIXES.items():
+            g.bind(p, iri)
+        for t in res.graph:
+            g.add(t)
+        return g
+
+
+# ------------------------------------------------------------------------------------
+# pyoxigraph
+
+
+class OxigraphStore(Store):
+    """pyoxigraph ``Store`` (Rust, in memory or on disk at ``path``); bindings via substitutions."""
+
+    name = "oxigraph"
+
+    def __init__(self, path: str | None = None) -> None:
+        import pyoxigraph as ox
+
+        self._ox = ox
+        self.store = ox.Store(path) if path else ox.Store()
+        self._var_cache: dict[str, object] = {}
+        self._xsd_string = str(XSD.string)
+        self._lang_string = str(RDF.langString)
+
+    # term conversion (rdflib ⇄ pyoxigraph), kept tiny because it is on the hot path
+    def _to_ox(self, t: Node):  # type: ignore[no-untyped-def]
+        ox = self._ox
+        if isinstance(t, URIRef):
+            return ox.NamedNode(str(t))
+        if isinstance(t, BNode):
+            return ox.BlankNode(str(t))
+        if isinstance(t, Literal):
+            if t.language:
+                return ox.Literal(str(t), language=t.language)
+            if t.datatype is not None:
+                return ox.Literal(str(t), datatype=ox.NamedNode(str(t.datatype)))
+            return ox.Literal(str(t))
+        raise SDTError(f"cannot store term {t!r} of type {type(t).__name__}")
+
+    def _from_ox(self, t):  # type: ignore[no-untyped-def]
+        ox = self._ox
+        if t is None:
+            return None
+        if isinstance(t, ox.NamedNode):
+            return URIRef(t.value)
+        if isinstance(t, ox.BlankNode):
+            return BNode(t.value)
+        if isinstance(t, ox.Literal):
+            if t.language:
+                return Literal(t.value, lang=t.language)
+            dt = t.datatype.value
+            # rdflib keeps plain and xsd:string literals apart; plain is the idiom
+            return Literal(t.value) if dt == self._xsd_string else Literal(t.value, datatype=URIRef(dt))
+        raise SDTError(f"unsupported term from oxigraph: {t!r}")
+
+    def _quads(self, graph: URIRef, triples: Iterable[Triple]):  # type: ignore[no-untyped-def]
+        g = self._ox.NamedNode(str(graph))
+        Q = self._ox.Quad
+        return [Q(self._to_ox(s), self._to_ox(p), self._to_ox(o), g) for s, p, o in triples]
+
+    def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        self.store.extend(self._quads(graph, triples))
+
+    def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        for q in self._quads(graph, triples):
+            self.store.remove(q)
+
+    def clear(self, graph: URIRef) -> None:
+        g = self._ox.NamedNode(str(graph))
+        if g in set(self.store.named_graphs()):
+            self.store.clear_graph(g)
+
+    def load_turtle(self, data: str, graph: URIRef) -> None:
+        ox = self._ox
+        try:
+            self.store.load(data, format=ox.RdfFormat.TURTLE, to_graph=ox.NamedNode(str(graph)))
+        except SyntaxError as exc:
+            raise SDTError(f"cannot parse Turtle for graph <{graph}>: {exc}") from exc
+
+    def triples(self, graph: URIRef) -> Iterator[Triple]:
+        g = self._ox.NamedNode(str(graph))
+        for q in self.store.quads_for_pattern(None, None, None, g):
+            yield (self._from_ox(q.subject), self._from_ox(q.predicate), self._from_ox(q.object))
+
+    def graphs(self) -> list[URIRef]:
+        out = []
+        for g in self.store.named_graphs():
+            if isinstance(g, self._ox.NamedNode) and next(iter(self.store.quads_for_pattern(None, None, None, g)), None) is not None:
+                out.append(URIRef(g.value))
+        return out
+
+    def _subs(self, bindings: Bindings | None):  # type: ignore[no-untyped-def]
+        if not bindings:
+            return None
+        subs = {}
+        for k, v in bindings.items():
+            var = self._var_cache.get(k)
+            if var is None:  # Variable objects are reused: bindings are on the hot path
+                var = self._var_cache[k] = self._ox.Variable(k)
+            subs[var] = self._to_ox(v)
+        return subs
+
+    def _run(self, query: str, bindings: Bindings | None):  # type: ignore[no-untyped-def]
+        try:
+            return self.store.query(
+                query, prefixes=PREFIXES, use_default_graph_as_union=True, substitutions=self._subs(bindings)
+            )
+        except SyntaxError as exc:
+            raise SDTQueryError(query, str(exc)) from exc
+        except (RuntimeError, OSError, ValueError, TypeError) as exc:
+            raise SDTQueryError(query, str(exc)) from exc
+
+    def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
+        res = self._run(query, bindings)
+        if not isinstance(res, self._ox.QuerySolutions):
+            raise SDTQueryError(query, "expected a SELECT query")
+        names = [v.value for v in res.variables]
+        conv = self._from_ox
+        return names, [tuple(conv(sol[n]) for n in names) for sol in res]
+
+    def ask(self, query: str, bindings: Bindings | None = None) -> bool:
+        res = self._run(query, bindings)
+        if not isinstance(res, self._ox.QueryBoolean):
+            raise SDTQueryError(query, "expected an ASK query")
+        return bool(res)
+
+    def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
+        res = self._run(query, bindings)
+        if not isinstance(res, self._ox.QueryTriples):
+            raise SDTQueryError(query, "expected a CONSTRUCT or DESCRIBE query")
+        g = Graph()
+        for p, iri in PREFIXES.items():
+            g.bind(p, iri)
+        conv = self._from_ox
+        for t in res:
+            g.add((conv(t.subject), conv(t.predicate), conv(t.object)))
+        return g
+
+
+# ------------------------------------------------------------------------------------
+# registry
+
+_REGISTRY: dict[str, Callable[..., Store]] = {}
+
+#: The default backend, chosen by benchmarks/bench_ca.py (C_a median latency).
+DEFAULT_BACKEND = "oxigraph"
+
+
+def register_store(name: str, factory: Callable[..., Store]) -> None:
+    """Make a backend available to :func:`open_store` (e.g. a remote SPARQL endpoint)."""
+    _REGISTRY[name] = factory
+
+
+def store_names() -> list[str]:
+    """Names of the registered backends."""
+    return sorted(_REGISTRY)
+
+
+def open_store(spec: str | Store | None = None, **kwargs: object) -> Store:
+    """Open a backend by name, ``"name:argument"`` (e.g. ``"oxigraph:/path/to/dir"``), or pass a Store through.
+
+    ``"memory"`` is an alias of the default in-memory backend.
+    """
+    if isinstance(spec, Store):
+        return spec
+    spec = spec or DEFAULT_BACKEND
+    name, _, arg = spec.partition(":")
+    if name == "memory":
+        name = DEFAULT_BACKEND
+    factory = _REGISTRY.get(name)
+    if factory is None:
+        import difflib
+
+        close = difflib.get_close_matches(name, store_names(), n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise SDTError(f"unknown store backend {name!r}: known are {', '.join(store_names())}{hint}")
+    return factory(arg, **kwargs) if arg else factory(**kwargs)
+
+
+register_store("rdflib", lambda **kw: RdflibStore())
+register_store("oxigraph", lambda path=None, **kw: OxigraphStore(path))
+
+
+def bindings_as_values(bindings: Bindings | None, node_to_sparql: Callable[[Node], str] | None = None) -> str:
+    """A ``VALUES`` clause equal to ``bindings``: for backends without substitutions (remote endpoints)."""
+    if not bindings:
+        return ""
+    n3 = node_to_sparql or (lambda n: n.n3())
+    names: Sequence[str] = list(bindings)
+    return "VALUES (" + " ".join("?" + n for n in names) + ") { (" + " ".join(n3(bindings[n]) for n in names) + ") }"

@@ -1,0 +1,97 @@
+"""Deterministic visibility model (documented in sim/emulator/README.md).
+
+An object is *visible* when all of these hold:
+
+1. it is not inside a closed must-be-open receptacle (Fridge, Cabinet, Drawer, …; §1.3);
+2. it is not flagged ``occluded_when_standing`` while the agent stands (a bottle low in
+   a fridge: only Crouch reveals it; LookDown alone does not, since the flag models a
+   shelf in the line of sight, not a point outside the view);
+3. one of its visibility points lies within ``visibility_distance`` (1.5 m) of the
+   camera measured in x/z, as Unity's ``isSimObjVisible`` does (§3.1), and inside the
+   90° view frustum given the agent's yaw and camera horizon (positive = down).
+
+Visibility points: the AABB centre, its 8 corners, the box point nearest to the
+camera, and the box points nearest to the view ray at 0.75 m and 1.25 m (so that a
+long counter in front of the agent counts as seen). The held object is always visible.
+``isInteractable`` equals ``visible`` (no glass/transparency model).
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from sim.emulator.world import World
+
+_SIGNS = np.array([[sx, sy, sz] for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)], dtype=float)
+
+
+class VisibilityModel:
+    """Vectorised per-step visibility over all objects; geometry arrays are cached per world version."""
+
+    def __init__(self, visibility_distance: float = 1.5, fov_deg: float = 90.0) -> None:
+        self.visibility_distance = visibility_distance
+        self.fov_deg = fov_deg
+        self._key: tuple[int, int] | None = None
+        self._ids: list[str] = []
+        self._c = np.zeros((0, 3))
+        self._h = np.zeros((0, 3))
+
+    def _arrays(self, world: World) -> None:
+        key = (id(world), world.version)
+        if key == self._key and len(self._ids) == len(world.objects):
+            return
+        self._ids = list(world.objects)
+        c = np.empty((len(self._ids), 3))
+        h = np.empty((len(self._ids), 3))
+        for i, oid in enumerate(self._ids):
+            bb = world.objects[oid]["axisAlignedBoundingBox"]
+            cc, ss = bb["center"], bb["size"]
+            c[i] = (cc["x"], cc["y"], cc["z"])
+            h[i] = (ss["x"] / 2, ss["y"] / 2, ss["z"] / 2)
+        self._c, self._h, self._key = c, h, key
+
+    def compute(self, world: World) -> tuple[dict[str, bool], dict[str, float]]:
+        """Return (visible by id, distance by id); distance is 3-D agent→object position (§4.2)."""
+        self._arrays(world)
+        cam_d = world.camera_position()
+        cam = np.array([cam_d["x"], cam_d["y"], cam_d["z"]])
+        yaw, hor = math.radians(world.agent_yaw), math.radians(world.horizon)
+        fwd = np.array([math.sin(yaw) * math.cos(hor), -math.sin(hor), math.cos(yaw) * math.cos(hor)])
+        c, h = self._c, self._h
+        lo, hi = c - h, c + h
+        pts = np.concatenate([
+            c[:, None, :],
+            c[:, None, :] + h[:, None, :] * _SIGNS[None, :, :],
+            np.clip(cam, lo, hi)[:, None, :],
+            np.clip(cam + fwd * 0.75, lo, hi)[:, None, :],
+            np.clip(cam + fwd * 1.25, lo, hi)[:, None, :],
+        ], axis=1)  # (N, 12, 3)
+        d = pts - cam
+        horiz = np.hypot(d[..., 0], d[..., 2])
+        # camera frame: right r, up u, forward f (yaw about +y, then pitch down by horizon)
+        sy, cy, sh, ch = math.sin(yaw), math.cos(yaw), math.sin(hor), math.cos(hor)
+        lx = d[..., 0] * cy - d[..., 2] * sy
+        lz = d[..., 0] * sy + d[..., 2] * cy
+        zf = lz * ch - d[..., 1] * sh
+        yu = lz * sh + d[..., 1] * ch
+        t = math.tan(math.radians(self.fov_deg / 2)) + 1e-6
+        ok = (horiz <= self.visibility_distance) & (zf > 1e-3) & (np.abs(lx) <= zf * t) & (np.abs(yu) <= zf * t)
+        seen = ok.any(axis=1)
+        ap = world.agent_position
+        visible: dict[str, bool] = {}
+        dist: dict[str, float] = {}
+        standing = world.standing
+        for i, oid in enumerate(self._ids):
+            o = world.objects[oid]
+            p = o["position"]
+            dist[oid] = math.sqrt((p["x"] - ap["x"]) ** 2 + (p["y"] - ap["y"]) ** 2 + (p["z"] - ap["z"]) ** 2)
+            if oid == world.held:
+                visible[oid] = True
+            elif not seen[i] or (standing and oid in world.occluded_when_standing):
+                visible[oid] = False
+            else:
+                visible[oid] = world.enclosing_closed(oid) is None
+        return visible, dist

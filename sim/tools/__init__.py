@@ -1,0 +1,1 @@
+"""Maintenance scripts for the sim package's vendored data."""
