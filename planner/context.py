@@ -30,6 +30,7 @@ def relevant_types(goal: Goal, knowledge: Knowledge) -> set[str]:
         types.update(rule.placed_in)
         types.update(rule.activated_by)
         types.update(rule.tools)
+        types.update(rule.container_placed_in)
     return types
 
 
@@ -110,6 +111,7 @@ def build_context(sdt: Any, instruction: str, scene: SceneState | None = None, o
         holding=scene.agent.holds,
         parsed_goal=parsed_goal,
         rule_views=[RuleView(r.name, list(r.produces), list(r.applies_to), list(r.placed_in), list(r.activated_by),
-                             r.activator_relation, r.requires_closed, list(r.tools), r.priority, r.text()) for r in rules],
+                             r.activator_relation, r.requires_closed, list(r.tools), r.priority, r.text(),
+                             list(r.container_placed_in)) for r in rules],
         classes={c: class_view(c, knowledge, all_types, rules) for c in all_types},
     )

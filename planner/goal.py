@@ -89,6 +89,16 @@ class Lexicon:
             for n in range(min(self.max_len, len(stems) - i), 0, -1):
                 labs = self.index.get(tuple(stems[i: i + n]))
                 if labs:
+                    raw = " ".join(toks[i: i + n])
+                    exact = [lab for lab in labs if " ".join(words(lab.phrase)) == raw]
+                    if exact and len({lab.kind for lab in exact}) < len({lab.kind for lab in labs}):
+                        labs = exact  # "microwave" is the class; "microwaved" the state
+                    split = self._state_prefix(stems[i: i + n], labs)
+                    if split:  # "clean cloth": a state word, then a label of the same class
+                        k, state_labs = split
+                        out.append(Mention(i, i + k, " ".join(toks[i: i + k]), "state", tuple(dict.fromkeys(x.name for x in state_labs))))
+                        i += k
+                        continue
                     for kind in ("state", "class"):
                         names = [lab.name for lab in sorted(labs, key=lambda lab: not lab.preferred) if lab.kind == kind]
                         if names:
@@ -98,6 +108,15 @@ class Lexicon:
             else:
                 i += 1
         return out
+
+    def _state_prefix(self, key: Sequence[str], labs: list[Label]) -> tuple[int, list[Label]] | None:
+        classes = {lab.name for lab in labs if lab.kind == "class"}
+        for k in range(1, len(key)):
+            head = [lab for lab in self.index.get(tuple(key[:k]), []) if lab.kind == "state"]
+            rest = {lab.name for lab in self.index.get(tuple(key[k:]), []) if lab.kind == "class"}
+            if head and classes & rest:
+                return k, head
+        return None
 
     def head_matches(self, phrase: str, candidates: Iterable[str], knowledge: Knowledge) -> list[str]:
         """Classes among ``candidates`` whose label ends with the last word of ``phrase`` ("knife" → "butter knife")."""
@@ -122,7 +141,8 @@ def transform_state(knowledge: Knowledge, cls: str) -> str | None:
 def _resolve_class(m: Mention, lex: Lexicon, knowledge: Knowledge, scene_types: set[str] | None) -> str:
     if scene_types is None:
         return m.names[0]
-    present = [n for n in m.names if n in scene_types]
+    # a piece class is there when its source is (pieces appear only after slicing)
+    present = [n for n in m.names if n in scene_types or knowledge.piece_source(n) in scene_types]
     if present:
         return present[0]
     heads = lex.head_matches(m.phrase, scene_types, knowledge)
@@ -168,9 +188,9 @@ def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str
     for s in states:
         rules = knowledge.rules_producing(s)
         piece = knowledge.slices_into(obj)
-        if not rules or any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in rules):
+        if any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in rules):
             kept.append(s)
-        else:
+        else:  # a word like "on" or "open" describes no state a rule could give this object
             notes.append(f"state {s} dropped: no rule produces it for {obj}")
     states = kept
     recs = [(m, c) for m, c in norm if m is not obj_m and c != obj and "Receptacle" in knowledge.affords(c)]

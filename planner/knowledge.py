@@ -93,6 +93,7 @@ class Rule:
     tools: tuple[str, ...] = ()  # classes held while acting (sdt:usesTool)
     priority: float = 0.0
     comment: str = ""
+    container_placed_in: tuple[str, ...] = ()  # where the container itself must stand (a Pot on a StoveBurner)
 
     def text(self) -> str:
         """A one-line description for a proposer's context."""
@@ -104,6 +105,8 @@ class Rule:
         if self.activated_by:
             rel = f" ({self.activator_relation})" if self.activator_relation else ""
             parts.append(f"while {' or '.join(self.activated_by)}{rel} is on")
+        if self.container_placed_in:
+            parts.append(f"with that container on a {' or '.join(self.container_placed_in)}")
         if self.requires_closed:
             parts.append("with the container closed")
         if self.tools:
@@ -244,7 +247,7 @@ class Knowledge:
     def rules(self) -> list[Rule]:
         """Every individual with ``sdt:producesState``: interaction and slicing rules."""
         if self._rules is None:
-            q = """SELECT ?r ?k ?state ?applies ?placed ?act ?rel ?closed ?tool ?prio ?comment WHERE {
+            q = """SELECT ?r ?k ?state ?applies ?placed ?act ?rel ?closed ?tool ?prio ?comment ?cpi WHERE {
                 ?r sdt:producesState ?state .
                 OPTIONAL { ?r a ?k . FILTER(?k IN (sdt:InteractionRule, sdt:SlicingRule)) }
                 OPTIONAL { ?r sdt:appliesTo ?applies }
@@ -255,15 +258,16 @@ class Knowledge:
                 OPTIONAL { ?r sdt:usesTool ?tool }
                 OPTIONAL { ?r sdt:priority ?prio }
                 OPTIONAL { ?r rdfs:comment ?comment }
+                OPTIONAL { ?r sdt:containerPlacedIn ?cpi }
             }"""
             acc: dict[str, dict[str, Any]] = {}
             for r in rows(self.sdt, q):
                 name = local(r["r"])
-                a = acc.setdefault(name, {"kind": "", "produces": [], "applies": [], "placed": [], "act": [], "tool": [],
+                a = acc.setdefault(name, {"kind": "", "produces": [], "applies": [], "placed": [], "act": [], "tool": [], "cpi": [],
                                           "rel": None, "closed": False, "prio": 0.0, "comment": ""})
                 if r.get("k") is not None:
                     a["kind"] = local(r["k"])
-                for key in ("produces", "applies", "placed", "act", "tool"):
+                for key in ("produces", "applies", "placed", "act", "tool", "cpi"):
                     var = {"produces": "state"}.get(key, key)
                     if r.get(var) is not None and local(r[var]) not in a[key]:
                         a[key].append(local(r[var]))
@@ -281,7 +285,8 @@ class Knowledge:
             self._rules = [
                 Rule(name=n, kind=a["kind"] or "InteractionRule", produces=tuple(a["produces"]), applies_to=tuple(sorted(a["applies"])),
                      placed_in=tuple(sorted(a["placed"])), activated_by=tuple(sorted(a["act"])), activator_relation=a["rel"],
-                     requires_closed=a["closed"], tools=tuple(sorted(a["tool"])), priority=a["prio"], comment=a["comment"])
+                     requires_closed=a["closed"], tools=tuple(sorted(a["tool"])), priority=a["prio"], comment=a["comment"],
+                     container_placed_in=tuple(sorted(a["cpi"])))
                 for n, a in sorted(acc.items())
             ]
         return self._rules
@@ -347,7 +352,7 @@ class Knowledge:
             acc: dict[str, ActionInfo] = {}
             for r in rows(self.sdt, q):
                 name = str(pyvalue(r["name"]))
-                arity = int(pyvalue(r.get("arity")) or 1) if r.get("arity") is not None else 1
+                arity = int(pyvalue(r["arity"])) if r.get("arity") is not None else 1
                 rec = r.get("k") is not None and local(r["k"]) == "RecoveryAction"
                 prev = acc.get(name)
                 acc[name] = ActionInfo(name, arity, rec or (prev.recovery if prev else False))
@@ -492,3 +497,31 @@ def innermost_parent(scene: SceneState, object_id: str, knowledge: Knowledge) ->
 
 def sequence_str(items: Sequence[Any]) -> str:
     return ", ".join(str(i) for i in items)
+
+
+def scene_from_metadata(metadata: dict[str, Any]) -> SceneState:
+    """A SceneState straight from ai2thor metadata (the world's truth, for sim-side goal checks)."""
+    objs: dict[str, ObjState] = {}
+    keys = {"isOpen": "isOpen", "isToggled": "isToggled", "isDirty": "isDirty", "isSliced": "isSliced", "isCooked": "isCooked",
+            "isFilledWithLiquid": "isFilledWithLiquid", "isBroken": "isBroken", "isPickedUp": "isPickedUp",
+            "temperature": "temperature", "visible": "isVisible", "distance": "distance"}
+    for o in metadata.get("objects", []):
+        st = ObjState(o["objectId"], o["objectType"])
+        st.props = {k2: o[k] for k, k2 in keys.items() if k in o}
+        st.parents = list(o.get("parentReceptacles") or [])
+        st.contains = list(o.get("receptacleObjectIds") or [])
+        st.controls = list(o.get("controlledObjects") or [])
+        p = o.get("position")
+        if isinstance(p, dict):
+            st.pos = (float(p["x"]), float(p["y"]), float(p["z"]))
+        objs[st.object_id] = st
+    for st in objs.values():
+        if st.object_id.count("|") >= 4:
+            src = st.object_id.rsplit("|", 1)[0]
+            st.slice_of = src if src in objs else None
+    inv = metadata.get("inventoryObjects") or []
+    agent = metadata.get("agent") or {}
+    pos = agent.get("position")
+    return SceneState(objs, AgentState(inv[0]["objectId"] if inv else None, bool(agent.get("isStanding", True)),
+                                       float(agent.get("cameraHorizon", 0.0) or 0.0),
+                                       (pos["x"], pos["y"], pos["z"]) if isinstance(pos, dict) else None))

@@ -122,6 +122,7 @@ class RuleView:
     tools: list[str] = field(default_factory=list)  # classes held while acting
     priority: float = 0.0
     text: str = ""
+    container_placed_in: list[str] = field(default_factory=list)  # where the container must stand
 
 
 @dataclass

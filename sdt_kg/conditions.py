@@ -221,8 +221,11 @@ def display(term: Node | None) -> str:
 def explain(store: Store, part: Part, bindings: Mapping[str, Node], context: Mapping[str, str]) -> str:
     """Fill a part's explanation template from the context and its detail query."""
     values: dict[str, str] = dict(context)
-    if part.detail_query:
-        names, rows = store.select(part.detail_query, bindings)
+    if part.detail:
+        # SELECT substitution needs projected variables, so detail queries get the values inline
+        vals = " ".join(bindings[v].n3() if v in bindings else "UNDEF" for v in _VARS)
+        q = _in_scope(part.detail).replace(_VALUES, f"VALUES (?agent ?object ?target) {{ ({vals}) }} ", 1)
+        names, rows = store.select(q)
         for i, n in enumerate(names):
             vals = [display(r[i]) for r in rows if r[i] is not None]
             if vals:

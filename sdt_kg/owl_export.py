@@ -22,10 +22,10 @@ from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.compare import isomorphic
 from rdflib.namespace import OWL, RDF, XSD
 
-from sdt_kg.turtle import DEFAULT_PREFIXES, write_atomic
+from sdt_kg.turtle import DEFAULT_PREFIXES, serialize_sorted, write_atomic
 
 __all__ = ["ONTOLOGY_DIR", "TOP_IRI", "tbox_files", "load_tbox", "export_graph", "to_rdfxml",
-           "write_owl", "owl_is_up_to_date"]
+           "write_owl", "owl_is_up_to_date", "same_graph"]
 
 ONTOLOGY_DIR = Path(__file__).resolve().parents[1] / "ontology"
 TOP_IRI = URIRef("https://w3id.org/sdt-planner/ontology")
@@ -200,7 +200,21 @@ def owl_is_up_to_date(directory: Path | str = ONTOLOGY_DIR) -> bool:
     if not path.exists():
         return False
     on_disk = Graph().parse(path, format="xml")
-    return isomorphic(on_disk, export_graph(load_tbox(directory)))
+    return same_graph(on_disk, export_graph(load_tbox(directory)))
+
+
+def same_graph(a: Graph, b: Graph) -> bool:
+    """Graph equality up to blank-node names, fast for the TBox's tree-shaped blank nodes.
+
+    The sorted Turtle text is a canonical form when every blank node is inlined (used once),
+    which holds for OWL restrictions and lists; otherwise fall back to rdflib's isomorphism test.
+    """
+    if len(a) != len(b):
+        return False
+    ta, tb = serialize_sorted(a), serialize_sorted(b)
+    if "_:" not in ta and "_:" not in tb:
+        return ta == tb
+    return isomorphic(a, b)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -271,7 +271,11 @@ def _hermit(tbox: Graph) -> tuple[dict[URIRef, set[URIRef]], list[URIRef]]:
 
     with tempfile.TemporaryDirectory(prefix="sdt-hermit-") as tmp:
         path = Path(tmp) / "tbox.nt"
-        tbox.serialize(destination=str(path), format="nt", encoding="utf-8")
+        merged = Graph()
+        for t in tbox:
+            if t[1] != OWL.imports:  # every module is already merged in; owlready2 would fetch imports online
+                merged.add(t)
+        merged.serialize(destination=str(path), format="nt", encoding="utf-8")
         world = owlready2.World()
         onto = world.get_ontology(path.as_uri()).load()
         try:

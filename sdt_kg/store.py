@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import abc
 import functools
+import warnings
 from typing import Callable, Iterable, Iterator, Mapping, Sequence
 
 from rdflib import BNode, Dataset, Graph, Literal, URIRef
@@ -35,6 +36,9 @@ from .namespaces import PREFIXES
 Triple = tuple[Node, Node, Node]
 Bindings = Mapping[str, Node]
 Rows = list[tuple[Node | None, ...]]
+
+# rdflib 7 warns from inside its own SPARQL engine on every union-graph query; not actionable here
+warnings.filterwarnings("ignore", message="Dataset.default_context is deprecated", category=DeprecationWarning)
 
 _PREFIX_HEADER = "".join(f"PREFIX {p}: <{iri}>\n" for p, iri in PREFIXES.items())
 
@@ -158,7 +162,9 @@ class RdflibStore(Store):
     def _run(self, query: str, bindings: Bindings | None):  # type: ignore[no-untyped-def]
         prepared = self._prepare(query)
         try:
-            return self.ds.query(prepared, initBindings=dict(bindings) if bindings else None)
+            with warnings.catch_warnings():  # rdflib's engine warns about its own deprecated API
+                warnings.simplefilter("ignore", DeprecationWarning)
+                return self.ds.query(prepared, initBindings=dict(bindings) if bindings else None)
         except SDTQueryError:
             raise
         except Exception as exc:
@@ -204,6 +210,7 @@ class OxigraphStore(Store):
         self._ox = ox
         self.store = ox.Store(path) if path else ox.Store()
         self._var_cache: dict[str, object] = {}
+        self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)
         self._xsd_string = str(XSD.string)
         self._lang_string = str(RDF.langString)
 
@@ -282,7 +289,15 @@ class OxigraphStore(Store):
             var = self._var_cache.get(k)
             if var is None:  # Variable objects are reused: bindings are on the hot path
                 var = self._var_cache[k] = self._ox.Variable(k)
-            subs[var] = self._to_ox(v)
+            if isinstance(v, URIRef):
+                node = self._iri_cache.get(v)
+                if node is None:
+                    if len(self._iri_cache) > 100_000:
+                        self._iri_cache.clear()
+                    node = self._iri_cache[v] = self._ox.NamedNode(str(v))
+                subs[var] = node
+            else:
+                subs[var] = self._to_ox(v)
         return subs
 
     def _run(self, query: str, bindings: Bindings | None):  # type: ignore[no-untyped-def]
@@ -293,6 +308,9 @@ class OxigraphStore(Store):
         except SyntaxError as exc:
             raise SDTQueryError(query, str(exc)) from exc
         except (RuntimeError, OSError, ValueError, TypeError) as exc:
+            if bindings and "does not contains variable" in str(exc):
+                # SELECT substitutions must be projected; join the values inline instead
+                return self._run(inline_bindings(query, bindings), None)
             raise SDTQueryError(query, str(exc)) from exc
 
     def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
@@ -373,3 +391,11 @@ def bindings_as_values(bindings: Bindings | None, node_to_sparql: Callable[[Node
     n3 = node_to_sparql or (lambda n: n.n3())
     names: Sequence[str] = list(bindings)
     return "VALUES (" + " ".join("?" + n for n in names) + ") { (" + " ".join(n3(bindings[n]) for n in names) + ") }"
+
+
+def inline_bindings(query: str, bindings: Bindings) -> str:
+    """``query`` with a VALUES clause for ``bindings`` as the first element of its WHERE group."""
+    i = query.find("{")
+    if i < 0:
+        raise SDTQueryError(query, "query has no group pattern to bind variables in")
+    return query[: i + 1] + " " + bindings_as_values(bindings) + " " + query[i + 1 :]

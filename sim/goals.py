@@ -38,6 +38,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Protocol
 
+from sim.alfred.ids import thor_type
 from sim.alfred.tasks import AlfredTask
 
 Metadata = Mapping[str, Any]
@@ -78,12 +79,16 @@ def get_obj_of_type_closest_to_obj(object_type: str, ref_object_id: str, metadat
 
 
 def alfred_targets(pddl_params: Mapping[str, Any]) -> dict[str, str]:
-    """``BaseTask.get_targets``: object (+``Sliced``), parent, toggle, mrecep."""
+    """``BaseTask.get_targets``: object (+``Sliced``), parent, toggle, mrecep.
+
+    The one deviation from ALFRED: its 2.1.0 type names that 5.0.0 renamed (``Glassbottle`` →
+    ``Bottle``) are translated, since 5.0.0 objectIds carry the new name.
+    """
     t = {
-        "object": pddl_params.get("object_target") or "",
-        "parent": pddl_params.get("parent_target") or "",
-        "toggle": pddl_params.get("toggle_target") or "",
-        "mrecep": pddl_params.get("mrecep_target") or "",
+        "object": thor_type(pddl_params.get("object_target") or ""),
+        "parent": thor_type(pddl_params.get("parent_target") or ""),
+        "toggle": thor_type(pddl_params.get("toggle_target") or ""),
+        "mrecep": thor_type(pddl_params.get("mrecep_target") or ""),
     }
     if pddl_params.get("object_sliced"):
         t["object"] += "Sliced"

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import glob
 import logging
 import math
 import os
+import sys
 from typing import Any, Iterator, Mapping
 
 log = logging.getLogger(__name__)
@@ -43,13 +43,18 @@ def _action_name_and_args(action: str | Mapping[str, Any], kwargs: Mapping[str, 
 
 
 def _pose_rank(pose: Mapping[str, Any], target: Mapping[str, float] | None, agent: Mapping[str, float]) -> tuple[float, ...]:
-    """Sort key for interactable poses: nearest the object, standing, level gaze, nearest the agent."""
+    """Sort key for interactable poses: nearest the object, standing, facing it, level gaze, nearest the agent."""
     def xz_dist(p: Mapping[str, Any], q: Mapping[str, float]) -> float:
         return math.hypot(float(p["x"]) - float(q["x"]), float(p["z"]) - float(q["z"]))
 
+    facing = 0.0
+    if target is not None:  # yaw error to the bearing of the object (ai2thor yaw: 0 = +z, 90 = +x)
+        bearing = math.degrees(math.atan2(float(target["x"]) - float(pose["x"]), float(target["z"]) - float(pose["z"])))
+        facing = abs((_rotation_dict(pose.get("rotation", 0.0))["y"] - bearing + 180.0) % 360.0 - 180.0)
     return (
         round(xz_dist(pose, target), 6) if target is not None else 0.0,
         0.0 if pose.get("standing", True) else 1.0,  # standing is the default pose, crouching the fallback
+        round(facing, 6),
         abs(float(pose.get("horizon", 0.0))),
         round(xz_dist(pose, agent), 6),
     )
@@ -71,8 +76,13 @@ def _relabel(event: Any, **fields: Any) -> Any:
     return new
 
 
-def _x_display_available() -> bool:
-    return bool(os.environ.get("DISPLAY")) or bool(glob.glob("/tmp/.X11-unix/X[0-9]*"))
+def _x_display_missing(width: int, height: int) -> bool:
+    """True when ai2thor's Linux64 launch would find no DISPLAY (and so pass None to Popen)."""
+    if sys.platform != "linux" or os.environ.get("DISPLAY"):
+        return False
+    from ai2thor.platform import Linux64
+
+    return Linux64._select_x_display(width, height) is None  # the same search ai2thor's launch_env runs
 
 
 @contextlib.contextmanager
@@ -123,7 +133,7 @@ class ThorBackend:
         if controller is None:
             from ai2thor.controller import Controller  # imported lazily: the emulator path never needs it
 
-            if local_executable_path and x_display is None and not _x_display_available():
+            if local_executable_path and x_display is None and _x_display_missing(width, height):
                 # ExternalBuild always takes the Linux64 platform, whose launch needs some DISPLAY string;
                 # a CloudRendering build (or the stand-in) ignores it.
                 log.info("no X display found; passing DISPLAY=%s so ai2thor can launch %s", DISPLAY_PLACEHOLDER, local_executable_path)

@@ -661,6 +661,8 @@ def description(t: str, disp: set[str], docs_text: str) -> str:
                   "CanFillWithLiquid", "Cookable"]:
             if d in disp:
                 parts.append(lines[d])
+        if not disp & set(lines):
+            parts.append("A static scene object: it cannot be picked up, moved, opened, switched or used as a receptacle.")
     if t in SLICES_INTO:
         parts.append(f"Slicing it (SliceObject) produces {SLICES_INTO[t]}.")
     if "Heatable" in disp or "Coolable" in disp or "Cleanable" in disp:

@@ -85,6 +85,12 @@ class _Facts:
             container = next((c for c in r.placed_in if self.present(c) and self.accepts(c, cls)), None)
             if r.placed_in and container is None:
                 continue
+            if r.container_placed_in:  # the container must already stand where the rule acts (a Pot on a burner)
+                standing = [o for o in self.ctx.objects if o.object_type in r.placed_in and self.accepts(o.object_type, cls)
+                            and any(self.type_of(loc) in r.container_placed_in for loc in o.location[:1])]
+                if not standing:
+                    continue
+                container = standing[0].object_id
             activator = next((a for a in r.activated_by if self.present(a)), None)
             if r.activated_by and activator is None:
                 continue

@@ -41,6 +41,7 @@ from typing import Any, Iterable, Mapping
 
 from sim.alfred.ids import alfred_type, make_object_id, parse_object_id, thor_type
 from sim.alfred.tasks import AlfredTask, SceneInit
+from sim.emulator.typefacts import TypeFacts, load_type_facts
 from sim.scenes import load_scene_metadata
 
 ABOVE_SURFACE_M = 0.30  # receptacle trigger volumes sit on top of the surface box
@@ -104,6 +105,16 @@ def _height_gap(box: Mapping[str, Any], point: Mapping[str, float]) -> float:
     return max(0.0, point["y"] - (box["center"]["y"] + box["size"]["y"] / 2))
 
 
+def _may_hold(facts: TypeFacts, recep_type: str, obj_type: str) -> bool:
+    """The world's placement tables (§1.3): object-specific receptacles (a CoffeeMachine holds a
+    Mug, a StoveBurner a Pot) and per-type restrictions."""
+    only = facts.object_specific.get(recep_type)
+    if only is not None and obj_type not in only:
+        return False
+    allowed = facts.placement_restrictions(obj_type)
+    return allowed is None or recep_type in allowed
+
+
 def _top(box: Mapping[str, Any]) -> float:
     return box["center"]["y"] + box["size"]["y"] / 2
 
@@ -121,7 +132,8 @@ def _support(
     object's base (the highest wins: the counter top over the drawer under it); *enclosing* boxes
     hold the base inside (the smallest wins: the drawer inside the dresser). A resting box is
     chosen when nothing encloses the object or when it lies inside the enclosing box (a shelf in
-    a shelving unit); otherwise the enclosing one.
+    a shelving unit); otherwise the enclosing one. Openable boxes (drawers) are surfaces only when
+    nothing else is.
     """
     base = _bottom(obj_box)
     around = []
@@ -135,9 +147,14 @@ def _support(
     nearest = min(a[0] for a in around)
     around = [(r, box) for xz, r, box in around if xz <= nearest]  # second pass: the nearest boxes only
     resting = [(r, box) for r, box in around if base - RESTING_GAP_M <= _top(box) <= base + RESTING_ABOVE_M]
+    # a closed drawer's top is not a surface (it lies under a desk or counter top): openables only
+    # serve as surfaces when nothing else is around (objects on a toilet tank)
+    surfaces = [rb for rb in resting if not rb[0].get("openable")]
     enclosing = [(r, box) for r, box in around if _bottom(box) - BOX_TOLERANCE_M <= base < _top(box) - RESTING_ABOVE_M]
-    rest = max(resting, key=lambda rb: (_top(rb[1]), -_volume(rb[1])), default=None)
     encl = min(enclosing, key=lambda rb: _volume(rb[1]), default=None)
+    if surfaces or encl is not None:
+        resting = surfaces
+    rest = max(resting, key=lambda rb: (_top(rb[1]), -_volume(rb[1])), default=None)
     if rest is not None and (encl is None or _top(rest[1]) > _bottom(encl[1]) + 0.02):
         return rest[0]
     if encl is not None:
@@ -332,6 +349,7 @@ def build_initial_state(task: AlfredTask | SceneInit, task_key: str | None = Non
     all_objs = keep + [o for o, _ in new_objs]
 
     # 3. containment: smallest receptacle whose box holds the object's box centre, plus the Floor
+    facts = load_type_facts()
     floor = next((o for o in keep if o["objectType"] == "Floor"), None)
     receptacles = [o for o in all_objs if o.get("receptacle") and o["objectType"] != "Floor" and o.get("axisAlignedBoundingBox")]
     by_id = {o["objectId"]: o for o in all_objs}
@@ -343,6 +361,7 @@ def build_initial_state(task: AlfredTask | SceneInit, task_key: str | None = Non
             for r in receptacles
             if r["objectId"] != o["objectId"]
             and (not r.get("pickupable") or _volume(r["axisAlignedBoundingBox"]) > own)  # a mug holds a pen, not a plate
+            and _may_hold(facts, r["objectType"], o["objectType"])
         ]
         obj_box = o["axisAlignedBoundingBox"]
         best = _support(pool, obj_box, points, BOX_TOLERANCE_M) or _support(pool, obj_box, points, NEARBY_SLACK_M)

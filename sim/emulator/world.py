@@ -110,6 +110,9 @@ class World:
         cands = [p for p in (o.get("parentReceptacles") or []) if p in self.objects]
         if not cands or o.get("isPickedUp"):
             return None
+        if not o["pickupable"]:
+            # Fixed furniture overlapping a cabinet's trigger box is not inside it (a fridge next to a drawer).
+            cands = [p for p in cands if self.objects[p]["objectType"] not in self.facts.must_be_open] or cands
         if len(cands) == 1:
             return cands[0]
         non_floor = [p for p in cands if self.objects[p]["objectType"] != "Floor"] or cands
@@ -277,7 +280,12 @@ class World:
         """
         s, r = self.size(oid), self.size(recep)
         rt = self.objects[recep]["objectType"]
-        check_height = rt in self.facts.in_receptacles  # all 8 corners inside (§1.3 InReceptacles)
+        if rt not in self.facts.in_receptacles:
+            # Surfaces and open containers: Unity needs only a free spawn point on the surface and
+            # objects may overhang, so only the free area is checked (the smallest face, as packed).
+            d = sorted((s["x"], s["y"], s["z"]))
+            return d[0] * d[1]
+        check_height = True  # InReceptacles: all 8 corners inside the box (§1.3)
         lin = math.sqrt(scale)
         rx, ry, rz = r["x"] * lin + 0.02, r["y"] + 0.02, r["z"] * lin + 0.02  # 2 cm slack for rounding
         dims = (s["x"], s["y"], s["z"])
@@ -298,8 +306,8 @@ class World:
         area = r["x"] * r["z"] * self.capacity_scale.get(recep, 1.0)
         used = 0.0
         for c in self.children.get(recep, ()):
-            if c == self.held:
-                continue
+            if c == self.held or not self.objects[c]["pickupable"]:
+                continue  # fixed fittings (faucets, appliances) sit mostly outside the usable area
             cs = self.size(c)
             used += min(cs["x"] * cs["z"], cs["x"] * cs["y"], cs["y"] * cs["z"])  # as packed: smallest face
         return area - used

@@ -1,12 +1,14 @@
 """A program that stands in for the AI2-THOR Unity build, answering with the embedded emulator.
 
 ai2thor's own ``Controller`` launches it as ``local_executable_path``; it then speaks the
-real FIFO (or WSGI) protocol, so ``Controller.step`` runs end to end without Unity:
+real FIFO (or WSGI) protocol, so ``Controller.step`` runs end to end without Unity::
 
->>> from ai2thor.controller import Controller                        # doctest: +SKIP
->>> from sim.thor_standin import write_launcher
->>> c = Controller(local_executable_path=str(write_launcher()), x_display=":0")
->>> c.step(action="OpenObject", objectId="Fridge|-02.10|+00.00|+01.07", forceAction=True)
+    from ai2thor.controller import Controller
+    from sim.thor_standin import write_launcher
+
+    c = Controller(local_executable_path=str(write_launcher()), scene="FloorPlan1", x_display=":0")
+    c.step(action="OpenObject", objectId="Fridge|-02.10|+00.00|+01.07", forceAction=True)
+    c.stop()
 
 ``LAUNCHER`` is the committed shell launcher (uses ``$AI2THOR_STANDIN_PYTHON`` or ``python3``);
 ``write_launcher()`` writes one pinned to the running interpreter, which is what tests use.

@@ -106,7 +106,7 @@ class StandinServer:
                 kwargs = {k: v for k, v in action.items() if k not in EXTRANEOUS_KEYS}
                 md = _metadata_of(self.world.step(name, **kwargs))
         except ValueError as exc:  # the dispatcher's refusals: Controller.step re-raises them
-            md = self._failure(name, str(exc), classify_dispatch_error(exc))
+            md = self._world_failure(str(exc)) or self._failure(name, str(exc), classify_dispatch_error(exc))
         except Exception as exc:  # an action that throws: Unity reports it, it does not crash
             message = f"{type(exc).__name__}: {exc}. trace: {traceback.format_exc()}"
             md = self._failure(name, message, "UnhandledException")
@@ -141,6 +141,18 @@ class StandinServer:
             actionReturn=action_return,
         )
         return md
+
+    def _world_failure(self, message: str) -> dict[str, Any] | None:
+        """The world's own failure metadata for the refusal just raised, if it recorded one."""
+        event = getattr(self.world, "last_event", None)
+        try:
+            md = _metadata_of(event) if event is not None else None
+        except RuntimeError:  # a world that has no event yet
+            return None
+        if md and md.get("lastActionSuccess") is False and md.get("errorMessage") == message \
+                and md.get("errorCode") in DISPATCH_ERROR_CODES:
+            return md
+        return None
 
     def _failure(self, action: Any, message: str, code: str | None = None) -> dict[str, Any]:
         return self._result(str(action), success=False, message=message, code=code)

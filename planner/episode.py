@@ -1,0 +1,272 @@
+"""One task, start to end: goal → relevant objects → propose → ground → gate → execute+sync → resolve → replan.
+
+:class:`EpisodeRunner` chains the stages (each a separate module, testable alone) and
+records everything in an :class:`Episode`, which serializes to JSON.
+"""
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from typing import Any, Iterator
+
+from planner.context import build_context
+from planner.executor import Executor
+from planner.gate import Gate
+from planner.goal import parse_goal
+from planner.grounding import Grounder, GroundingError
+from planner.knowledge import Knowledge, SceneState
+from planner.proposers.base import Proposer, ProposerError
+from planner.replanner import GoalStatus, check_goal
+from planner.resolver import FailureRecord, FailureResolver
+from planner.types import ActionPair, Goal, PlanningContext, Triplet, Usage
+
+SETUPS = ("planner", "resolver", "replanner")  # the paper's ablation: triplets only; + resolver; + replanner
+
+
+@dataclass
+class StepRecord:
+    """One step of the trace: what was proposed, grounded, validated and executed."""
+
+    index: int
+    phase: str  # plan | repair | resolver | replan | navigate
+    proposed: list[Any] | None
+    grounded: list[Any] | None = None
+    validated: bool | None = None
+    explanation: str = ""
+    executed: bool = False
+    success: bool | None = None
+    error: str = ""
+
+
+@dataclass
+class ReplanRecord:
+    iteration: int
+    unmet: list[str]
+    triplets: list[list[Any]]
+
+
+@dataclass
+class Episode:
+    """The record of one task (JSON-serializable with :meth:`to_dict` / :meth:`to_json`)."""
+
+    task: str
+    instruction: str
+    scene: str
+    proposer: str
+    setup: str
+    goal: dict[str, Any] | None = None
+    parsed_goal: dict[str, Any] | None = None
+    oracle_goal: dict[str, Any] | None = None
+    proposed: list[list[Any]] = field(default_factory=list)
+    steps: list[StepRecord] = field(default_factory=list)
+    failures: list[FailureRecord] = field(default_factory=list)
+    replans: list[ReplanRecord] = field(default_factory=list)
+    repairs: int = 0
+    rejections: int = 0
+    gate_checks: int = 0
+    sim_steps: int = 0
+    planner_goal: dict[str, Any] | None = None  # the planner's own (SDT) verdict on its goal
+    checks: dict[str, Any] = field(default_factory=dict)  # sim-side goal checks: alfred, state
+    success: bool = False
+    goal_condition_rate: float = 0.0
+    usage: Usage = field(default_factory=Usage)
+    timings: dict[str, float] = field(default_factory=dict)
+    wall_time: float = 0.0
+    faults: list[dict[str, Any]] = field(default_factory=list)
+    error: str = ""
+    paper: dict[str, Any] = field(default_factory=dict)
+
+    # the paper's Table 1 columns
+    @property
+    def no_failures(self) -> int:
+        return len(self.failures)
+
+    @property
+    def iterations_per_failure(self) -> list[int]:
+        return [f.iterations for f in self.failures]
+
+    @property
+    def replanner_iterations(self) -> int:
+        return len(self.replans)
+
+    def executed_rejected(self) -> list[StepRecord]:
+        """Steps C_a refused that were executed anyway (always empty: the gate's invariant)."""
+        return [s for s in self.steps if s.validated is False and s.executed]
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["failures"] = [f.to_dict() for f in self.failures]
+        d["no_failures"] = self.no_failures
+        d["iterations_per_failure"] = self.iterations_per_failure
+        d["replanner_iterations"] = self.replanner_iterations
+        return d
+
+    def to_json(self, **kw: Any) -> str:
+        return json.dumps(self.to_dict(), default=str, **kw)
+
+
+class EpisodeRunner:
+    """Runs the loop on an SDT already loaded with the scene and a backend in the same state."""
+
+    def __init__(self, sdt: Any, backend: Any, proposer: Proposer, instruction: str, *, setup: str = "replanner",
+                 oracle_goal: Goal | None = None, max_resolver_iterations: int = 4, max_replans: int = 3,
+                 max_repairs: int = 3, max_steps: int = 120, examples: list[dict[str, Any]] | None = None,
+                 episode: Episode | None = None) -> None:
+        if setup not in SETUPS:
+            raise ValueError(f"unknown setup {setup!r}: choose one of {', '.join(SETUPS)}")
+        self.sdt = sdt
+        self.knowledge = Knowledge.of(sdt)
+        self.proposer = proposer
+        self.instruction = instruction
+        self.setup = setup
+        self.oracle_goal = oracle_goal
+        self.max_replans = max_replans
+        self.max_repairs = max_repairs
+        self.max_steps = max_steps
+        self.examples = examples
+        self.gate = Gate(sdt)
+        self.executor = Executor(backend, sdt, self.knowledge)
+        self.grounder = Grounder(self.knowledge)
+        self.resolver = FailureResolver(sdt, proposer, self._act, self.scene, max_resolver_iterations, self.knowledge)
+        self.ep = episode or Episode("", instruction, "", proposer.name, setup)
+        self.ep.setup = setup
+        self.done: list[Triplet] = []
+        self._scene: SceneState | None = None
+        self._scene_at = -1
+        self.goal: Goal | None = None
+
+    # -- stage helpers ------------------------------------------------------------------
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.ep.timings[name] = self.ep.timings.get(name, 0.0) + time.perf_counter() - t0
+
+    def scene(self) -> SceneState:
+        """The SDT's scene, re-read only after the world changed."""
+        if self._scene is None or self._scene_at != self.executor.steps:
+            self._scene = SceneState.read(self.sdt)
+            self._scene_at = self.executor.steps
+        return self._scene
+
+    def context(self) -> PlanningContext:
+        with self.stage("context"):
+            return build_context(self.sdt, self.instruction, self.scene(), self.oracle_goal,
+                                 self.ep_parsed, examples=self.examples)
+
+    def _record(self, phase: str, proposed: Triplet | None, pair: ActionPair | None) -> StepRecord:
+        rec = StepRecord(len(self.ep.steps), phase, proposed.to_list() if proposed else None, pair.to_list() if pair else None)
+        self.ep.steps.append(rec)
+        return rec
+
+    def _act(self, pair: ActionPair, phase: str, navigate: bool = True, proposed: Triplet | None = None) -> tuple[bool, str]:
+        """Navigate if needed, gate, execute, sync: the only path to the simulator."""
+        nav = self.executor.navigation_target(pair)
+        if navigate and nav:
+            o = self.scene().objects.get(nav)
+            if o is not None and not o.visible:
+                self._step(ActionPair("GoToObject", nav), "navigate", None)
+        return self._step(pair, phase, proposed)
+
+    def _step(self, pair: ActionPair, phase: str, proposed: Triplet | None) -> tuple[bool, str]:
+        rec = self._record(phase, proposed, pair)
+        with self.stage("gate"):
+            v = self.gate.check(pair)
+        rec.validated, rec.explanation = v.valid, v.explanation
+        if not v.valid:
+            return False, f"rejected by C_a: {v.explanation}"
+        with self.stage("execute"):
+            out = self.executor.execute(pair)
+        rec.executed, rec.success, rec.error = True, out.success, out.error
+        if out.success:
+            self.grounder.commit(pair, self.scene())
+        return out.success, out.error
+
+    # -- the loop -------------------------------------------------------------------------
+    def run(self) -> Episode:
+        t0 = time.perf_counter()
+        ep = self.ep
+        try:
+            with self.stage("goal"):
+                parsed = parse_goal(self.instruction, self.knowledge, self.scene().types())
+            self.ep_parsed = parsed.goal
+            ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None
+            ep.oracle_goal = self.oracle_goal.to_dict() if self.oracle_goal else None
+            ctx = self.context()
+            with self.stage("propose"):
+                proposal = self.proposer.propose(ctx)
+            self.goal = proposal.goal
+            ep.goal = proposal.goal.to_dict()
+            ep.proposed = [t.to_list() for t in proposal.triplets]
+            self.run_triplets(proposal.triplets, "plan")
+            if self.setup == "replanner":
+                for it in range(1, self.max_replans + 1):
+                    status = self.goal_status()
+                    if status.satisfied or len(self.ep.steps) >= self.max_steps:
+                        break
+                    ctx = self.context()
+                    with self.stage("replan"):
+                        extra = self.proposer.replan(ctx, self.goal, status.unmet, list(self.done))
+                    ep.replans.append(ReplanRecord(it, status.unmet, [t.to_list() for t in extra]))
+                    if not extra:
+                        break
+                    self.run_triplets(extra, "replan")
+        except ProposerError as exc:
+            ep.error = f"proposer: {exc}"
+        finally:
+            if self.goal is not None:
+                ep.planner_goal = self.goal_status().to_dict()
+            ep.rejections, ep.gate_checks, ep.sim_steps = self.gate.rejections, self.gate.checks, self.executor.steps
+            ep.usage = self.proposer.usage
+            ep.wall_time = time.perf_counter() - t0
+        return ep
+
+    def goal_status(self) -> GoalStatus:
+        assert self.goal is not None
+        prefer = self.grounder.bindings.get(self.knowledge.slices_into(self.goal.object_type) or "") or self.grounder.bindings.get(self.goal.object_type)
+        return check_goal(self.goal, self.scene(), self.knowledge, prefer)
+
+    def run_triplets(self, triplets: list[Triplet], phase: str) -> None:
+        queue: deque[tuple[Triplet, int, str]] = deque((t, 0, phase) for t in triplets)
+        while queue and len(self.ep.steps) < self.max_steps:
+            t, depth, ph = queue.popleft()
+            with self.stage("ground"):
+                try:
+                    pair = self.grounder.ground(t, self.scene())
+                except GroundingError as exc:
+                    rec = self._record(ph, t, None)
+                    rec.error = f"grounding: {exc}"
+                    self._repair(queue, t, str(exc), depth)
+                    continue
+            ok, msg = self._act(pair, ph, True, t)
+            if ok:
+                self.done.append(Triplet(pair.action, pair.object_id, pair.target_id))
+                continue
+            if msg.startswith("rejected by C_a"):
+                self._repair(queue, Triplet(pair.action, pair.object_id, pair.target_id), msg, depth)
+                continue
+            if self.setup in ("resolver", "replanner"):
+                with self.stage("resolve"):
+                    fr = self.resolver.resolve(self.instruction, t, pair, msg)
+                self.ep.failures.append(fr)
+                if fr.resolved and fr.final:
+                    final = ActionPair(fr.final[0], fr.final[1] or None, fr.final[2] or None)
+                    for oid in (final.object_id, final.target_id):
+                        if oid:
+                            self.grounder.rebind(oid, self.scene())
+                    self.done.append(Triplet(final.action, final.object_id, final.target_id))
+
+    def _repair(self, queue: deque, rejected: Triplet, explanation: str, depth: int) -> None:
+        if depth >= self.max_repairs:
+            return
+        ctx = self.context()
+        with self.stage("repair"):
+            fix = self.proposer.repair(ctx, rejected, explanation, list(self.done))
+        self.ep.repairs += 1
+        for t in reversed(fix):
+            queue.appendleft((t, depth + 1, "repair"))

@@ -1,0 +1,215 @@
+"""The context-aware failure resolver (paper, Fig. "Context-Aware Failure Resolver").
+
+On an execution error:
+
+1. :func:`classify` the ai2thor error message (exact 5.x strings);
+2. build the ActionSearch Graph for the objects concerned (``sdt.action_search_graph``: every
+   step whose C_a holds now, on the object, its containers, same-type alternatives, …);
+3. turn each valid step into a candidate pair A' = (recovery step, retry), e.g.
+   ``[(Crouch), (PickupObject WineBottle)]`` or ``[(OpenObject Drawer|B), (PutObject Drawer|B)]``;
+4. drop pairs already tried at this failure point (adaptive memory);
+5. ask the ranker (the query generator's question, with the feedback of earlier attempts);
+6. run the best pair through the gate and the executor; stop when the retry succeeds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+from planner.knowledge import Knowledge, SceneState, innermost_parent
+from planner.proposers.base import Proposer
+from planner.types import ActionPair, FailureContext, Triplet
+
+# (kind, substring of the ai2thor 5.x errorMessage), first match wins (fact sheet §3)
+ERROR_KINDS: tuple[tuple[str, str], ...] = (
+    ("not_visible", "not found within the specified visibility"),
+    ("not_visible", "visible but not interactable"),
+    ("not_visible", "visible but occluded"),
+    ("not_visible", "beyond your visibilityDistance"),
+    ("no_valid_position", "No valid positions to place object found"),
+    ("full", "is full right now"),
+    ("hand_full", "Agent hand has something in it already"),
+    ("not_holding", "Can't place an object if Agent isn't holding anything"),
+    ("closed", "Target openable Receptacle is CLOSED"),
+    ("not_receptacle", "is NOT a receptacle"),
+    ("not_receptacle", "No valid Receptacle found"),
+    ("wrong_type", "is not a valid Object Type to be placed in"),
+    ("wrong_type", "cannot be placed in"),
+    ("blocked", "collision is blocking held object"),
+    ("controlled", "controlled by another sim object"),
+    ("not_toggleable", "object is not toggleable"),
+    ("must_be_closed", "Target must be closed to Toggle On"),
+    ("must_be_off", "Target must be OFF to open"),
+    ("already", "if it's already on"),
+    ("already", "if it's already off"),
+    ("not_openable", "is not an Openable object"),
+    ("not_sliceable", "Does not have the CanBeSliced property"),
+    ("in_hand", "cannot be sliced if it is in the agent's hand"),
+    ("collision", "would cause it to collide"),
+    ("not_pickupable", "must have the property CanPickup"),
+    ("no_tool", "should be holding a knife"),
+    ("unknown_object", "is not the objectId on any object"),
+    ("not_found", "Object not found"),
+    ("not_found", "object not found"),
+    ("broken", "is broken and cannot be Toggled On"),
+)
+
+
+def classify(message: str) -> str:
+    """The kind of an ai2thor error message.
+
+    >>> classify("Target object not found within the specified visibility.")
+    'not_visible'
+    >>> classify("No valid positions to place object found")
+    'no_valid_position'
+    >>> classify("something new")
+    'other'
+    """
+    for kind, needle in ERROR_KINDS:
+        if needle.lower() in message.lower():
+            return kind
+    return "other"
+
+
+@dataclass
+class Attempt:
+    pair: list[list[Any]]
+    outcome: str  # "resolved" | "step failed: …" | "rejected: …" | "retry failed: …"
+
+
+@dataclass
+class FailureRecord:
+    """One execution failure and how the resolver handled it."""
+
+    triplet: list[Any]
+    grounded: list[Any]
+    error: str
+    kind: str
+    iterations: int = 0
+    resolved: bool = False
+    attempts: list[Attempt] = field(default_factory=list)
+    candidates: int = 0
+    final: list[Any] | None = None  # the retry that succeeded (its target may differ)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"triplet": self.triplet, "grounded": self.grounded, "error": self.error, "kind": self.kind,
+                "iterations": self.iterations, "resolved": self.resolved, "candidates": self.candidates,
+                "pairs_tried": [a.pair for a in self.attempts], "attempts": [a.__dict__ for a in self.attempts],
+                "final": self.final}
+
+
+# act(pair, phase, navigate) -> (ok, message): runs the gate and the executor for one step
+Act = Callable[[ActionPair, str, bool], tuple[bool, str]]
+
+_POSTURE = ("Crouch", "Stand", "LookDown", "LookUp")  # steps a navigation afterwards would undo
+
+
+def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: Knowledge) -> list[list[ActionPair]]:
+    """A' from the ActionSearch Graph: (valid step now, retry) pairs for the objects concerned."""
+    objects = [o for o in (failed.object_id, failed.target_id, scene.agent.holds) if o]
+    graph = sdt.action_search_graph(list(dict.fromkeys(objects)))
+    ftype = scene.objects[failed.target_id].object_type if failed.target_id in scene.objects else None
+    out: list[list[ActionPair]] = []
+    seen: set[tuple] = set()
+    for node, d in graph.nodes(data=True):
+        if d.get("kind") != "step":
+            continue
+        step = ActionPair(d["action"], d.get("object"), d.get("target"))
+        if step == failed:
+            continue
+        retry = failed
+        alt = step.object_id if step.action != "PutObject" else step.target_id
+        if failed.target_id and alt and alt != failed.target_id and alt in scene.objects and scene.objects[alt].object_type == ftype:
+            retry = ActionPair(failed.action, failed.object_id, alt)  # another receptacle of the same type
+        if step.action == "PutObject" and retry.action == "PutObject" and step.object_id == retry.object_id:
+            if step.target_id == retry.target_id:
+                continue  # the retry itself
+        pair = [step, retry]
+        key = tuple((p.action, p.object_id, p.target_id) for p in pair)
+        if key not in seen:
+            seen.add(key)
+            out.append(pair)
+    return sorted(out, key=lambda p: [(s.action, s.object_id or "", s.target_id or "") for s in p])
+
+
+def relations(scene: SceneState, ids: Sequence[str], knowledge: Knowledge) -> list[tuple[str, str, Any]]:
+    """SDT relations about the objects of the candidates, for the ranker (and the LLM's facts)."""
+    rel: list[tuple[str, str, Any]] = []
+    if scene.agent.holds:
+        rel.append(("agent", "holds", scene.agent.holds))
+    rel.append(("agent", "isStanding", scene.agent.standing))
+    rel.append(("agent", "height", scene.agent.pos[1] if scene.agent.pos else 0.9))
+    for oid in dict.fromkeys(ids):
+        o = scene.objects.get(oid)
+        if o is None:
+            continue
+        rel.append((oid, "type", o.object_type))
+        for k in ("isOpen", "isToggled", "isVisible", "isPickedUp"):
+            if k in o.props:
+                rel.append((oid, k, o.props[k]))
+        if o.pos is not None:
+            rel.append((oid, "height", o.pos[1]))
+        if o.distance != float("inf"):
+            rel.append((oid, "distance", round(o.distance, 2)))
+        rel.append((oid, "contents", len(o.contains)))
+        inner = innermost_parent(scene, oid, knowledge)
+        if inner:
+            rel.append((oid, "inReceptacle", inner))
+        for c in o.controls:
+            rel.append((oid, "controls", c))
+    return rel
+
+
+class FailureResolver:
+    """Bounded search over A' with adaptive memory and a ranker's choice."""
+
+    def __init__(self, sdt: Any, ranker: Proposer, act: Act, read_scene: Callable[[], SceneState],
+                 max_iterations: int = 4, knowledge: Knowledge | None = None) -> None:
+        self.sdt = sdt
+        self.ranker = ranker
+        self.act = act
+        self.read_scene = read_scene
+        self.max_iterations = max_iterations
+        self.knowledge = knowledge or Knowledge.of(sdt)
+        self.memory: dict[tuple, set[tuple]] = {}  # failure point → pairs tried there
+
+    def resolve(self, instruction: str, triplet: Triplet, failed: ActionPair, error: str) -> FailureRecord:
+        kind = classify(error)
+        rec = FailureRecord(triplet.to_list(), failed.to_list(), error, kind)
+        point = (failed.action, failed.object_id, failed.target_id, kind, len(self.memory))
+        tried = self.memory.setdefault(point, set())  # this failure point's memory (a later recurrence is a new point)
+        feedback: list[str] = []
+        while rec.iterations < self.max_iterations:
+            scene = self.read_scene()
+            cands = [c for c in candidate_pairs(self.sdt, failed, scene, self.knowledge)
+                     if tuple(p.to_list().__repr__() for p in c) not in tried]
+            rec.candidates = max(rec.candidates, len(cands))
+            if not cands:
+                break
+            ids = [i for c in cands for p in c for i in (p.object_id, p.target_id) if i]
+            rels = relations(scene, [failed.object_id or "", failed.target_id or ""] + ids, self.knowledge)
+            fc = FailureContext(instruction, triplet, failed, error, kind,
+                                tried=[[ActionPair(p[0], p[1] or None, p[2] or None) for p in a.pair] for a in rec.attempts],
+                                feedback=list(feedback), facts=[f"{s} {p} {v}" for s, p, v in rels], relations=rels)
+            order = self.ranker.rank(fc, cands)
+            pick = next((cands[i] for i in order if 0 <= i < len(cands)), cands[0])
+            tried.add(tuple(p.to_list().__repr__() for p in pick))
+            rec.iterations += 1
+            outcome = self._run_pair(pick)
+            rec.attempts.append(Attempt([p.to_list() for p in pick], outcome))
+            if outcome == "resolved":
+                rec.resolved = True
+                rec.final = pick[-1].to_list()
+                break
+            feedback.append(f"{[p.to_list() for p in pick]}: {outcome}")
+        return rec
+
+    def _run_pair(self, pair: list[ActionPair]) -> str:
+        prev: ActionPair | None = None
+        for i, step in enumerate(pair):
+            navigate = not (prev is not None and prev.action in _POSTURE)
+            ok, msg = self.act(step, "resolver", navigate)
+            if not ok:
+                return f"{'retry' if i == len(pair) - 1 else 'step'} failed: {msg}"
+            prev = step
+        return "resolved"

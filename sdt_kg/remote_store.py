@@ -1,0 +1,310 @@
+"""A :class:`~sdt_kg.store.Store` over the SPARQL 1.1 protocol: the SDT in an external server.
+
+Many planners can share one Oxigraph server (``oxigraph serve --location DIR``); each
+keeps its scenes and episodes in its own named graph, and C_a runs as SPARQL ASK
+through the protocol. Writes use the SPARQL 1.1 Graph Store protocol where the server
+offers it (bulk loads) and SPARQL Update otherwise.
+
+>>> st = open_remote("http://127.0.0.1:7878")          # doctest: +SKIP
+>>> from sdt_kg import SDT
+>>> sdt = SDT.load(backend=st)                           # doctest: +SKIP
+
+``open_store("sparql:http://127.0.0.1:7878")`` gives the same store once this module is
+imported (it registers the ``sparql`` backend). A URL with no path (``http://host:port``)
+is taken as an Oxigraph server (``/query``, ``/update``, ``/store``); any other URL is a
+plain SPARQL endpoint used for both queries and updates.
+
+Bindings follow the SEP-0007 substitution semantics of the embedded backends: a bound
+variable is replaced by its term in the query text (see :func:`substitute`), which keeps
+``FILTER NOT EXISTS`` and nested groups behaving exactly as in pyoxigraph.
+"""
+from __future__ import annotations
+
+import json
+import re
+from typing import Iterable, Iterator, Mapping
+from urllib.parse import urlsplit
+
+import httpx
+from rdflib import BNode, Graph, Literal, URIRef
+from rdflib.term import Node
+
+from .errors import SDTError, SDTQueryError
+from .namespaces import PREFIXES
+from .store import Bindings, Rows, Store, Triple, register_store
+
+__all__ = ["RemoteStore", "open_remote", "substitute", "query_form", "tokens"]
+
+_PREFIX_HEADER = "".join(f"PREFIX {p}: <{iri}>\n" for p, iri in PREFIXES.items())
+
+# One regex for the lexical pieces that matter: comments, strings, IRIs, variables, words, punctuation.
+_TOKEN = re.compile(
+    r"""(?P<comment>\#[^\n]*)
+      | (?P<string>\"\"\"(?:[^\\]|\\.)*?\"\"\"|'''(?:[^\\]|\\.)*?'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*')
+      | (?P<iri><[^<>"{}|^`\\\x00-\x20]*>)
+      | (?P<var>[?$][A-Za-z0-9_\u00b7\u00c0-\uffff]+)
+      | (?P<word>[A-Za-z_][A-Za-z0-9_\-]*(?::[A-Za-z0-9_\-.%]*)?|:[A-Za-z0-9_\-.%]*)
+      | (?P<space>\s+)
+      | (?P<other>.)""",
+    re.X | re.S,
+)
+_FORMS = ("SELECT", "ASK", "CONSTRUCT", "DESCRIBE")
+_UPDATE_WORDS = {"INSERT", "DELETE", "LOAD", "CLEAR", "CREATE", "DROP", "COPY", "MOVE", "ADD", "WITH"}
+
+
+def tokens(text: str) -> Iterator[tuple[str, str]]:
+    """(kind, text) lexical tokens of a SPARQL string; kinds: comment string iri var word space other."""
+    for m in _TOKEN.finditer(text):
+        yield m.lastgroup or "other", m.group()
+
+
+def query_form(text: str) -> str:
+    """``SELECT``/``ASK``/``CONSTRUCT``/``DESCRIBE`` for a query, ``UPDATE`` for an update, else ``""``.
+
+    >>> query_form("PREFIX x: <urn:x#> # a comment\\n ask { ?s ?p ?o }")
+    'ASK'
+    >>> query_form("INSERT DATA { <urn:a> <urn:b> 1 }")
+    'UPDATE'
+    """
+    for kind, tok in tokens(text):
+        if kind == "word":
+            up = tok.upper()
+            if up in _FORMS:
+                return up
+            if up in _UPDATE_WORDS:
+                return "UPDATE"
+            if up not in ("PREFIX", "BASE") and ":" not in tok:
+                return ""
+    return ""
+
+
+def _n3(term: Node) -> str:
+    """A term in SPARQL / N-Triples syntax, independent of any namespace manager."""
+    if isinstance(term, URIRef):
+        return "<" + str(term) + ">"
+    if isinstance(term, Literal):
+        lex = str(term).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\r", "\\r")
+        if term.language:
+            return f'"{lex}"@{term.language}'
+        if term.datatype is not None:
+            return f'"{lex}"^^<{term.datatype}>'
+        return f'"{lex}"'
+    if isinstance(term, BNode):
+        return "_:" + re.sub(r"[^A-Za-z0-9_]", "_", str(term))
+    raise SDTError(f"cannot write term {term!r} of type {type(term).__name__} to a SPARQL endpoint")
+
+
+def substitute(query: str, bindings: Bindings | None) -> str:
+    """Replace the bound variables of ``query`` by their terms (SEP-0007 substitution, textually).
+
+    A variable in a ``VALUES`` header is kept (its rows there are ``UNDEF``), and one in a
+    ``SELECT`` projection becomes ``(<term> AS ?var)`` so the result still names it.
+
+    >>> substitute("SELECT ?x ?o WHERE { VALUES (?o) { (UNDEF) } ?o <urn:p> ?x }", {"o": URIRef("urn:a")})
+    'SELECT ?x (<urn:a> AS ?o) WHERE { VALUES (?o) { (UNDEF) } <urn:a> <urn:p> ?x }'
+    """
+    if not bindings:
+        return query
+    terms = {k.lstrip("?$"): _n3(v) for k, v in bindings.items()}
+    out: list[str] = []
+    mode = ""  # "" | "select" (projection) | "values" (VALUES header)
+    depth = 0  # parentheses depth inside a projection: (expr AS ?v) keeps ?v
+    prev_word = ""
+    for kind, tok in tokens(query):
+        if kind == "word":
+            up = tok.upper()
+            if up == "SELECT":
+                mode, depth = "select", 0
+            elif up == "VALUES":
+                mode = "values"
+            elif mode == "select" and up in ("WHERE", "FROM") and depth == 0:
+                mode = ""
+            prev_word = up
+            out.append(tok)
+            continue
+        if kind == "other":
+            if tok == "{":
+                mode = ""  # a group (or a VALUES body) starts: substitution applies again
+            elif mode == "select" and tok == "(":
+                depth += 1
+            elif mode == "select" and tok == ")":
+                depth -= 1
+            if tok not in "()":
+                prev_word = ""
+            out.append(tok)
+            continue
+        if kind == "var" and tok[1:] in terms:
+            name = tok[1:]
+            if mode == "values" or prev_word == "AS":
+                out.append(tok)
+            elif mode == "select" and depth == 0:
+                out.append(f"({terms[name]} AS {tok})")
+            else:
+                out.append(terms[name])
+            prev_word = ""
+            continue
+        if kind not in ("space", "comment"):
+            prev_word = ""
+        out.append(tok)
+    return "".join(out)
+
+
+class RemoteStore(Store):
+    """A store on a SPARQL 1.1 server (Oxigraph by default): queries, updates and Graph Store requests.
+
+    ``query_url``/``update_url`` are the protocol endpoints; ``store_url`` is the Graph
+    Store endpoint (``None``: writes go through SPARQL Update). ``union_param`` sends
+    Oxigraph's ``union-default-graph`` flag, so the default graph is the union of all named
+    graphs as the SDT's templates expect (start a server without that option with it on).
+    """
+
+    name = "sparql"
+
+    def __init__(
+        self,
+        query_url: str,
+        update_url: str | None = None,
+        store_url: str | None = None,
+        *,
+        union_param: bool = True,
+        timeout: float = 30.0,
+        headers: Mapping[str, str] | None = None,
+    ) -> None:
+        self.query_url = query_url
+        self.update_url = update_url or query_url
+        self.store_url = store_url
+        self.union_param = union_param
+        self.client = httpx.Client(timeout=timeout, headers=dict(headers or {}), trust_env=False)
+
+    # -- transport -------------------------------------------------------------------
+    def _post(self, url: str, what: str, **kwargs: object) -> httpx.Response:
+        try:
+            resp = self.client.post(url, **kwargs)  # type: ignore[arg-type]
+        except httpx.HTTPError as exc:  # connection refused, timeout: name the server
+            raise SDTError(f"SPARQL server at {url} did not answer the {what}: {exc}") from exc
+        return resp
+
+    def _query(self, query: str, bindings: Bindings | None, accept: str) -> httpx.Response:
+        text = _PREFIX_HEADER + substitute(query, bindings)
+        params = {"union-default-graph": ""} if self.union_param else None
+        resp = self._post(self.query_url, "query", content=text.encode("utf-8"), params=params,
+                          headers={"Content-Type": "application/sparql-query", "Accept": accept})
+        if resp.status_code >= 400:
+            raise SDTQueryError(query, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
+        return resp
+
+    def update(self, update: str) -> None:
+        """Run a SPARQL Update on the server."""
+        resp = self._post(self.update_url, "update", content=(_PREFIX_HEADER + update).encode("utf-8"),
+                          headers={"Content-Type": "application/sparql-update"})
+        if resp.status_code >= 400:
+            raise SDTQueryError(update, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
+
+    # -- writing ---------------------------------------------------------------------
+    def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        lines = [f"{_n3(s)} {_n3(p)} {_n3(o)} .\n" for s, p, o in triples]
+        if not lines:
+            return
+        body = "".join(lines)
+        if self.store_url:  # one Graph Store POST: blank nodes of one add() stay one node each
+            resp = self._post(self.store_url, "graph upload", params={"graph": str(graph)},
+                              content=body.encode("utf-8"), headers={"Content-Type": "application/n-triples"})
+            if resp.status_code >= 400:
+                raise SDTError(f"SPARQL server refused triples for <{graph}>: {resp.status_code} {resp.text[:300]}")
+        else:
+            self.update(f"INSERT DATA {{ GRAPH <{graph}> {{\n{body}}} }}")
+
+    def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        ground, blank = [], []
+        for t in triples:
+            (blank if any(isinstance(x, BNode) for x in t) else ground).append(t)
+        if ground:
+            body = "".join(f"{_n3(s)} {_n3(p)} {_n3(o)} .\n" for s, p, o in ground)
+            self.update(f"DELETE DATA {{ GRAPH <{graph}> {{\n{body}}} }}")
+        for t in blank:  # DELETE DATA forbids blank nodes; match them as variables instead
+            pat = " ".join(f"?b{i}" if isinstance(x, BNode) else _n3(x) for i, x in enumerate(t))
+            self.update(f"DELETE WHERE {{ GRAPH <{graph}> {{ {pat} }} }}")
+
+    def clear(self, graph: URIRef) -> None:
+        self.update(f"CLEAR SILENT GRAPH <{graph}>")
+
+    # -- reading ---------------------------------------------------------------------
+    def triples(self, graph: URIRef) -> Iterator[Triple]:
+        resp = self._query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{graph}> {{ ?s ?p ?o }} }}", None,
+                           "application/n-triples")
+        g = Graph()
+        g.parse(data=resp.text, format="nt")
+        yield from g
+
+    def graphs(self) -> list[URIRef]:
+        _, rows = self.select("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }")
+        return [URIRef(r[0]) for r in rows if isinstance(r[0], URIRef)]
+
+    def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
+        data = self._json(query, bindings)
+        if "results" not in data:
+            raise SDTQueryError(query, "expected a SELECT query")
+        names: list[str] = list(data.get("head", {}).get("vars", []))
+        rows = [tuple(_term(b.get(n)) for n in names) for b in data["results"].get("bindings", [])]
+        return names, rows
+
+    def ask(self, query: str, bindings: Bindings | None = None) -> bool:
+        data = self._json(query, bindings)
+        if "boolean" not in data:
+            raise SDTQueryError(query, "expected an ASK query")
+        return bool(data["boolean"])
+
+    def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
+        resp = self._query(query, bindings, "application/n-triples")
+        if "n-triples" not in resp.headers.get("content-type", "") and resp.text.lstrip().startswith("{"):
+            raise SDTQueryError(query, "expected a CONSTRUCT or DESCRIBE query")
+        g = Graph()
+        for p, iri in PREFIXES.items():
+            g.bind(p, iri)
+        g.parse(data=resp.text, format="nt")
+        return g
+
+    def _json(self, query: str, bindings: Bindings | None) -> dict:  # type: ignore[type-arg]
+        resp = self._query(query, bindings, "application/sparql-results+json")
+        try:
+            return json.loads(resp.text)
+        except json.JSONDecodeError as exc:
+            raise SDTQueryError(query, f"expected SPARQL JSON results, got {resp.headers.get('content-type')}") from exc
+
+    def __len__(self) -> int:
+        _, rows = self.select("SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }")
+        return int(rows[0][0].toPython()) if rows and rows[0][0] is not None else 0
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def _term(b: Mapping[str, str] | None) -> Node | None:
+    """A SPARQL JSON binding → rdflib term (plain and xsd:string literals both become plain)."""
+    if b is None:
+        return None
+    kind, value = b.get("type"), b.get("value", "")
+    if kind == "uri":
+        return URIRef(value)
+    if kind == "bnode":
+        return BNode(value)
+    if "xml:lang" in b:
+        return Literal(value, lang=b["xml:lang"])
+    dt = b.get("datatype")
+    if dt and dt != "http://www.w3.org/2001/XMLSchema#string":
+        return Literal(value, datatype=URIRef(dt))
+    return Literal(value)
+
+
+def open_remote(url: str, **kwargs: object) -> RemoteStore:
+    """A :class:`RemoteStore` for ``url``: ``http://host:port`` is an Oxigraph server, else a SPARQL endpoint."""
+    parts = urlsplit(url)
+    if parts.scheme not in ("http", "https") or not parts.netloc:
+        raise SDTError(f"not a SPARQL server URL: {url!r} (expected http://host:port or http://host/sparql)")
+    if parts.path in ("", "/"):
+        base = url.rstrip("/")
+        return RemoteStore(base + "/query", base + "/update", base + "/store", **kwargs)  # type: ignore[arg-type]
+    return RemoteStore(url, url, None, union_param=False, **kwargs)  # type: ignore[arg-type]
+
+
+register_store("sparql", lambda url=None, **kw: open_remote(url or "http://localhost:7878", **kw))

@@ -1,0 +1,457 @@
+"""The :class:`SDT`: ontology + inferred closure + scene ABoxes in one quad store.
+
+>>> from sdt_kg import SDT
+>>> sdt = SDT.load(reasoner="none")            # "hermit" (default) classifies with HermiT, cached
+>>> md = {"objects": [
+...   {"objectId": "Fridge|-02.10|+00.00|+01.07", "objectType": "Fridge", "openable": True, "isOpen": False,
+...    "receptacle": True, "receptacleObjectIds": []},
+...   {"objectId": "Apple|-00.47|+01.15|+00.48", "objectType": "Apple", "pickupable": True, "isPickedUp": True}]}
+>>> sdt.load_scene(md, graph="demo")
+>>> r = sdt.check("PutObject", "Apple", "Fridge")
+>>> r.valid, r.explanation
+(False, 'Fridge|-02.10|+00.00|+01.07 is closed; PutObject into it requires it open: OpenObject Fridge|-02.10|+00.00|+01.07 first')
+>>> md["objects"][0]["isOpen"] = True
+>>> _ = sdt.sync(md)
+>>> bool(sdt.check("PutObject", "Apple|-00.47|+01.15|+00.48", "Fridge|-02.10|+00.00|+01.07"))
+True
+>>> sdt.select("SELECT ?d WHERE { sdt:Apple sdt:affords ?d } ORDER BY ?d")[0]["d"]
+rdflib.term.URIRef('https://w3id.org/sdt-planner/ontology#Cleanable')
+"""
+from __future__ import annotations
+
+import itertools
+import logging
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+from rdflib import Graph, Literal, URIRef
+from rdflib.namespace import RDF, RDFS, SKOS
+from rdflib.term import Node
+
+from .abox import SceneABox, objects_of
+from .conditions import ActionSpec, CheckResult, display, evaluate, load_actions
+from .errors import SDTError, UnknownNameError
+from .namespaces import INFERRED_GRAPH, SDT as SDT_NS, TBOX_GRAPH, local_name, scene_graph
+from .reasoning import Closure, compute_closure
+from .store import Store, open_store
+
+log = logging.getLogger("sdt_kg")
+
+_SLICE_FORM = re.compile(r"^(?P<type>[A-Za-z]+)(?P<x>[+-]?\d+\.\d+)\|(?P<y>[+-]?\d+\.\d+)\|(?P<z>[+-]?\d+\.\d+)\|(?P<piece>[A-Za-z]+)-(?P<n>\d+)$")
+MAX_CANDIDATES = 400  # type-name checks try at most this many (object, target) pairs
+
+
+def default_ontology_dir() -> Path:
+    """The ontology shipped with the package."""
+    from ontology import ONTOLOGY_DIR
+
+    return Path(ONTOLOGY_DIR)
+
+
+def tbox_files(directory: Path) -> list[Path]:
+    """The TBox Turtle files of an ontology directory (top level only; shapes are separate)."""
+    files = sorted(p for p in Path(directory).glob("*.ttl") if p.is_file())
+    if not files:
+        raise SDTError(f"no Turtle (*.ttl) files in ontology directory {directory}")
+    return files
+
+
+@dataclass(frozen=True)
+class SyncStats:
+    """What a :meth:`SDT.sync` changed."""
+
+    added: int
+    removed: int
+
+
+class SDT:
+    """A Semantic Digital Twin: one store holding the TBox, its closure and scene ABoxes."""
+
+    def __init__(self, store: Store, tbox: Graph, closure: Closure, ontology_dir: Path | None, reasoner: str) -> None:
+        self.store = store
+        self.tbox = tbox
+        self.closure = closure
+        self.ontology_dir = ontology_dir
+        self.reasoner = reasoner
+        self._scenes: dict[str, SceneABox] = {}
+        self.default_graph: str | None = None
+        self._warned_types: set[str] = set()
+        self._install_tbox()
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(
+        cls,
+        backend: str | Store | None = None,
+        reasoner: str = "hermit",
+        ontology_dir: str | Path | None = None,
+        *,
+        extra_turtle: Iterable[str | Path] = (),
+        use_cache: bool = True,
+    ) -> "SDT":
+        """Load the ontology (``ontology_dir``, default: the packaged one) into a backend and reason.
+
+        ``backend``: ``"oxigraph"`` (default), ``"rdflib"``, ``"oxigraph:/dir"`` or a :class:`Store`.
+        ``reasoner``: ``"hermit"`` (falls back to ``"owlrl"`` without Java), ``"owlrl"`` or ``"none"``.
+        ``extra_turtle``: further Turtle files or texts added to the TBox (e.g. a test fixture).
+        """
+        directory = Path(ontology_dir) if ontology_dir is not None else default_ontology_dir()
+        tbox, content = _read_tbox(tbox_files(directory), extra_turtle)
+        closure = compute_closure(tbox, reasoner, use_cache=use_cache, content=content)
+        log.info("SDT loaded: %d TBox triples from %s, closure by %s%s", len(tbox), directory,
+                 closure.reasoner, " (cached)" if closure.from_cache else "")
+        return cls(open_store(backend), tbox, closure, directory, reasoner)
+
+    def _install_tbox(self) -> None:
+        self.store.clear(TBOX_GRAPH)
+        self.store.clear(INFERRED_GRAPH)
+        self.store.add(TBOX_GRAPH, self.tbox)
+        self.store.add(INFERRED_GRAPH, self.closure.triples())
+        self.actions: dict[str, ActionSpec] = load_actions(self.store)
+        self._class_by_type = {str(t): URIRef(c) for c, t in self.tbox.subject_objects(SDT_NS.thorType)}
+        self._labels: dict[str, URIRef] | None = None
+
+    def reload_tbox(self, use_cache: bool = True) -> None:
+        """Re-read the ontology directory (after an edit), re-reason, and re-type every scene."""
+        if self.ontology_dir is None:
+            raise SDTError("this SDT was not loaded from an ontology directory")
+        self.tbox, content = _read_tbox(tbox_files(self.ontology_dir), ())
+        self.closure = compute_closure(self.tbox, self.reasoner, use_cache=use_cache, content=content)
+        self._install_tbox()
+        for name, box in self._scenes.items():
+            added, removed = box.retype()
+            self.store.remove(scene_graph(name), removed)
+            self.store.add(scene_graph(name), added)
+
+    def types_of(self, object_type: str) -> frozenset[URIRef]:
+        """``rdf:type`` values of an instance of ``object_type``: its class and every named superclass."""
+        c = self._class_by_type.get(object_type) or SDT_NS[object_type]
+        sups = self.closure.superclasses.get(c)
+        if sups is None:
+            if object_type not in self._warned_types:  # the world has a type the SDT does not know
+                self._warned_types.add(object_type)
+                log.warning("object type %r is not in the ontology; its instances are typed sdt:ThorObject only",
+                            object_type)
+            return frozenset({c, SDT_NS.ThorObject})
+        return sups
+
+    # ------------------------------------------------------------------ scenes
+    def load_scene(self, metadata: Mapping[str, Any], graph: str | None = None) -> None:
+        """Build a scene ABox from ai2thor metadata into the named graph ``graph`` (replacing it).
+
+        ``graph`` defaults to ``metadata["sceneName"]`` (``FloorPlan1_physics`` → ``FloorPlan1``).
+        The scene becomes the default for :meth:`check`, :meth:`sync` and friends.
+        """
+        name = graph or _scene_name(metadata)
+        self.store.clear(scene_graph(name))
+        box = SceneABox(name, self.types_of)
+        added, _ = box.delta(metadata)
+        self.store.add(scene_graph(name), added)
+        self._scenes[name] = box
+        self.default_graph = name
+
+    def sync(self, metadata: Mapping[str, Any], graph: str | None = None) -> SyncStats:
+        """Delta-update a scene to new metadata: only triples of changed fields are added/removed."""
+        name = self._graph(graph, allow_new=True)
+        box = self._scenes.get(name)
+        if box is None:
+            self.load_scene(metadata, name)
+            return SyncStats(len(self._scenes[name].all_triples()), 0)
+        added, removed = box.delta(metadata)
+        g = scene_graph(name)
+        if removed:
+            self.store.remove(g, removed)
+        if added:
+            self.store.add(g, added)
+        return SyncStats(len(added), len(removed))
+
+    def drop_scene(self, graph: str) -> None:
+        """Remove a scene graph."""
+        self.store.clear(scene_graph(graph))
+        self._scenes.pop(graph, None)
+        if self.default_graph == graph:
+            self.default_graph = next(iter(self._scenes), None)
+
+    def scenes(self) -> list[str]:
+        """Names of the loaded scene graphs."""
+        return list(self._scenes)
+
+    def scene(self, graph: str | None = None) -> SceneABox:
+        """The :class:`SceneABox` of a loaded scene."""
+        return self._scenes[self._graph(graph)]
+
+    def _graph(self, graph: str | None, allow_new: bool = False) -> str:
+        if graph is None:
+            if self.default_graph is None:
+                raise SDTError("no scene loaded: call SDT.load_scene(metadata) first")
+            return self.default_graph
+        if graph not in self._scenes and not allow_new:
+            raise UnknownNameError("scene graph", graph, self._scenes)
+        return graph
+
+    def objects(self, graph: str | None = None) -> list[str]:
+        """objectIds of a scene."""
+        return sorted(self.scene(graph).types)
+
+    def object_type(self, object_id: str, graph: str | None = None) -> str:
+        """objectType of an objectId."""
+        box = self.scene(graph)
+        if object_id not in box.types:
+            raise UnknownNameError("object", object_id, box.types, f" in scene {box.graph_name}")
+        return box.types[object_id]
+
+    # ------------------------------------------------------------------ SPARQL
+    def select(self, query: str, bindings: Mapping[str, Node] | None = None) -> list[dict[str, Any]]:
+        """SELECT over all graphs; rows are dicts of Python values (IRIs stay ``URIRef``, unbound is ``None``)."""
+        names, rows = self.store.select(query, bindings)
+        return [{n: _py(v) for n, v in zip(names, r)} for r in rows]
+
+    def select_terms(self, query: str, bindings: Mapping[str, Node] | None = None) -> tuple[list[str], list[tuple[Node | None, ...]]]:
+        """SELECT returning (variables, rows of rdflib terms), e.g. for SPARQL result serializers."""
+        return self.store.select(query, bindings)
+
+    def ask(self, query: str, bindings: Mapping[str, Node] | None = None) -> bool:
+        """ASK over all graphs."""
+        return self.store.ask(query, bindings)
+
+    def construct(self, query: str, bindings: Mapping[str, Node] | None = None) -> Graph:
+        """CONSTRUCT/DESCRIBE over all graphs, as an rdflib ``Graph``."""
+        return self.store.construct(query, bindings)
+
+    # ------------------------------------------------------------------ C_a
+    def action(self, name: str) -> ActionSpec:
+        """The ontology's definition of an action; unknown names raise with close matches."""
+        spec = self.actions.get(name)
+        if spec is None:
+            raise UnknownNameError("action", name, self.actions)
+        return spec
+
+    def resolve(self, name: str, graph: str | None = None) -> list[str]:
+        """objectIds meant by ``name``: an objectId, the paper's slice form, or a type name/label/synonym.
+
+        Instances of a type are ordered by distance when metadata has it, then by id.
+        """
+        box = self.scene(graph)
+        if name in box.types:
+            return [name]
+        m = _SLICE_FORM.match(name)
+        if m:
+            oid = f"{m['type']}|{m['x']}|{m['y']}|{m['z']}|{m['piece']}_{m['n']}"
+            if oid in box.types:
+                return [oid]
+        t = self._type_name(name)
+        if t is not None:
+            ids = [i for i, ty in box.types.items() if ty == t]
+            if ids:
+                return sorted(ids, key=lambda i: (_distance(box, i), i))
+            raise UnknownNameError("object", name, sorted(set(box.types.values())),
+                                   f": the ontology knows the type {t} but scene {box.graph_name} has no instance of it")
+        raise UnknownNameError("object", name, sorted(set(box.types.values())) + list(box.types),
+                               f" in scene {box.graph_name} (neither an objectId nor an object type)")
+
+    def _type_name(self, name: str) -> str | None:
+        if name in self._class_by_type:
+            return name
+        low = name.strip().lower()
+        for t in self._class_by_type:
+            if t.lower() == low:
+                return t
+        c = self.label_index().get(low)
+        if c is not None:
+            for t, cc in self._class_by_type.items():
+                if cc == c:
+                    return t
+        return None
+
+    def check(
+        self,
+        action: str,
+        object: str | None = None,
+        target: str | None = None,
+        graph: str | None = None,
+    ) -> CheckResult:
+        """C_a: whether ``action`` may run on ``object`` (and ``target``) in the scene's current state.
+
+        ``object``/``target`` may be objectIds or type names; with a type, every instance
+        is tried and the first valid grounding is returned (else the first one's
+        explanation). Unknown names raise :class:`~sdt_kg.errors.UnknownNameError`.
+        """
+        spec = self.action(action)
+        name = self._graph(graph)
+        box = self._scenes[name]
+        if spec.arity >= 1 and object is None:
+            raise SDTError(f"{action} takes {spec.arity} object argument(s); none given")
+        if spec.arity >= 2 and target is None:
+            raise SDTError(f"{action} needs a target (e.g. PutObject <held object> <receptacle>); none given")
+        if spec.arity < 2 and target not in (None, 0, "0", ""):
+            raise SDTError(f"{action} takes {spec.arity} object argument(s); got a target {target!r}")
+        # fast path: exact objectIds, no resolution
+        objs = [object] if object in box.types else (self.resolve(object, name) if spec.arity >= 1 and object else [None])
+        tgts = [target] if target in box.types else (self.resolve(target, name) if spec.arity >= 2 else [None])
+        if len(objs) > 1 and spec.arity >= 1:  # prefer the held instance (PutObject) and loose ones
+            held = set(box.held())
+            objs.sort(key=lambda i: i not in held)
+        first: CheckResult | None = None
+        tried = 0
+        for o, t in itertools.islice(itertools.product(objs, tgts), MAX_CANDIDATES):
+            if o is not None and o == t:
+                continue
+            tried += 1
+            r = self._check_ids(spec, box, o, t)
+            if r.valid:
+                return r if tried == 1 else _with_tried(r, tried)
+            first = first or r
+        if first is None:
+            raise SDTError(f"{action}: object and target resolve to the same instance {object!r}")
+        if tried > 1:
+            first = _with_tried(first, tried, f" (and none of the other {tried - 1} groundings of "
+                                              f"{_args(object, target)} is valid)")
+        return first
+
+    def _check_ids(self, spec: ActionSpec, box: SceneABox, o: str | None, t: str | None) -> CheckResult:
+        bindings: dict[str, Node] = {"agent": box.agent_uri}
+        if o is not None:
+            bindings["object"] = box.iri(o)
+        if t is not None:
+            bindings["target"] = box.iri(t)
+        held = box.held()
+        context = {
+            "action": spec.name,
+            "object": o or "",
+            "target": t or "",
+            "agent": "the agent",
+            "held": ", ".join(held) if held else "nothing",
+            "object_type": box.types.get(o, "") if o else "",
+            "target_type": box.types.get(t, "") if t else "",
+        }
+        return evaluate(self.store, spec, bindings, context, o, t)
+
+    def action_search_graph(self, objects: Sequence[str], actions: Sequence[str] | None = None, graph: str | None = None):  # type: ignore[no-untyped-def]
+        """The ActionSearch Graph over ``objects`` (see :mod:`sdt_kg.action_graph`)."""
+        from .action_graph import action_search_graph
+
+        return action_search_graph(self, objects, actions, graph=graph)
+
+    # ------------------------------------------------------------------ TBox helpers
+    def class_iri(self, type_name: str) -> URIRef:
+        """IRI of an object type (type name, label or synonym); unknown → error with close matches."""
+        t = self._type_name(type_name)
+        if t is None:
+            raise UnknownNameError("object type", type_name, self._class_by_type)
+        return self._class_by_type[t]
+
+    def affordances(self, type_name: str) -> list[str]:
+        """Dispositions of a type (inferred), as local names: ``affordances("Mug")`` → ``["Breakable", ...]``."""
+        c = self.class_iri(type_name)
+        return sorted(local_name(d) for d in self.closure.affords.get(c, ()))
+
+    def receptacles_for(self, type_name: str) -> list[str]:
+        """Receptacle types that accept a type (inferred ``sdt:accepts``)."""
+        c = self.class_iri(type_name)
+        return sorted(local_name(r) for r, ts in self.closure.accepts.items() if c in ts and r in self._class_by_type.values())
+
+    def rules_producing(self, state: str) -> list[dict[str, Any]]:
+        """Rules whose ``sdt:producesState`` is ``state`` (local name, label or synonym), with their annotations."""
+        s = SDT_NS[state]
+        if (s, RDF.type, SDT_NS.ObjectState) not in self.tbox:
+            s = self.label_index().get(state.lower(), s)
+            if (s, RDF.type, SDT_NS.ObjectState) not in self.tbox:
+                states = [local_name(x) for x in self.tbox.subjects(RDF.type, SDT_NS.ObjectState)]
+                raise UnknownNameError("state", state, states)
+        out = []
+        for rule in sorted(self.tbox.subjects(SDT_NS.producesState, s)):
+            d: dict[str, Any] = {"rule": local_name(rule)}
+            for p, o in self.tbox.predicate_objects(rule):
+                if str(p).startswith(str(SDT_NS)):
+                    key = local_name(p)
+                    val = local_name(o) if isinstance(o, URIRef) else o.toPython()
+                    d.setdefault(key, [])
+                    d[key].append(val)
+                elif p == RDFS.comment:
+                    d["comment"] = str(o)
+            for k, v in list(d.items()):
+                if isinstance(v, list):
+                    d[k] = sorted(v, key=str) if len(v) > 1 else v[0]
+            out.append(d)
+        return out
+
+    def label_index(self) -> dict[str, URIRef]:
+        """Lower-case word → class or state IRI, from ``rdfs:label`` and ``skos:altLabel``."""
+        if self._labels is None:
+            idx: dict[str, URIRef] = {}
+            for p in (SKOS.altLabel, RDFS.label):  # labels win over synonyms
+                for s, o in self.tbox.subject_objects(p):
+                    if isinstance(s, URIRef) and isinstance(o, Literal):
+                        idx[str(o).lower()] = s
+            for t, c in self._class_by_type.items():
+                idx.setdefault(t.lower(), c)
+            self._labels = idx
+        return self._labels
+
+    @property
+    def edits(self):  # type: ignore[no-untyped-def]
+        """Validated, atomic ontology edits on this SDT's ontology directory (reloads the SDT after each)."""
+        from .edits import OntologyEditor
+
+        if self.ontology_dir is None:
+            raise SDTError("this SDT was not loaded from an ontology directory")
+        return OntologyEditor(self.ontology_dir, sdt=self)
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+def _read_tbox(files: Sequence[Path], extra: Iterable[str | Path]) -> tuple[Graph, bytes]:
+    g = Graph()
+    content = bytearray()
+    for f in files:
+        data = f.read_bytes()
+        content += f.name.encode() + b"\0" + data + b"\0"
+        try:
+            g.parse(data=data.decode("utf-8"), format="turtle")
+        except Exception as exc:
+            raise SDTError(f"cannot parse ontology file {f.name}: {exc}") from exc
+    for e in extra:
+        text = Path(e).read_text(encoding="utf-8") if isinstance(e, Path) or (isinstance(e, str) and e.endswith(".ttl") and "\n" not in e) else str(e)
+        content += b"extra\0" + text.encode() + b"\0"
+        try:
+            g.parse(data=text, format="turtle")
+        except Exception as exc:
+            raise SDTError(f"cannot parse extra Turtle: {exc}") from exc
+    return g, bytes(content)
+
+
+def _scene_name(metadata: Mapping[str, Any]) -> str:
+    objects_of(metadata)  # validates the shape before anything is written
+    name = metadata.get("sceneName") if isinstance(metadata, Mapping) else None
+    if not name:
+        return "scene"
+    return re.sub(r"_physics$", "", str(name))
+
+
+def _distance(box: SceneABox, oid: str) -> float:
+    for _, p, o in box.object_triples.get(oid, ()):
+        if p == SDT_NS.distance:
+            return float(o.toPython())
+    return float("inf")
+
+
+def _py(v: Node | None) -> Any:
+    if v is None:
+        return None
+    if isinstance(v, Literal):
+        return v.toPython()
+    return v
+
+
+def _args(o: str | None, t: str | None) -> str:
+    return f"{o} {t}" if t else str(o)
+
+
+def _with_tried(r: CheckResult, tried: int, suffix: str = "") -> CheckResult:
+    return CheckResult(r.valid, r.explanation + suffix, r.failed_parts, r.action, r.object_id, r.target_id, tried)
+
+
+__all__ = ["SDT", "SyncStats", "CheckResult", "display"]

@@ -1,0 +1,278 @@
+"""C_a, explanations, resolution, SPARQL and sync of the SDT on real AI2-THOR scenes."""
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import pytest
+
+from sdt_kg import SDT, SDTError, SDTQueryError, UnknownNameError
+from sdt_kg.namespaces import scene_graph
+from sim.scenes import load_scene_metadata
+from tests.sdt_helpers import find, hold, set_state
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture(scope="module")
+def kitchen() -> dict:
+    return load_scene_metadata("FloorPlan1")
+
+
+@pytest.fixture(scope="module")
+def sdt(kitchen: dict) -> SDT:
+    s = SDT.load(backend="oxigraph", reasoner="hermit")
+    s.load_scene(kitchen)
+    return s
+
+
+def ids(md: dict, t: str) -> str:
+    return find(md, t)["objectId"]
+
+
+# -- explanations on real scenes ---------------------------------------------------------
+
+def test_put_into_closed_fridge_says_it_must_be_opened(sdt: SDT, kitchen: dict) -> None:
+    apple, fridge = ids(kitchen, "Apple"), ids(kitchen, "Fridge")
+    sdt.load_scene(hold(kitchen, apple), graph="held")
+    r = sdt.check("PutObject", apple, fridge, graph="held")
+    assert not r.valid
+    assert r.explanation == f"{fridge} is closed; PutObject into it requires it open: OpenObject {fridge} first"
+    assert r.failed_parts == ("target is open if it must be",)
+
+
+def test_put_into_open_fridge_is_valid(sdt: SDT, kitchen: dict) -> None:
+    apple, fridge = ids(kitchen, "Apple"), ids(kitchen, "Fridge")
+    md = set_state(hold(kitchen, apple), fridge, isOpen=True, openness=1.0)
+    sdt.load_scene(md, graph="open")
+    r = sdt.check("PutObject", apple, fridge, graph="open")
+    assert r.valid and bool(r) and r.explanation == ""
+
+
+def test_pickup_with_full_hand_names_the_held_object(sdt: SDT, kitchen: dict) -> None:
+    apple, mug = ids(kitchen, "Apple"), ids(kitchen, "Mug")
+    sdt.load_scene(hold(kitchen, apple), graph="held")
+    r = sdt.check("PickupObject", mug, graph="held")
+    assert not r.valid
+    assert apple in r.explanation and "empty hand" in r.explanation
+    assert r.failed == ["hand is empty"]
+
+
+def test_pickup_with_empty_hand_is_valid(sdt: SDT, kitchen: dict) -> None:
+    assert sdt.check("PickupObject", ids(kitchen, "Mug"), graph="FloorPlan1").valid
+
+
+def test_slicing_a_mug_says_it_is_not_sliceable(sdt: SDT, kitchen: dict) -> None:
+    mug = ids(kitchen, "Mug")
+    r = sdt.check("SliceObject", mug, graph="FloorPlan1")
+    assert not r.valid
+    assert r.explanation.startswith(f"{mug} is a Mug, which cannot be sliced")
+
+
+def test_slicing_an_apple_needs_a_held_knife(sdt: SDT, kitchen: dict) -> None:
+    apple, knife = ids(kitchen, "Apple"), ids(kitchen, "Knife")
+    r = sdt.check("SliceObject", apple, graph="FloorPlan1")
+    assert not r.valid and "Knife" in r.explanation and "holds nothing" in r.explanation
+    sdt.load_scene(hold(kitchen, knife), graph="knife")
+    assert sdt.check("SliceObject", apple, graph="knife").valid
+
+
+def test_toggle_on_open_microwave_says_close_it_first(sdt: SDT, kitchen: dict) -> None:
+    mw = ids(kitchen, "Microwave")
+    sdt.load_scene(set_state(kitchen, mw, isOpen=True, openness=1.0), graph="mwopen")
+    r = sdt.check("ToggleObjectOn", mw, graph="mwopen")
+    assert not r.valid
+    assert r.explanation == f"{mw} is open; a Microwave must be closed before it is switched on: CloseObject {mw} first"
+    assert sdt.check("ToggleObjectOn", mw, graph="FloorPlan1").valid
+
+
+def test_stove_burner_is_switched_by_its_knob(sdt: SDT, kitchen: dict) -> None:
+    knob = find(kitchen, "StoveKnob")
+    burner = knob["controlledObjects"][0]
+    r = sdt.check("ToggleObjectOn", burner, graph="FloorPlan1")
+    assert not r.valid and knob["objectId"] in r.explanation
+    assert sdt.check("ToggleObjectOn", knob["objectId"], graph="FloorPlan1").valid
+
+
+def test_pickup_from_closed_drawer_names_the_drawer(sdt: SDT, kitchen: dict) -> None:
+    knife = find(kitchen, "Knife")
+    drawer = knife["parentReceptacles"][0]
+    r = sdt.check("PickupObject", knife["objectId"], graph="FloorPlan1")
+    assert not r.valid and f"inside {drawer}, which is closed" in r.explanation
+
+
+def test_visibility_is_not_a_precondition(sdt: SDT, kitchen: dict) -> None:
+    mug = ids(kitchen, "Mug")
+    sdt.load_scene(set_state(kitchen, mug, visible=False, isInteractable=False), graph="hidden")
+    assert sdt.check("PickupObject", mug, graph="hidden").valid
+    assert sdt.ask("ASK { ?m sdt:objectType 'Mug' ; sdt:isVisible false }")
+
+
+def test_recovery_actions_follow_agent_posture(sdt: SDT) -> None:
+    ev = json.loads((DATA / "example_event_metadata.json").read_text())
+    sdt.load_scene(ev, graph="ev")
+    assert sdt.check("Crouch", graph="ev").valid and not sdt.check("Stand", graph="ev").valid
+    ev2 = copy.deepcopy(ev)
+    ev2["agent"]["cameraHorizon"] = 60.0
+    sdt.sync(ev2, graph="ev")
+    r = sdt.check("LookDown", graph="ev")
+    assert not r.valid and "60 degrees" in r.explanation
+    assert sdt.check("LookUp", graph="ev").valid
+
+
+# -- resolution and errors ---------------------------------------------------------------
+
+def test_type_names_and_synonyms_resolve_to_scene_instances(sdt: SDT, kitchen: dict) -> None:
+    fridge = ids(kitchen, "Fridge")
+    assert sdt.resolve("Fridge", "FloorPlan1") == [fridge]
+    assert sdt.resolve("fridge", "FloorPlan1") == [fridge]
+    drawers = sdt.resolve("Drawer", "FloorPlan1")
+    assert len(drawers) == sum(o["objectType"] == "Drawer" for o in kitchen["objects"])
+    r = sdt.check("OpenObject", "Fridge", graph="FloorPlan1")
+    assert r.valid and r.object_id == fridge
+
+
+def test_paper_slice_form_resolves_to_the_piece(sdt: SDT, kitchen: dict) -> None:
+    apple = find(kitchen, "Apple")
+    piece = copy.deepcopy(apple)
+    piece.update(objectId=apple["objectId"] + "|AppleSliced_0", objectType="AppleSliced", sliceable=False)
+    md = copy.deepcopy(kitchen)
+    md["objects"].append(piece)
+    sdt.load_scene(md, graph="piece")
+    t, x, y, z = apple["objectId"].split("|")
+    assert sdt.resolve(f"{t}{x}|{y}|{z}|AppleSliced-0", "piece") == [piece["objectId"]]
+    assert sdt.ask(f"ASK {{ ?p sdt:objectId '{piece['objectId']}' ; sdt:sliceOf ?s . ?s sdt:objectId '{apple['objectId']}' }}")
+
+
+def test_unknown_object_lists_close_matches(sdt: SDT) -> None:
+    with pytest.raises(UnknownNameError) as e:
+        sdt.check("OpenObject", "Frige", graph="FloorPlan1")
+    assert "Frige" in str(e.value) and "Fridge" in e.value.close_matches
+
+
+def test_type_absent_from_scene_says_so(sdt: SDT) -> None:
+    with pytest.raises(UnknownNameError, match="no instance"):
+        sdt.check("PickupObject", "Laptop", graph="FloorPlan1")
+
+
+def test_unknown_action_lists_close_matches(sdt: SDT, kitchen: dict) -> None:
+    with pytest.raises(UnknownNameError) as e:
+        sdt.check("PickUpObject", ids(kitchen, "Mug"), graph="FloorPlan1")
+    assert "PickupObject" in e.value.close_matches
+
+
+def test_put_without_target_is_an_error(sdt: SDT, kitchen: dict) -> None:
+    with pytest.raises(SDTError, match="needs a target"):
+        sdt.check("PutObject", ids(kitchen, "Apple"), graph="FloorPlan1")
+
+
+# -- SPARQL ------------------------------------------------------------------------------
+
+def test_select_returns_python_values(sdt: SDT, kitchen: dict) -> None:
+    rows = sdt.select("SELECT ?id ?open WHERE { ?f a sdt:Fridge ; sdt:objectId ?id ; sdt:isOpen ?open }")
+    assert {"id": ids(kitchen, "Fridge"), "open": False} in rows
+
+
+def test_queries_see_the_inferred_closure(sdt: SDT) -> None:
+    assert sdt.ask("ASK { sdt:Mug rdfs:subClassOf sdt:PickupableObject }")
+    assert sdt.ask("ASK { sdt:Fridge sdt:accepts sdt:Apple }")
+    assert not sdt.ask("ASK { sdt:Fridge sdt:affords sdt:Pickupable }")
+
+
+def test_bindings_are_substituted(sdt: SDT) -> None:
+    from sdt_kg.namespaces import SDT as NS
+
+    rows = sdt.select("SELECT ?d WHERE { ?c sdt:affords ?d }", bindings={"c": NS.Mug})
+    assert {"d": NS.Pickupable} in rows
+
+
+def test_construct_returns_a_graph(sdt: SDT) -> None:
+    g = sdt.construct("CONSTRUCT { ?f sdt:isOpen ?o } WHERE { ?f a sdt:Fridge ; sdt:isOpen ?o }")
+    assert len(g) >= 1
+
+
+def test_malformed_sparql_raises_with_the_parser_message(sdt: SDT) -> None:
+    with pytest.raises(SDTQueryError) as e:
+        sdt.select("SELEC ?x WHERE { ?x ?p ?o }")
+    assert "SELEC" in str(e.value) and e.value.message
+
+
+# -- sync --------------------------------------------------------------------------------
+
+def _scene_triples(s: SDT, graph: str) -> set:
+    return set(s.store.triples(scene_graph(graph)))
+
+
+def _steps(kitchen: dict) -> list[dict]:
+    apple, fridge, knife = ids(kitchen, "Apple"), ids(kitchen, "Fridge"), ids(kitchen, "Knife")
+    s1 = set_state(kitchen, fridge, isOpen=True, openness=1.0)
+    s2 = hold(s1, apple)
+    s3 = copy.deepcopy(s2)  # slicing: the source disappears, pieces appear
+    src = find(s3, "Apple")
+    s3["objects"] = [o for o in s3["objects"] if o["objectId"] != apple]
+    s3["inventoryObjects"] = [{"objectId": knife, "objectType": "Knife"}]
+    for n in range(3):
+        p = copy.deepcopy(src)
+        p.update(objectId=f"{apple}|AppleSliced_{n}", objectType="AppleSliced", isPickedUp=False,
+                 parentReceptacles=["CounterTop|-00.08|+01.15|00.00"], sliceable=False)
+        s3["objects"].append(p)
+    for o in s3["objects"]:
+        if o["objectId"] == knife:
+            o["isPickedUp"], o["parentReceptacles"] = True, None
+    return [s1, s2, s3]
+
+
+@pytest.mark.parametrize("backend", ["oxigraph", "rdflib"])
+def test_sync_equals_rebuild(backend: str, kitchen: dict) -> None:
+    live = SDT.load(backend=backend, reasoner="hermit")
+    live.load_scene(kitchen, graph="g")
+    for md in _steps(kitchen):
+        live.sync(md, graph="g")
+        fresh = SDT.load(backend=backend, reasoner="hermit")
+        fresh.load_scene(md, graph="g")
+        assert _scene_triples(live, "g") == _scene_triples(fresh, "g")
+
+
+def test_sync_touches_only_changed_fields(sdt: SDT, kitchen: dict) -> None:
+    sdt.load_scene(kitchen, graph="delta")
+    fridge = ids(kitchen, "Fridge")
+    stats = sdt.sync(set_state(kitchen, fridge, isOpen=True, openness=1.0), graph="delta")
+    assert (stats.added, stats.removed) == (2, 2)  # isOpen and openness, old and new
+    assert sdt.sync(set_state(kitchen, fridge, isOpen=True, openness=1.0), graph="delta") == type(stats)(0, 0)
+
+
+def test_sync_of_sliced_scene_adds_pieces_and_drops_source(sdt: SDT, kitchen: dict) -> None:
+    sdt.load_scene(kitchen, graph="slice")
+    s3 = _steps(kitchen)[2]
+    sdt.sync(s3, graph="slice")
+    apple = ids(kitchen, "Apple")
+    assert apple not in sdt.objects("slice")
+    assert len(sdt.resolve("AppleSliced", "slice")) == 3
+    assert sdt.check("PickupObject", "AppleSliced", graph="slice").valid is False  # knife in hand
+
+
+# -- backends ----------------------------------------------------------------------------
+
+QUERIES = [
+    "SELECT ?c WHERE { ?c rdfs:subClassOf sdt:PickupableObject } ORDER BY ?c",
+    "SELECT ?r ?t WHERE { ?r sdt:accepts ?t } ORDER BY ?r ?t",
+    "SELECT ?id WHERE { ?o sdt:inReceptacle ?r ; sdt:objectId ?id . ?r a sdt:Drawer } ORDER BY ?id",
+    "SELECT ?k ?b WHERE { ?k sdt:controls ?b } ORDER BY ?k",
+    "SELECT (COUNT(?o) AS ?n) WHERE { ?o a sdt:ThorObject }",
+    "SELECT ?id ?x WHERE { ?o sdt:objectId ?id ; sdt:posX ?x } ORDER BY ?id",
+]
+
+
+def test_backends_give_equal_answers(kitchen: dict) -> None:
+    answers = []
+    for backend in ("oxigraph", "rdflib"):
+        s = SDT.load(backend=backend, reasoner="hermit")
+        s.load_scene(kitchen)
+        res = [s.select(q) for q in QUERIES]
+        res.append([s.check(a, o, t).to_dict() for a, o, t in [
+            ("OpenObject", "Fridge", None), ("PickupObject", "Knife", None), ("SliceObject", "Mug", None),
+            ("PutObject", "Apple", "Fridge"), ("ToggleObjectOn", "StoveBurner", None)]])
+        answers.append(res)
+    assert all(len(r) > 0 for r in answers[0][:5])
+    assert answers[0] == answers[1]
