@@ -50,7 +50,7 @@ def _fault_names(faults: Any, task: Any) -> list[str]:
 def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic", faults: str | Iterable[str] | None = None,
           max_resolver_iterations: int = 4, max_replans: int = 3, setup: str = "replanner", *, scene: str | Mapping[str, Any] | None = None,
           goal: str = "nl", seed: int = 0, sdt: Any = None, ann: int | None = None, examples: list[dict[str, Any]] | None = None,
-          max_steps: int = 120) -> Episode:
+          max_steps: int = 120, fault_context: Any = None) -> Episode:
     """Solve a task and return its Episode.
 
     ``task``: a natural-language instruction (then ``scene`` names the FloorPlan or gives a
@@ -101,6 +101,8 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
     if alfred is not None and getattr(alfred, "paper", None):
         ep.paper = dict(alfred.paper)
     names = _fault_names(faults, alfred)
+    if fault_context is not None:  # aim the faults at given instances (e.g. the drawer a test expects)
+        fctx = fault_context
     sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
     if names:
         if fctx is None:  # free text: aim the faults at the parsed goal's objects

@@ -280,11 +280,16 @@ class _Engine:
         finally:
             self.lock.release()
 
-    def _check(self, n: int, deadline: float) -> None:
-        if n > self.limits.max_results:
-            raise _ResultTooLarge()
-        if n % 64 == 0 and time.monotonic() > deadline:
-            raise _Deadline()
+    def _drain(self, res: Any, conv: Callable[[Any], Any], deadline: float) -> tuple[list[Any], type[Exception] | None]:
+        """Pull results one by one until done, the row limit or the deadline (then say which stopped it)."""
+        out: list[Any] = []
+        for i, item in enumerate(res, 1):
+            if i > self.limits.max_results:
+                return out, _ResultTooLarge
+            if i % 64 == 0 and time.monotonic() > deadline:
+                return out, _Deadline
+            out.append(conv(item))
+        return out, None
 
     def _ox_query(self, query: str, default_graphs: list[str]):  # type: ignore[no-untyped-def]
         st = self.store
@@ -305,13 +310,14 @@ class _Engine:
             if isinstance(self.store, OxigraphStore):
                 res = self._ox_query(query, default_graphs)
                 if not isinstance(res, self.store._ox.QuerySolutions):
+                    del res  # dropped here, on its own thread
                     raise SDTQueryError(query, "expected a SELECT query")
                 names = [v.value for v in res.variables]
                 conv = self.store._from_ox
-                rows = []
-                for i, sol in enumerate(res, 1):
-                    self._check(i, deadline)
-                    rows.append(tuple(conv(sol[n]) for n in names))
+                rows, stop = self._drain(res, lambda sol: tuple(conv(sol[n]) for n in names), deadline)
+                del res  # pyoxigraph results must be dropped on the thread that made them
+                if stop is not None:
+                    raise stop()
                 return names, rows
             self._no_dataset(default_graphs)
             names, rows = self.store.select(query)
@@ -326,6 +332,7 @@ class _Engine:
             if isinstance(self.store, OxigraphStore):
                 res = self._ox_query(query, default_graphs)
                 if not isinstance(res, self.store._ox.QueryBoolean):
+                    del res  # dropped here, on its own thread
                     raise SDTQueryError(query, "expected an ASK query")
                 return bool(res)
             self._no_dataset(default_graphs)
@@ -338,12 +345,16 @@ class _Engine:
             if isinstance(self.store, OxigraphStore):
                 res = self._ox_query(query, default_graphs)
                 if not isinstance(res, self.store._ox.QueryTriples):
+                    del res  # dropped here, on its own thread
                     raise SDTQueryError(query, "expected a CONSTRUCT or DESCRIBE query")
                 conv = self.store._from_ox
+                triples, stop = self._drain(res, lambda t: (conv(t.subject), conv(t.predicate), conv(t.object)), deadline)
+                del res  # pyoxigraph results must be dropped on the thread that made them
+                if stop is not None:
+                    raise stop()
                 g = Graph()
-                for i, t in enumerate(res, 1):
-                    self._check(i, deadline)
-                    g.add((conv(t.subject), conv(t.predicate), conv(t.object)))
+                for t in triples:
+                    g.add(t)
                 return g
             self._no_dataset(default_graphs)
             g = self.store.construct(query)

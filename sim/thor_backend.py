@@ -128,7 +128,6 @@ class ThorBackend:
         ``renderDepthImage``, ``server_class``, ``gpu_device``, ...) goes to the Controller as is.
         """
         self.max_teleport_tries = int(max_teleport_tries)
-        self._owns_controller = controller is None
         self._stopped = False
         if controller is None:
             from ai2thor.controller import Controller  # imported lazily: the emulator path never needs it

@@ -1,0 +1,101 @@
+"""``POST /plan``: the planner behind the SDT service (added by ``sdt serve``).
+
+The route runs :func:`planner.solve` in the embedded emulator on the service's own SDT,
+so the episode's final state stays queryable at ``/sparql`` (graph
+``https://w3id.org/sdt-planner/graph/scene/episode``) and at ``GET /scenes/episode``.
+Planning holds the service's write lock: queries wait while a plan runs.
+"""
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fastapi import APIRouter, Request
+from pydantic import BaseModel, Field
+
+__all__ = ["PlanRequest", "plan_router"]
+
+
+class PlanRequest(BaseModel):
+    """One task: free text on a scene, an ALFRED task, or one of the paper's Table-1 tasks."""
+
+    instruction: str | None = Field(None, description="natural-language task (needs scene)",
+                                    examples=["Put a chilled bottle of wine on the table"])
+    scene: str | None = Field(None, description="FloorPlan for a free-text task", examples=["FloorPlan17"])
+    paper_task: int | None = Field(None, ge=1, description="the paper's Table-1 task number (1-14)")
+    alfred_task: str | None = Field(None, description="ALFRED valid_seen task key <task>/<trial> or trial id")
+    repeat_idx: int = Field(0, ge=0, description="annotation index of an ALFRED task")
+    proposer: str = Field("symbolic", description="symbolic | scripted | claude (needs a key) | noisy:...")
+    faults: str | list[str] | None = Field(None, description="fault names, a comma list, 'paper' or null")
+    setup: str = Field("replanner", description="planner | resolver | replanner (the paper's ablation)")
+    goal: str = Field("nl", description="nl (parse the instruction) | oracle (ALFRED pddl_params)")
+    seed: int = 0
+    max_steps: int = Field(120, ge=1, le=1000)
+
+
+def _task(req: PlanRequest) -> tuple[Any, dict[str, Any]]:
+    """The solve() task argument and keyword arguments for a request (ValueError/KeyError on bad names)."""
+    from planner.episode import SETUPS
+
+    if req.setup not in SETUPS:
+        raise ValueError(f"unknown setup {req.setup!r}: use one of {', '.join(SETUPS)}")
+    if req.goal not in ("nl", "oracle"):
+        raise ValueError(f"unknown goal mode {req.goal!r}: use nl or oracle")
+    given = [x for x in (req.instruction, req.paper_task, req.alfred_task) if x is not None]
+    if len(given) != 1:
+        raise ValueError("give exactly one of 'instruction' (with 'scene'), 'paper_task' or 'alfred_task'")
+    if req.paper_task is not None:
+        from sim.alfred.tasks import iter_paper_tasks
+
+        tasks = {t.paper_task_id: t for t in iter_paper_tasks()}
+        if req.paper_task not in tasks:
+            raise KeyError(f"unknown paper task {req.paper_task}: the paper's Table 1 has tasks {min(tasks)}-{max(tasks)}")
+        return tasks[req.paper_task], {}
+    if req.alfred_task is not None:
+        from sim.alfred.tasks import AlfredInstruction, find_task
+
+        t = find_task(req.alfred_task)
+        t.annotation(req.repeat_idx)  # IndexError names the valid range
+        return AlfredInstruction(t, req.repeat_idx), {}
+    if not req.scene:
+        raise ValueError("a free-text 'instruction' needs a 'scene' (e.g. FloorPlan17)")
+    from sim.scenes import normalize_scene_name
+
+    return req.instruction, {"scene": normalize_scene_name(req.scene)}
+
+
+def plan_router(context: Any = None) -> APIRouter:
+    """The ``/plan`` route; it uses ``request.app.state.sdt`` and ``request.app.state.lock``."""
+    router = APIRouter(tags=["planner"])
+
+    @router.post("/plan", summary="Run the planner on a task and return its Episode JSON")
+    def plan(req: PlanRequest, request: Request) -> dict[str, Any]:
+        from sdt_kg.errors import SDTError
+        from sdt_kg.service import ServiceError
+
+        try:
+            from planner.solve import solve  # the function (the package attribute may be the module)
+            from planner.proposers import get_proposer
+        except ImportError as exc:  # a partial install without the planner's dependencies
+            raise ServiceError(501, f"planning is not available in this installation: {exc}") from exc
+        try:
+            task, kwargs = _task(req)
+            proposer = get_proposer(req.proposer)
+        except (ValueError, KeyError, IndexError) as exc:
+            raise ServiceError(422, str(exc).strip("'\"")) from exc
+        state = request.app.state
+        with state.lock:
+            prev = state.sdt.default_graph
+            try:
+                ep = solve(task, proposer=proposer, faults=req.faults, setup=req.setup, goal=req.goal,
+                           seed=req.seed, sdt=state.sdt, max_steps=req.max_steps, ann=req.repeat_idx, **kwargs)
+            except (ValueError, KeyError) as exc:  # e.g. an unknown fault name
+                raise ServiceError(422, str(exc).strip("'\"")) from exc
+            except SDTError:
+                raise
+            finally:
+                if prev is not None:
+                    state.sdt.default_graph = prev
+        return json.loads(ep.to_json())
+
+    return router

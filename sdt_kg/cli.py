@@ -1,0 +1,195 @@
+"""``sdt query``, ``sdt check`` and ``sdt onto validate|export`` (registered by planner.cli).
+
+Exit codes: ``check`` 0 valid, 1 invalid, 2 error; ``query`` 0 ok, 2 error;
+``onto validate`` 0 valid, 1 invalid.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from .errors import SDTError
+
+
+def register(subparsers: Any, context: Any) -> None:
+    """Add this package's subcommands; ``context`` gives ``scene_loader(name)`` and ``scene_names()``."""
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--backend", default=None, help="store backend: oxigraph (default) or rdflib")
+        p.add_argument("--reasoner", default="hermit", choices=["hermit", "owlrl", "none"],
+                       help="TBox reasoner (hermit falls back to owlrl without Java; cached on disk)")
+        p.add_argument("--ontology-dir", type=Path, default=None, help="ontology folder (default: the packaged one)")
+
+    q = subparsers.add_parser("query", help="run a SPARQL query over the SDT (TBox + closure + scene)")
+    q.add_argument("sparql", help="SELECT, ASK or CONSTRUCT; sdt: rdf: rdfs: owl: xsd: skos: are predeclared")
+    q.add_argument("--scene", default=None, help="scene to load as the ABox, e.g. FloorPlan1")
+    q.add_argument("--state-json", type=Path, default=None, help="ai2thor metadata JSON to use as the ABox")
+    q.add_argument("--format", choices=["table", "json", "csv"], default="table")
+    common(q)
+    q.set_defaults(func=lambda a: _query(a, context))
+
+    c = subparsers.add_parser("check", help="C_a: is ACTION valid on OBJECT [TARGET] in a scene state?")
+    c.add_argument("action", help="e.g. PickupObject, PutObject, OpenObject, ToggleObjectOn, SliceObject")
+    c.add_argument("object", nargs="?", default=None, help="objectId or type name (none for Crouch/Stand/Look*)")
+    c.add_argument("target", nargs="?", default=None, help="receptacle for PutObject (objectId or type name)")
+    c.add_argument("--scene", default=None, help="scene, e.g. FloorPlan1")
+    c.add_argument("--state-json", type=Path, default=None,
+                   help="ai2thor metadata JSON to use as the state (e.g. with the agent holding something)")
+    c.add_argument("--json", action="store_true", help="print the result as JSON")
+    common(c)
+    c.set_defaults(func=lambda a: _check(a, context))
+
+    o = subparsers.add_parser("onto", help="ontology tools: validate, export")
+    osub = o.add_subparsers(dest="onto_command", metavar="SUBCOMMAND")
+    v = osub.add_parser("validate", help="SHACL shapes + reasoner consistency (exit 0 valid, 1 invalid)")
+    v.add_argument("--dir", type=Path, default=None, help="ontology folder (default: the packaged one)")
+    v.add_argument("--reasoner", default="hermit", choices=["hermit", "owlrl", "none"])
+    v.add_argument("--scene", default=None, help="also validate this scene's ABox against the ABox shapes")
+    v.set_defaults(func=lambda a: _validate(a, context))
+    e = osub.add_parser("export", help="export the merged ontology as RDF/XML (owl) or sorted Turtle (ttl)")
+    e.add_argument("--format", choices=["owl", "ttl"], default="owl")
+    e.add_argument("-o", "--output", type=Path, default=None, help="file to write (default: stdout)")
+    e.add_argument("--dir", type=Path, default=None, help="ontology folder (default: the packaged one)")
+    e.set_defaults(func=_export)
+    o.set_defaults(func=lambda a: (o.print_help(), 2)[1])
+    # sub-subcommands registered by other packages (e.g. "onto import") can use this parser
+    register.onto_subparsers = osub  # type: ignore[attr-defined]
+
+
+def _err(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _state(args: argparse.Namespace, context: Any, required: bool) -> dict[str, Any] | None:
+    if args.state_json is not None:
+        try:
+            md = json.loads(Path(args.state_json).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise SDTError(f"cannot read --state-json {args.state_json}: {exc}") from exc
+        if isinstance(md, dict) and "metadata" in md and "objects" not in md:
+            md = md["metadata"]  # an Event dump
+        if args.scene and isinstance(md, dict):
+            md.setdefault("sceneName", args.scene)
+        return md
+    if args.scene is not None:
+        try:
+            return context.scene_loader(args.scene)
+        except (ValueError, KeyError) as exc:
+            raise SDTError(str(exc)) from exc
+    if required:
+        raise SDTError("give --scene FloorPlanN or --state-json FILE")
+    return None
+
+
+def _load(args: argparse.Namespace, md: dict[str, Any] | None):  # type: ignore[no-untyped-def]
+    from .sdt import SDT
+
+    sdt = SDT.load(backend=args.backend, reasoner=args.reasoner, ontology_dir=args.ontology_dir)
+    if md is not None:
+        sdt.load_scene(md)
+    return sdt
+
+
+def _query(args: argparse.Namespace, context: Any) -> int:
+    try:
+        sdt = _load(args, _state(args, context, required=False))
+        head = args.sparql.lstrip()
+        kind = _query_kind(head)
+        if kind == "ASK":
+            ans = sdt.ask(args.sparql)
+            print(json.dumps({"boolean": ans}) if args.format == "json" else str(ans).lower())
+            return 0
+        if kind in ("CONSTRUCT", "DESCRIBE"):
+            g = sdt.construct(args.sparql)
+            print(g.serialize(format="json-ld" if args.format == "json" else "turtle"))
+            return 0
+        names, rows = sdt.select_terms(args.sparql)
+    except SDTError as exc:
+        return _err(str(exc))
+    from .conditions import display
+
+    if args.format == "json":
+        out = [{n: (None if v is None else (v.toPython() if hasattr(v, "toPython") else str(v))) for n, v in zip(names, r)} for r in rows]
+        print(json.dumps(out, default=str, indent=1))
+    elif args.format == "csv":
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(names)
+        for r in rows:
+            w.writerow(["" if v is None else str(v) for v in r])
+        print(buf.getvalue(), end="")
+    else:
+        cells = [[("" if v is None else display(v)) for v in r] for r in rows]
+        widths = [max([len(n)] + [len(c[i]) for c in cells]) for i, n in enumerate(names)]
+        print("  ".join(n.ljust(w) for n, w in zip(names, widths)))
+        print("  ".join("-" * w for w in widths))
+        for c in cells:
+            print("  ".join(x.ljust(w) for x, w in zip(c, widths)))
+        print(f"({len(rows)} row{'s' if len(rows) != 1 else ''})")
+    return 0
+
+
+def _query_kind(text: str) -> str:
+    import re
+
+    body = re.sub(r"(?im)^\s*(PREFIX|BASE)\s+[^\n]*\n", "", text + "\n").lstrip()
+    word = body.split(None, 1)[0].upper() if body else ""
+    return word if word in ("ASK", "CONSTRUCT", "DESCRIBE") else "SELECT"
+
+
+def _check(args: argparse.Namespace, context: Any) -> int:
+    try:
+        md = _state(args, context, required=True)
+        sdt = _load(args, md)
+        target = None if args.target in (None, "0") else args.target
+        r = sdt.check(args.action, args.object, target)
+    except SDTError as exc:
+        if args.json:
+            print(json.dumps({"error": str(exc), "close_matches": getattr(exc, "close_matches", [])}))
+        return _err(str(exc))
+    if args.json:
+        print(json.dumps(r.to_dict(), indent=1))
+    else:
+        args_text = " ".join(x for x in (r.object_id, r.target_id) if x)
+        print(f"{'valid' if r.valid else 'invalid'}: {r.action} {args_text}".rstrip())
+        if not r.valid:
+            print(f"  {r.explanation}")
+            print(f"  failed: {', '.join(r.failed_parts)}")
+    return 0 if r.valid else 1
+
+
+def _validate(args: argparse.Namespace, context: Any) -> int:
+    from .validate import validate
+
+    try:
+        scene = context.scene_loader(args.scene) if args.scene else None
+        report = validate(args.dir, reasoner=args.reasoner, scene=scene)
+    except (SDTError, ValueError) as exc:
+        return _err(str(exc))
+    print(report.text())
+    return 0 if report.conforms else 1
+
+
+def _export(args: argparse.Namespace) -> int:
+    from .owl_export import export_graph, load_tbox, to_rdfxml
+    from .sdt import default_ontology_dir
+    from .turtle import serialize_sorted, write_atomic
+
+    directory = args.dir or default_ontology_dir()
+    try:
+        merged = export_graph(load_tbox(directory))
+    except (ValueError, FileNotFoundError) as exc:
+        return _err(str(exc))
+    text = to_rdfxml(merged) if args.format == "owl" else serialize_sorted(merged)
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        write_atomic(args.output, text)
+        print(f"wrote {args.output} ({len(merged)} triples)", file=sys.stderr)
+    return 0

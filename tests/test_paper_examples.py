@@ -1,0 +1,67 @@
+"""The paper's three worked examples, each running the whole loop against the emulator."""
+from __future__ import annotations
+
+import pytest
+
+from planner.proposers.scripted import ScriptedProposer
+from planner.solve import default_sdt, solve
+from sim.alfred.tasks import iter_paper_tasks
+from sim.faults import FaultContext
+
+PAPER = {inst.paper_task_id: inst for inst in iter_paper_tasks()}
+
+
+@pytest.fixture(scope="module")
+def sdt():
+    return default_sdt()
+
+
+def test_wine_bottle_low_in_fridge_is_recovered_by_crouch(sdt):
+    ep = solve(PAPER[9], faults=["needs_crouch"], goal="oracle", sdt=sdt)
+    fails = [f for f in ep.failures if f.grounded[0] == "PickupObject" and f.grounded[1].startswith("WineBottle")]
+    assert fails, "PickupObject WineBottle should fail while the bottle is hidden from a standing agent"
+    assert "Target object not found within the specified visibility" in fails[0].error
+    assert fails[0].attempts[0].pair[0][0] == "Crouch"
+    assert fails[0].resolved
+    assert ep.success and ep.checks["alfred"]["satisfied"] and ep.checks["state"]["satisfied"]
+
+
+def test_small_drawer_is_replaced_by_another_opened_drawer(sdt):
+    clean = solve(PAPER[3], goal="oracle", sdt=sdt)
+    drawer = next(s.grounded[2] for s in reversed(clean.steps) if s.grounded and s.grounded[0] == "PutObject" and s.success)
+    ctx = FaultContext(target_type="ButterKnife", destination_type="Drawer", destination_ids=[drawer])
+    ep = solve(PAPER[3], faults=["recep_small"], goal="oracle", sdt=sdt, fault_context=ctx)
+    fails = [f for f in ep.failures if f.grounded[0] == "PutObject"]
+    assert fails and "No valid positions to place object found" in fails[0].error
+    assert fails[0].resolved
+    (open_step, put_step) = fails[0].attempts[-1].pair
+    assert open_step[0] == "OpenObject" and open_step[1].startswith("Drawer") and open_step[1] != drawer
+    assert put_step[0] == "PutObject" and put_step[2] == open_step[1]
+    assert ep.success
+
+
+def test_forgotten_slice_is_added_by_the_replanner(sdt):
+    plan = [["PickupObject", "Potato", 0], ["OpenObject", "Microwave", 0], ["PutObject", "Potato", "Microwave"],
+            ["CloseObject", "Microwave", 0], ["ToggleObjectOn", "Microwave", 0], ["ToggleObjectOff", "Microwave", 0],
+            ["OpenObject", "Microwave", 0], ["PickupObject", "Potato", 0], ["CloseObject", "Microwave", 0],
+            ["PutObject", "Potato", "SinkBasin"], ["PickupObject", "ButterKnife", 0], ["SliceObject", "Potato", 0]]
+    proposer = ScriptedProposer(plan, drop=[10, 11])  # the plan "forgets to slice"
+    ep = solve(PAPER[2], proposer=proposer, goal="oracle", sdt=sdt)
+    assert not any(t[0] == "SliceObject" for t in ep.proposed)
+    assert ep.replans, "the goal is unmet after the last triplet, so the replanner must run"
+    first = ep.replans[0]
+    assert any("Sliced" in u for u in first.unmet)
+    actions = [(t[0], str(t[1]).split("|")[0]) for t in first.triplets]
+    assert ("SliceObject", "Potato") in actions
+    assert any(a == "PickupObject" and "Knife" in o for a, o in actions)
+    assert ep.success
+
+
+def test_a_triplet_refused_by_ca_is_never_executed(sdt):
+    # PutObject before anything is held and into a closed fridge: C_a must refuse it
+    proposer = ScriptedProposer([["PutObject", "WineBottle", "Fridge"], ["PickupObject", "WineBottle", 0]])
+    ep = solve(PAPER[9], proposer=proposer, goal="oracle", sdt=sdt, setup="planner")
+    refused = [s for s in ep.steps if s.validated is False]
+    assert refused and ep.rejections == len(refused)
+    assert all(not s.executed for s in refused)
+    assert ep.executed_rejected() == []

@@ -1,0 +1,68 @@
+"""Reasoning: HermiT classification, the on-disk closure cache, the OWL-RL fallback, ABox shapes."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import pytest
+from rdflib import Graph, Literal
+
+from sdt_kg import reasoning
+from sdt_kg.edits import validate_shacl
+from sdt_kg.namespaces import SDT
+
+FIXTURE = Path(__file__).parent / "fixtures" / "tbox" / "fixture-tbox.ttl"
+
+
+@pytest.fixture()
+def tbox() -> Graph:
+    return Graph().parse(FIXTURE, format="turtle")
+
+
+def test_hermit_classifies_defined_disposition_classes(tbox: Graph) -> None:
+    c = reasoning.classify(tbox, "hermit")
+    assert c.reasoner == "hermit"
+    assert SDT.PickupableObject in c.superclasses[SDT.Mug]
+    assert SDT.SliceableObject not in c.superclasses[SDT.Mug]
+    assert c.accepts[SDT.StoveBurner] == {SDT.Pot, SDT.Pan, SDT.Kettle}
+
+
+def test_structural_and_owlrl_paths_agree_with_hermit(tbox: Graph) -> None:
+    h = set(reasoning.classify(tbox, "hermit").triples())
+    assert set(reasoning.classify(tbox, "none").triples()) == h
+    assert set(reasoning.classify(tbox, "owlrl").triples()) == h
+
+
+def test_missing_java_falls_back_to_owlrl_with_a_warning(tbox: Graph, monkeypatch, caplog) -> None:
+    monkeypatch.setattr(reasoning.shutil, "which", lambda name: None)
+    with caplog.at_level(logging.WARNING, logger="sdt_kg.reasoning"):
+        c = reasoning.compute_closure(tbox, "hermit", use_cache=False)
+    assert c.reasoner == "owlrl"
+    assert any("Java not found" in r.message for r in caplog.records)
+
+
+def test_closure_cache_hits_for_same_tbox_and_misses_after_a_change(tbox: Graph, tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("SDT_CACHE_DIR", str(tmp_path))
+    text = FIXTURE.read_text()
+    first = reasoning.compute_closure(tbox, "hermit", content=text)
+    again = reasoning.compute_closure(tbox, "hermit", content=text)
+    assert not first.from_cache and again.from_cache and again.superclasses == first.superclasses
+    changed = text + "\nsdt:Mug rdfs:subClassOf [ a owl:Restriction ; owl:onProperty sdt:hasDisposition ; owl:someValuesFrom sdt:Sliceable ] .\n"
+    recomputed = reasoning.compute_closure(Graph().parse(data=changed, format="turtle"), "hermit", content=changed)
+    assert not recomputed.from_cache and SDT.SliceableObject in recomputed.superclasses[SDT.Mug]
+    assert len(list(tmp_path.glob("closure-*.json"))) == 2
+
+
+def test_abox_shapes_catch_a_contradictory_hand(tmp_path) -> None:
+    from ontology import ONTOLOGY_DIR
+
+    data = Graph()
+    a = SDT["agentX"]
+    from rdflib.namespace import RDF
+
+    data.add((a, RDF.type, SDT.Agent))
+    data.add((a, SDT.handEmpty, Literal(False)))  # claims to hold something but holds nothing
+    report = validate_shacl(data, Path(ONTOLOGY_DIR) / "shapes")
+    assert report is not None and "contradicts" in report
+    data.add((a, SDT.handEmpty, Literal(True)))
+    assert "exactly one boolean sdt:handEmpty" in validate_shacl(data, Path(ONTOLOGY_DIR) / "shapes")
