@@ -328,11 +328,12 @@ class SDT:
         }
         return evaluate(self.store, spec, bindings, context, o, t)
 
-    def action_search_graph(self, objects: Sequence[str], actions: Sequence[str] | None = None, graph: str | None = None):  # type: ignore[no-untyped-def]
-        """The ActionSearch Graph over ``objects`` (see :mod:`sdt_kg.action_graph`)."""
+    def action_search_graph(self, objects: Sequence[str], actions: Sequence[str] | None = None,
+                            graph: str | None = None, **options: Any):  # type: ignore[no-untyped-def]
+        """The ActionSearch Graph over ``objects`` (see :mod:`sdt_kg.action_graph` for ``options``)."""
         from .action_graph import action_search_graph
 
-        return action_search_graph(self, objects, actions, graph=graph)
+        return action_search_graph(self, objects, actions, graph=graph, **options)
 
     # ------------------------------------------------------------------ TBox helpers
     def class_iri(self, type_name: str) -> URIRef:

@@ -17,7 +17,6 @@ passes the vendored AI2-THOR scenes), and ``/plan`` is added by the planner pack
 """
 from __future__ import annotations
 
-import concurrent.futures
 import csv
 import hmac
 import io
@@ -254,23 +253,44 @@ class _Engine:
         self.store = store
         self.limits = limits
         self.lock = lock
-        self.pool = concurrent.futures.ThreadPoolExecutor(max_workers=limits.workers, thread_name_prefix="sparql")
+        self.slots = threading.BoundedSemaphore(limits.workers)
+        # pyoxigraph reads are snapshot-isolated and thread-safe; other stores read under the write lock
+        self.lock_reads = not isinstance(store, OxigraphStore)
 
-    def run(self, fn: Callable[[float], Any]) -> Any:
-        deadline = time.monotonic() + self.limits.query_timeout_s
-        fut = self.pool.submit(self._locked, fn, deadline)
-        try:
-            return fut.result(timeout=self.limits.query_timeout_s + 0.5)
-        except concurrent.futures.TimeoutError:
-            fut.cancel()
-            raise ServiceError(408, f"the query ran past the time limit of {self.limits.query_timeout_s:g} s; "
-                                    "narrow it (LIMIT, more specific patterns)") from None
-        except _Deadline:
-            raise ServiceError(408, f"the query ran past the time limit of {self.limits.query_timeout_s:g} s; "
-                                    "narrow it (LIMIT, more specific patterns)") from None
-        except _ResultTooLarge:
+    def run(self, fn: Callable[[float], Any], write: bool = False) -> Any:
+        """Run ``fn(deadline)`` on a daemon worker thread and wait at most the time limit for it."""
+        limit = self.limits.query_timeout_s
+        deadline = time.monotonic() + limit
+        if not self.slots.acquire(timeout=min(limit, 1.0)):
+            raise ServiceError(429, f"all {self.limits.workers} query workers are busy with earlier queries; retry later",
+                               {"Retry-After": str(max(1, int(limit)))})
+        box: dict[str, Any] = {}
+
+        def work() -> None:
+            try:
+                box["value"] = self._locked(fn, deadline) if (write or self.lock_reads) else fn(deadline)
+            except BaseException as exc:  # handed to the request thread
+                box["error"] = exc
+            finally:
+                self.slots.release()
+
+        # a daemon thread: a query that outlives its limit never blocks the process from exiting
+        t = threading.Thread(target=work, name="sparql-query", daemon=True)
+        t.start()
+        t.join(limit + 0.5)
+        timed_out = ServiceError(408, f"the query ran past the time limit of {limit:g} s; "
+                                      "narrow it (LIMIT, more specific patterns)")
+        if t.is_alive():
+            raise timed_out
+        err = box.get("error")
+        if isinstance(err, _Deadline):
+            raise timed_out
+        if isinstance(err, _ResultTooLarge):
             raise ServiceError(413, f"the result has more than {self.limits.max_results} rows/triples, the "
-                                    "service's result-size limit; add a LIMIT or narrow the query") from None
+                                    "service's result-size limit; add a LIMIT or narrow the query")
+        if err is not None:
+            raise err
+        return box.get("value")
 
     def _locked(self, fn: Callable[[float], Any], deadline: float) -> Any:
         if not self.lock.acquire(timeout=max(0.0, deadline - time.monotonic())):

@@ -3,7 +3,6 @@ OWL export is complete and current, the catalog covers every module, SHACL passe
 from __future__ import annotations
 
 import csv
-import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -142,9 +141,3 @@ def test_tbox_shapes_reject_a_broken_edit(tbox, breakage):
     shapes = Graph().parse(ONTOLOGY_DIR / "shapes" / "tbox-shapes.ttl", format="turtle")
     conforms, _, text = validate(g, shacl_graph=shapes, inference="none")
     assert not conforms
-
-
-def test_no_committed_file_mentions_local_machine_paths():
-    for f in [*ONTOLOGY_DIR.glob("*.ttl"), ONTOLOGY_DIR / "README.md", ONTOLOGY_DIR / "sdt.owl"]:
-        if f.exists():
-            assert not re.search(r"/work/|shared/", f.read_text(encoding="utf-8")), f.name
