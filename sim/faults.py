@@ -13,7 +13,7 @@ dirty                  every target instance that can be dirty: isDirty      a c
 in_closed              every target instance moved into a closed openable    PickupObject: "Target object not found within
                        receptacle that accepts it (drawer, cabinet, fridge)  the specified visibility."
 needs_crouch           every target instance hidden from a standing agent    PickupObject: "Target object not found within
-                                                                             the specified visibility." until Crouch
+                       (in a cool task: only while it is low in the Fridge)  the specified visibility." until Crouch
 recep_small            one destination instance too small for the target     PutObject: "No valid positions to place
                                                                              object found"
 recep_full             one destination instance full                         PutObject: "No valid positions to place
@@ -59,6 +59,8 @@ _APPLIANCE_DEFAULTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("Faucet", {"isToggled": True}),
     ("Fridge", {"isOpen": True}),
 )
+# Where needs_crouch hides the target, per task type (None = everywhere).
+_CROUCH_PLACE_BY_TASK: dict[str, str] = {"pick_cool_then_place_in_recep": "Fridge"}
 RECEP_SMALL_SCALE = 0.02  # usable area fraction: a knife-sized drawer no longer fits the object
 CLOSED_CONTAINER_TYPES: tuple[str, ...] = ("Drawer", "Cabinet", "Fridge", "Microwave", "Safe", "Box")
 
@@ -222,9 +224,13 @@ def fault_needs_crouch(world: Any, ctx: FaultContext, rng: random.Random, seed: 
     if not objs:
         return _not_applicable("needs_crouch", seed, f"no {ctx.target_type} in the scene")
     rec = FaultRecord("needs_crouch", seed, True)
+    # a cool task's object ends up low in the cold appliance (the paper's wine bottle low in the fridge);
+    # elsewhere it is hidden from a standing agent wherever it is
+    only_in = _CROUCH_PLACE_BY_TASK.get(ctx.task_type or "")
     for o in objs:
-        world.set_occluded_when_standing(o["objectId"], True)
-        rec.changes.append(Change(o["objectId"], "occluded_when_standing", False, True))
+        world.set_occluded_when_standing(o["objectId"], True, only_in=only_in)
+        after = True if only_in is None else f"while in {only_in}"
+        rec.changes.append(Change(o["objectId"], "occluded_when_standing", False, after))
         rec.targets.append(o["objectId"])
     return rec
 

@@ -41,14 +41,30 @@ def test_parse_faults_validates_and_lists_valid_names() -> None:
         parse_faults("dirty,wet")
 
 
-def test_needs_crouch_hides_the_wine_bottle_until_crouch() -> None:
+def test_needs_crouch_hides_the_wine_bottle_only_while_low_in_the_fridge() -> None:
     emu, (rec,), _ = setup(9, "needs_crouch")
     bottle = rec.targets[0]
+    fridge = next(o["objectId"] for o in emu.last_event.metadata["objects"] if o["objectType"] == "Fridge")
+    assert act(emu, "PickupObject", bottle)["lastActionSuccess"]  # on the table it is in plain view
+    assert act(emu, "OpenObject", fridge)["lastActionSuccess"]
+    assert emu.step("PutObject", objectId=fridge).metadata["lastActionSuccess"]
     m = act(emu, "PickupObject", bottle)
     assert not m["lastActionSuccess"] and NOT_VISIBLE in m["errorMessage"]
     emu.step("Crouch")
     assert emu.step("PickupObject", objectId=bottle).metadata["lastActionSuccess"]
-    assert rec.to_dict()["changes"] == [{"object_id": bottle, "field": "occluded_when_standing", "before": False, "after": True}]
+    assert rec.to_dict()["changes"] == [
+        {"object_id": bottle, "field": "occluded_when_standing", "before": False, "after": "while in Fridge"}
+    ]
+
+
+def test_needs_crouch_outside_a_cool_task_hides_the_target_everywhere() -> None:
+    emu, (rec,), _ = setup(3, "needs_crouch")
+    knife = rec.targets[0]
+    m = act(emu, "PickupObject", knife)
+    assert not m["lastActionSuccess"] and NOT_VISIBLE in m["errorMessage"]
+    assert emu.step("Crouch").metadata["lastActionSuccess"]
+    emu.step("LookUp", degrees=30)  # the standing pose looked down at the counter; crouched, the knife is level
+    assert emu.step("PickupObject", objectId=knife).metadata["lastActionSuccess"]
 
 
 def test_recep_small_makes_the_drawer_refuse_the_knife() -> None:

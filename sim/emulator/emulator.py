@@ -197,9 +197,9 @@ class Emulator:
         self._w().give_to_agent(obj_id)
         self._changed()
 
-    def set_occluded_when_standing(self, obj_id: str, flag: bool = True) -> None:
-        """Hide ``obj_id`` from a standing agent; only Crouch reveals it."""
-        self._w().set_occluded_when_standing(obj_id, flag)
+    def set_occluded_when_standing(self, obj_id: str, flag: bool = True, only_in: str | None = None) -> None:
+        """Hide ``obj_id`` from a standing agent (only Crouch reveals it), optionally only while inside ``only_in``."""
+        self._w().set_occluded_when_standing(obj_id, flag, only_in)
         self._changed()
 
     def set_receptacle_capacity(self, recep_id: str, scale: float) -> None:
@@ -865,7 +865,7 @@ class Emulator:
             held_saved = w.held
             vis = self.visibility.compute(w)[0].get(oid, False)
             w.held = held_saved
-            return bool(vis) or (oid in w.occluded_when_standing and w.enclosing_closed(oid) is None)
+            return bool(vis) or (w.is_occluded_when_standing(oid) and w.enclosing_closed(oid) is None)
         finally:
             w.agent_position, w.agent_yaw, w.horizon, w.standing = saved
 

@@ -90,7 +90,7 @@ class VisibilityModel:
             dist[oid] = math.sqrt((p["x"] - ap["x"]) ** 2 + (p["y"] - ap["y"]) ** 2 + (p["z"] - ap["z"]) ** 2)
             if oid == world.held:
                 visible[oid] = True
-            elif not seen[i] or (standing and oid in world.occluded_when_standing):
+            elif not seen[i] or (standing and world.is_occluded_when_standing(oid)):
                 visible[oid] = False
             else:
                 visible[oid] = world.enclosing_closed(oid) is None

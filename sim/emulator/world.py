@@ -65,7 +65,9 @@ class World:
         self.objects: dict[str, dict[str, Any]] = {}
         self.parent: dict[str, str | None] = {}  # direct parent (resting support), None when held/free
         self.children: dict[str, list[str]] = {}  # direct contents, inverse of ``parent``
-        self.occluded_when_standing: set[str] = set()  # world attribute: needs Crouch to be seen
+        # world attribute: needs Crouch to be seen; value None = everywhere, else only while inside that
+        # receptacle (an objectId or objectType), e.g. a bottle low in the fridge
+        self.occluded_when_standing: dict[str, str | None] = {}
         self.capacity_scale: dict[str, float] = {}  # receptacle id → fraction of its free area usable
         self.held: str | None = None
         self.version = 0  # bumps on every geometric change (visibility cache key)
@@ -363,11 +365,28 @@ class World:
         self.move_object_to(obj_id, hp["x"], hp["y"], hp["z"], yaw=self.agent_yaw)
         self.set_parent(obj_id, None)
 
-    def set_occluded_when_standing(self, obj_id: str, flag: bool = True) -> None:
-        """Mark an object hidden from a standing agent (needs Crouch), e.g. a bottle low in the fridge."""
+    def set_occluded_when_standing(self, obj_id: str, flag: bool = True, only_in: str | None = None) -> None:
+        """Mark an object hidden from a standing agent (needs Crouch), e.g. a bottle low in the fridge.
+
+        ``only_in`` (a receptacle objectId or an objectType) limits the occlusion to the times the object
+        rests inside that receptacle, so the same bottle is visible on the table but not low in the fridge.
+        """
         self._require(obj_id)
-        (self.occluded_when_standing.add if flag else self.occluded_when_standing.discard)(obj_id)
+        if flag:
+            self.occluded_when_standing[obj_id] = only_in
+        else:
+            self.occluded_when_standing.pop(obj_id, None)
         self.version += 1
+
+    def is_occluded_when_standing(self, obj_id: str) -> bool:
+        """Is ``obj_id`` hidden from a standing agent right now (see :meth:`set_occluded_when_standing`)?"""
+        if obj_id not in self.occluded_when_standing:
+            return False
+        where = self.occluded_when_standing[obj_id]
+        if where is None:
+            return True
+        parents = self.objects[obj_id].get("parentReceptacles") or []
+        return any(p == where or (p in self.objects and self.objects[p]["objectType"] == where) for p in parents)
 
     def set_receptacle_capacity(self, recep_id: str, scale: float) -> None:
         """Scale a receptacle's usable area (0 = full, 1 = its whole box) for the capacity model."""
@@ -389,7 +408,7 @@ class World:
         del self.objects[obj_id]
         self.parent.pop(obj_id, None)
         self.children.pop(obj_id, None)
-        self.occluded_when_standing.discard(obj_id)
+        self.occluded_when_standing.pop(obj_id, None)
         self.version += 1
 
     def add_object(self, obj: dict[str, Any], receptacle_id: str | None = None) -> dict[str, Any]:
