@@ -112,6 +112,18 @@ class Store(abc.ABC):
 # rdflib
 
 
+def _quiet(fn):  # type: ignore[no-untyped-def]
+    """Silence rdflib 7's DeprecationWarning raised from inside its own Dataset code."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):  # type: ignore[no-untyped-def]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
 class RdflibStore(Store):
     """rdflib ``Dataset`` in memory; queries are parsed once (``prepareQuery``) and cached."""
 
@@ -125,15 +137,18 @@ class RdflibStore(Store):
     def _g(self, graph: URIRef) -> Graph:
         return self.ds.graph(URIRef(graph))
 
+    @_quiet
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         g = self._g(graph)
         g.addN((s, p, o, g) for s, p, o in triples)
 
+    @_quiet
     def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         g = self._g(graph)
         for t in list(triples):
             g.remove(t)
 
+    @_quiet
     def clear(self, graph: URIRef) -> None:
         self._g(graph).remove((None, None, None))
 
@@ -143,9 +158,11 @@ class RdflibStore(Store):
         except Exception as exc:
             raise SDTError(f"cannot parse Turtle for graph <{graph}>: {exc}") from exc
 
+    @_quiet
     def triples(self, graph: URIRef) -> Iterator[Triple]:
-        yield from self._g(graph).triples((None, None, None))
+        return iter(list(self._g(graph).triples((None, None, None))))
 
+    @_quiet
     def graphs(self) -> list[URIRef]:
         return [URIRef(g.identifier) for g in self.ds.graphs() if isinstance(g.identifier, URIRef) and len(g) and str(g.identifier) != "urn:x-rdflib:default"]
 

@@ -40,7 +40,7 @@ def _scene_with_freezer():
 def test_a_new_cold_source_in_the_ontology_changes_the_plan():
     from sdt_kg import SDT
 
-    sdt = SDT.load(reasoner="owlrl", extra_turtle=[FREEZER_TTL])
+    sdt = SDT.load(extra_turtle=[FREEZER_TTL])
     sdt.load_scene(_scene_with_freezer(), graph="freezer")
     ctx = build_context(sdt, "Put a chilled bottle of wine on the table")
     plan = [t.to_list() for t in SymbolicProposer().propose(ctx).triplets]

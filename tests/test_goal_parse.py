@@ -1,0 +1,54 @@
+"""Instruction → Goal from the ontology's labels; accuracy against ALFRED pddl_params."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from planner.goal import accuracy_report, goal_from_pddl, parse_goal, stem
+from planner.knowledge import Knowledge
+from planner.solve import default_sdt
+from sim.alfred.tasks import CHC_MANIFEST
+from sim.scenes import load_scene_metadata
+
+
+@pytest.fixture(scope="module")
+def knowledge():
+    return Knowledge.of(default_sdt())
+
+
+@pytest.mark.parametrize("text,goal", [
+    ("Set a chilled bottle of wine on the table.", ("WineBottle", ["Cold"], "DiningTable")),
+    ("Place a rinsed knife inside a drawer.", ("Knife", ["Clean"], "Drawer")),
+    ("Put a cooked piece of potato in the sink.", ("Potato", ["Hot", "Sliced"], "SinkBasin")),
+    ("Cool a slice of bread and put it in the microwave.", ("Bread", ["Cold", "Sliced"], "Microwave")),
+    ("Put a clean cloth on the back of the toilet.", ("Cloth", ["Clean"], "Toilet")),
+])
+def test_paper_instructions_parse_from_ontology_labels(knowledge, text, goal):
+    g = parse_goal(text, knowledge).goal
+    assert (g.object_type, g.states, g.destination_type) == goal
+
+
+def test_scene_types_resolve_a_generic_word(knowledge):
+    g = parse_goal("Place a rinsed knife inside a drawer.", knowledge, {"ButterKnife", "Drawer", "SinkBasin"}).goal
+    assert g.object_type == "ButterKnife"
+
+
+def test_oracle_goal_reads_the_task_type_through_the_same_labels(knowledge):
+    g = goal_from_pddl({"object_target": "Apple", "object_sliced": True, "parent_target": "DiningTable"}, "pick_cool_then_place_in_recep", knowledge)
+    assert (g.object_type, g.states, g.destination_type) == ("Apple", ["Cold", "Sliced"], "DiningTable")
+
+
+def test_inflections_share_a_stem():
+    assert stem("chilled") == stem("chill") and stem("rinsed") == stem("rinse") and stem("cutting") == stem("cut")
+
+
+def test_goal_parse_accuracy_on_the_345_chc_instructions(knowledge, capsys):
+    items = json.loads(CHC_MANIFEST.read_text())
+    types = {fp: {o["objectType"] for o in load_scene_metadata(fp)["objects"]} for fp in {i["floor_plan"] for i in items}}
+    r = accuracy_report(items, knowledge, types)
+    with capsys.disabled():
+        print(f"\ngoal-parse accuracy: {r['exact']}/{r['n']} = {r['accuracy']:.1%}; misses by field {r['by_field']}")
+        for kind, n in r["miss_kinds"][:12]:
+            print(f"  {n:3d}  {kind}   e.g. {r['examples'][kind][0]!r}")
+    assert r["n"] == 345 and r["accuracy"] > 0.6

@@ -1,0 +1,240 @@
+"""The SDT in a real external Oxigraph server (``oxigraph serve``) through the SPARQL 1.1 protocol.
+
+A module fixture starts ``oxigraph serve`` on 127.0.0.1 on a free port with a temporary
+directory and stops it afterwards. The same C_a checks and a planning run go against it
+and against the embedded store, and the answers must be equal.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Iterator
+
+import httpx
+import pytest
+from rdflib import URIRef
+
+from sdt_kg import SDT, SDTError, scene_graph
+from sdt_kg.remote_store import RemoteStore, open_remote, query_form, substitute
+from sdt_kg.store import open_store
+from sim.scenes import load_scene_metadata
+
+pytestmark = pytest.mark.oxigraph_server
+
+
+def _oxigraph_binary() -> str | None:
+    """``oxigraph`` on PATH, else next to this interpreter (a virtualenv's bin/ need not be on PATH)."""
+    found = shutil.which("oxigraph")
+    if found:
+        return found
+    local = Path(sys.executable).parent / ("oxigraph.exe" if os.name == "nt" else "oxigraph")
+    return str(local) if local.exists() else None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    binary = _oxigraph_binary()
+    if binary is None:
+        pytest.skip("the `oxigraph` server binary is not installed (pip install oxigraph, part of the test extras)")
+    port = _free_port()
+    location = tmp_path_factory.mktemp("oxigraph-db")
+    log = open(location.parent / "oxigraph.log", "wb")
+    proc = subprocess.Popen([binary, "serve", "--location", str(location), "--bind", f"127.0.0.1:{port}"],
+                            stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"oxigraph serve exited with {proc.returncode}: {(location.parent / 'oxigraph.log').read_text()}")
+            try:
+                if httpx.get(url + "/query", params={"query": "ASK {}"}, timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail("oxigraph serve did not answer within 30 s")
+            time.sleep(0.1)
+        yield url
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+        log.close()
+
+
+def _holding(scene: str, object_type: str) -> dict:
+    """A scene's metadata with the agent holding the first ``object_type`` (so PutObject checks differ)."""
+    md = load_scene_metadata(scene)
+    obj = next(o for o in md["objects"] if o["objectType"] == object_type)
+    obj["isPickedUp"] = True
+    md["inventoryObjects"] = [{"objectId": obj["objectId"], "objectType": object_type}]
+    return md
+
+
+@pytest.fixture(scope="module")
+def pair(server: str) -> tuple[SDT, SDT]:
+    """(remote, embedded) SDTs with the same scenes."""
+    remote = SDT.load(backend=open_remote(server))
+    local = SDT.load()
+    for sdt in (remote, local):
+        sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="FloorPlan1")
+        sdt.load_scene(_holding("FloorPlan17", "WineBottle"), graph="FloorPlan17-holding")
+    return remote, local
+
+
+def _verdict(sdt: SDT, action: str, obj: str | None, target: str | None, graph: str) -> tuple:
+    try:
+        r = sdt.check(action, obj, target, graph=graph)
+    except SDTError as exc:
+        return ("error", type(exc).__name__, str(exc))
+    # GROUP_CONCAT has no defined order, so alternatives ("Knife or ButterKnife") may be listed either way
+    return (r.valid, r.failed_parts, sorted(re.findall(r"[^\s();,]+", r.explanation)), r.object_id, r.target_id)
+
+
+def _triplets(sdt: SDT, graph: str) -> list[tuple[str, str | None, str | None]]:
+    ids = sdt.objects(graph)
+    types = sorted({sdt.object_type(i, graph) for i in ids})
+    held = sdt.scene(graph).held()
+    out: list[tuple[str, str | None, str | None]] = []
+    for a in ("PickupObject", "OpenObject", "CloseObject", "ToggleObjectOn", "ToggleObjectOff", "SliceObject"):
+        out += [(a, t, None) for t in types]
+    for obj in held or ["Apple"]:
+        out += [("PutObject", obj, t) for t in types]
+    out += [(a, None, None) for a in ("Crouch", "Stand", "LookUp", "LookDown")]
+    return out
+
+
+def test_ontology_and_scenes_live_in_named_graphs_on_the_server(pair: tuple[SDT, SDT], server: str) -> None:
+    remote, local = pair
+    graphs = set(remote.store.graphs())
+    assert {URIRef("https://w3id.org/sdt-planner/graph/tbox"), URIRef("https://w3id.org/sdt-planner/graph/inferred"),
+            scene_graph("FloorPlan1"), scene_graph("FloorPlan17-holding")} <= graphs
+    for g in graphs:
+        assert len(list(remote.store.triples(g))) == len(list(local.store.triples(g))), g
+    # visible to any SPARQL client of the server, not only through sdt_kg
+    r = httpx.post(server + "/query", content=f"ASK {{ GRAPH <{scene_graph('FloorPlan1')}> {{ ?s ?p ?o }} }}",
+                   headers={"Content-Type": "application/sparql-query", "Accept": "application/sparql-results+json"})
+    assert r.json()["boolean"] is True
+
+
+@pytest.mark.parametrize("graph", ["FloorPlan1", "FloorPlan17-holding"])
+def test_ca_through_the_server_equals_the_embedded_store(pair: tuple[SDT, SDT], graph: str) -> None:
+    remote, local = pair
+    triplets = _triplets(local, graph)
+    assert len(triplets) > 50
+    diffs = [(t, _verdict(local, *t, graph), _verdict(remote, *t, graph)) for t in triplets]
+    diffs = [d for d in diffs if d[1] != d[2]]
+    assert diffs == []
+    valid = sum(1 for t in triplets if _verdict(local, *t, graph)[0] is True)
+    assert 0 < valid < len(triplets)  # the comparison covers both verdicts
+
+
+def test_sync_deltas_reach_the_server(pair: tuple[SDT, SDT]) -> None:
+    remote, local = pair
+    md = load_scene_metadata("FloorPlan1")
+    fridge = next(o for o in md["objects"] if o["objectType"] == "Fridge")
+    try:
+        for sdt in (remote, local):
+            assert sdt.check("OpenObject", fridge["objectId"], graph="FloorPlan1").valid
+        fridge["isOpen"] = True
+        stats = [sdt.sync(md, graph="FloorPlan1") for sdt in (remote, local)]
+        assert stats[0] == stats[1] and stats[0].added > 0
+        verdicts = [sdt.check("OpenObject", fridge["objectId"], graph="FloorPlan1") for sdt in (remote, local)]
+        assert verdicts[0] == verdicts[1] and not verdicts[0].valid
+    finally:
+        fridge["isOpen"] = False
+        for sdt in (remote, local):
+            sdt.sync(md, graph="FloorPlan1")
+
+
+def test_two_planners_share_one_server_in_separate_graphs(server: str, pair: tuple[SDT, SDT]) -> None:
+    remote, _ = pair
+    other = SDT.load(backend=open_remote(server))  # a second process/planner on the same server
+    md = load_scene_metadata("FloorPlan1")
+    for o in md["objects"]:
+        if o["objectType"] == "Fridge":
+            o["isOpen"] = True
+    other.load_scene(md, graph="planner2-episode")
+    fridge = next(i for i in remote.objects("FloorPlan1") if i.startswith("Fridge|"))
+    assert not other.check("OpenObject", fridge, graph="planner2-episode").valid
+    assert remote.check("OpenObject", fridge, graph="FloorPlan1").valid  # untouched by the other planner
+    other.drop_scene("planner2-episode")
+    assert scene_graph("planner2-episode") not in remote.store.graphs()
+
+
+def test_planning_against_the_server_equals_embedded(server: str) -> None:
+    from planner.solve import solve
+
+    task = "Put a chilled bottle of wine on the table"
+    eps = [solve(task, scene="FloorPlan17", sdt=SDT.load(backend=b)) for b in (open_remote(server), "oxigraph")]
+    remote_ep, local_ep = eps
+    assert remote_ep.success and local_ep.success
+    steps = [[(s.phase, s.grounded, s.validated, s.success) for s in ep.steps] for ep in eps]
+    assert steps[0] == steps[1]
+    assert remote_ep.gate_checks == local_ep.gate_checks > 0
+
+
+def test_the_service_serves_an_external_store(pair: tuple[SDT, SDT]) -> None:
+    from fastapi.testclient import TestClient
+
+    from sdt_kg.service import create_app
+
+    remote, local = pair
+    c = TestClient(create_app(remote), raise_server_exceptions=False)
+    q = "SELECT ?d WHERE { sdt:Mug sdt:affords ?d } ORDER BY ?d"
+    r = c.get("/sparql", params={"query": q})
+    assert [b["d"]["value"] for b in r.json()["results"]["bindings"]] == [str(x["d"]) for x in local.select(q)]
+    assert c.get("/sparql", params={"query": "SELECT * WHERE { ?x }"}).status_code == 400
+
+
+def test_open_store_knows_the_sparql_backend(server: str) -> None:
+    st = open_store(f"sparql:{server}")
+    assert isinstance(st, RemoteStore) and st.ask("ASK { ?s ?p ?o }") in (True, False)
+
+
+def test_an_unreachable_server_is_an_sdt_error_naming_it() -> None:
+    st = open_remote(f"http://127.0.0.1:{_free_port()}", timeout=2)
+    with pytest.raises(SDTError, match="did not answer"):
+        st.ask("ASK { ?s ?p ?o }")
+
+
+def test_a_url_that_is_not_http_is_refused_with_a_message() -> None:
+    with pytest.raises(SDTError, match="not a SPARQL server URL"):
+        open_remote("ftp://example.org")
+
+
+# --------------------------------------------------------------- substitution (no server needed)
+
+
+def test_substitution_replaces_bound_variables_but_not_in_strings_iris_or_values_headers() -> None:
+    q = 'ASK { VALUES (?o) { (UNDEF) } ?o <urn:p?o> "?o" . FILTER NOT EXISTS { ?o <urn:q> ?x } } # ?o'
+    out = substitute(q, {"o": URIRef("urn:a")})
+    assert out == 'ASK { VALUES (?o) { (UNDEF) } <urn:a> <urn:p?o> "?o" . FILTER NOT EXISTS { <urn:a> <urn:q> ?x } } # ?o'
+
+
+def test_substitution_keeps_projected_variables_named() -> None:
+    out = substitute("SELECT ?o (STR(?o) AS ?s) WHERE { ?o ?p ?v }", {"o": URIRef("urn:a")})
+    assert out == "SELECT (<urn:a> AS ?o) (STR(<urn:a>) AS ?s) WHERE { <urn:a> ?p ?v }"
+
+
+@pytest.mark.parametrize("text,form", [("PREFIX a: <urn:x#>\nselect * {}", "SELECT"), ("# c\nASK {}", "ASK"),
+                                       ("CONSTRUCT WHERE { ?s ?p ?o }", "CONSTRUCT"), ("DESCRIBE <urn:a>", "DESCRIBE"),
+                                       ("DELETE WHERE { ?s ?p ?o }", "UPDATE"), ("hello world", "")])
+def test_query_form_reads_past_the_prologue(text: str, form: str) -> None:
+    assert query_form(text) == form
