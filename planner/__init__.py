@@ -1,18 +1,10 @@
 """planner: the adaptive planner on top of the Semantic Digital Twin.
 
 ``planner.solve(task, backend, proposer="symbolic", ...) -> Episode`` runs one task;
-see :mod:`planner.solve`.
+see :mod:`planner.solve` (the function shadows the module name on the package).
 """
 from __future__ import annotations
 
-from typing import Any
-
-
-def solve(*args: Any, **kwargs: Any) -> Any:
-    """Solve one task; see :func:`planner.solve.solve` (imported lazily to keep ``import planner`` light)."""
-    from planner.solve import solve as _solve
-
-    return _solve(*args, **kwargs)
-
+from planner.solve import solve
 
 __all__ = ["solve"]

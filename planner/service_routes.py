@@ -1,13 +1,14 @@
 """``POST /plan``: the planner behind the SDT service (added by ``sdt serve``).
 
-The route runs :func:`planner.solve` in the embedded emulator on the service's own SDT,
-so the episode's final state stays queryable at ``/sparql`` (graph
-``https://w3id.org/sdt-planner/graph/scene/episode``) and at ``GET /scenes/episode``.
-Planning holds the service's write lock: queries wait while a plan runs.
+The route runs :func:`planner.solve.solve` in the embedded emulator. Planning uses its own
+SDT (same ontology directory and reasoner as the served one, an embedded store holding
+only the episode), because the planner reads the whole default graph of its SDT and must
+not see the served scenes. One plan runs at a time; queries keep being answered meanwhile.
 """
 from __future__ import annotations
 
 import json
+import threading
 from typing import Any
 
 from fastapi import APIRouter, Request
@@ -65,8 +66,17 @@ def _task(req: PlanRequest) -> tuple[Any, dict[str, Any]]:
 
 
 def plan_router(context: Any = None) -> APIRouter:
-    """The ``/plan`` route; it uses ``request.app.state.sdt`` and ``request.app.state.lock``."""
+    """The ``/plan`` route (``context`` is the CLI context; the scenes come from the vendored data)."""
     router = APIRouter(tags=["planner"])
+    lock = threading.Lock()  # the emulator and the planning SDT serve one episode at a time
+    cache: dict[str, Any] = {}
+
+    def planning_sdt(served: Any) -> Any:
+        if "sdt" not in cache:
+            from sdt_kg import SDT
+
+            cache["sdt"] = SDT.load(backend="oxigraph", reasoner=served.reasoner, ontology_dir=served.ontology_dir)
+        return cache["sdt"]
 
     @router.post("/plan", summary="Run the planner on a task and return its Episode JSON")
     def plan(req: PlanRequest, request: Request) -> dict[str, Any]:
@@ -76,26 +86,27 @@ def plan_router(context: Any = None) -> APIRouter:
         try:
             from planner.solve import solve  # the function (the package attribute may be the module)
             from planner.proposers import get_proposer
+            from planner.proposers.base import ProposerError
         except ImportError as exc:  # a partial install without the planner's dependencies
             raise ServiceError(501, f"planning is not available in this installation: {exc}") from exc
         try:
             task, kwargs = _task(req)
             proposer = get_proposer(req.proposer)
+        except ProposerError as exc:  # e.g. an LLM proposer without its API key
+            raise ServiceError(422, f"proposer {req.proposer!r} is not usable here: {exc}") from exc
         except (ValueError, KeyError, IndexError) as exc:
             raise ServiceError(422, str(exc).strip("'\"")) from exc
-        state = request.app.state
-        with state.lock:
-            prev = state.sdt.default_graph
+        with lock:
             try:
-                ep = solve(task, proposer=proposer, faults=req.faults, setup=req.setup, goal=req.goal,
-                           seed=req.seed, sdt=state.sdt, max_steps=req.max_steps, ann=req.repeat_idx, **kwargs)
+                ep = solve(task, proposer=proposer, faults=req.faults, setup=req.setup, goal=req.goal, seed=req.seed,
+                           sdt=planning_sdt(request.app.state.sdt), max_steps=req.max_steps, ann=req.repeat_idx,
+                           **kwargs)
             except (ValueError, KeyError) as exc:  # e.g. an unknown fault name
                 raise ServiceError(422, str(exc).strip("'\"")) from exc
+            except ProposerError as exc:
+                raise ServiceError(422, f"proposer {req.proposer!r} failed: {exc}") from exc
             except SDTError:
                 raise
-            finally:
-                if prev is not None:
-                    state.sdt.default_graph = prev
         return json.loads(ep.to_json())
 
     return router

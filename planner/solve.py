@@ -19,7 +19,6 @@ from planner.knowledge import Knowledge, scene_from_metadata
 from planner.proposers import get_proposer
 from planner.proposers.base import Proposer
 from planner.replanner import check_goal
-from planner.types import Goal
 
 EPISODE_GRAPH = "episode"
 

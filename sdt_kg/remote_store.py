@@ -153,9 +153,13 @@ class RemoteStore(Store):
     """A store on a SPARQL 1.1 server (Oxigraph by default): queries, updates and Graph Store requests.
 
     ``query_url``/``update_url`` are the protocol endpoints; ``store_url`` is the Graph
-    Store endpoint (``None``: writes go through SPARQL Update). ``union_param`` sends
-    Oxigraph's ``union-default-graph`` flag, so the default graph is the union of all named
-    graphs as the SDT's templates expect (start a server without that option with it on).
+    Store endpoint (``None``: writes go through SPARQL Update).
+
+    ``scope="own"`` (default) makes the query dataset the graphs this store wrote (the TBox,
+    the closure and its own scenes/episodes), sent as ``default-graph-uri``/``named-graph-uri``:
+    planners sharing one server then never see each other's scenes. ``scope="all"`` queries
+    the union of every graph (``union_param`` sends Oxigraph's ``union-default-graph`` flag
+    for that; other servers must be configured so).
     """
 
     name = "sparql"
@@ -166,6 +170,7 @@ class RemoteStore(Store):
         update_url: str | None = None,
         store_url: str | None = None,
         *,
+        scope: str = "own",
         union_param: bool = True,
         timeout: float = 30.0,
         headers: Mapping[str, str] | None = None,
@@ -173,8 +178,13 @@ class RemoteStore(Store):
         self.query_url = query_url
         self.update_url = update_url or query_url
         self.store_url = store_url
+        if scope not in ("own", "all"):
+            raise SDTError(f"unknown scope {scope!r}: use 'own' (this store's graphs) or 'all' (every graph)")
+        self.scope = scope
         self.union_param = union_param
         self.client = httpx.Client(timeout=timeout, headers=dict(headers or {}), trust_env=False)
+        self._own: set[str] = set()  # graphs this store wrote: its query dataset when scope == "own"
+        self._pending_clear: set[str] = set()  # a clear followed by an add becomes one atomic PUT
 
     # -- transport -------------------------------------------------------------------
     def _post(self, url: str, what: str, **kwargs: object) -> httpx.Response:
@@ -184,17 +194,38 @@ class RemoteStore(Store):
             raise SDTError(f"SPARQL server at {url} did not answer the {what}: {exc}") from exc
         return resp
 
-    def _query(self, query: str, bindings: Bindings | None, accept: str) -> httpx.Response:
+    def _dataset(self) -> list[tuple[str, str]]:
+        if self.scope == "own" and self._own:
+            graphs = sorted(self._own)
+            return [("default-graph-uri", g) for g in graphs] + [("named-graph-uri", g) for g in graphs]
+        return [("union-default-graph", "")] if self.union_param else []
+
+    def _query(self, query: str, bindings: Bindings | None, accept: str, every_graph: bool = False) -> httpx.Response:
+        self._flush()
         text = _PREFIX_HEADER + substitute(query, bindings)
-        params = {"union-default-graph": ""} if self.union_param else None
+        if every_graph:
+            params = [("union-default-graph", "")] if self.union_param else []
+        else:
+            params = self._dataset()
         resp = self._post(self.query_url, "query", content=text.encode("utf-8"), params=params,
                           headers={"Content-Type": "application/sparql-query", "Accept": accept})
         if resp.status_code >= 400:
             raise SDTQueryError(query, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
         return resp
 
+    def _flush(self) -> None:
+        """Run deferred clears (a clear not followed by an add of the same graph)."""
+        while self._pending_clear:
+            g = self._pending_clear.pop()
+            self._update(f"CLEAR SILENT GRAPH <{g}>")
+            self._own.discard(g)
+
     def update(self, update: str) -> None:
         """Run a SPARQL Update on the server."""
+        self._flush()
+        self._update(update)
+
+    def _update(self, update: str) -> None:
         resp = self._post(self.update_url, "update", content=(_PREFIX_HEADER + update).encode("utf-8"),
                           headers={"Content-Type": "application/sparql-update"})
         if resp.status_code >= 400:
@@ -206,13 +237,22 @@ class RemoteStore(Store):
         if not lines:
             return
         body = "".join(lines)
-        if self.store_url:  # one Graph Store POST: blank nodes of one add() stay one node each
-            resp = self._post(self.store_url, "graph upload", params={"graph": str(graph)},
-                              content=body.encode("utf-8"), headers={"Content-Type": "application/n-triples"})
+        g = str(graph)
+        self._own.add(g)
+        replace = g in self._pending_clear
+        self._pending_clear.discard(g)
+        if self.store_url:  # one Graph Store request: blank nodes of one add() stay one node each
+            send = self.client.put if replace else self.client.post  # PUT replaces the graph atomically
+            try:
+                resp = send(self.store_url, params={"graph": g}, content=body.encode("utf-8"),
+                            headers={"Content-Type": "application/n-triples"})
+            except httpx.HTTPError as exc:
+                raise SDTError(f"SPARQL server at {self.store_url} did not answer the graph upload: {exc}") from exc
             if resp.status_code >= 400:
-                raise SDTError(f"SPARQL server refused triples for <{graph}>: {resp.status_code} {resp.text[:300]}")
+                raise SDTError(f"SPARQL server refused triples for <{g}>: {resp.status_code} {resp.text[:300]}")
         else:
-            self.update(f"INSERT DATA {{ GRAPH <{graph}> {{\n{body}}} }}")
+            clear = f"CLEAR SILENT GRAPH <{g}> ;\n" if replace else ""
+            self.update(f"{clear}INSERT DATA {{ GRAPH <{g}> {{\n{body}}} }}")
 
     def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         ground, blank = [], []
@@ -226,19 +266,23 @@ class RemoteStore(Store):
             self.update(f"DELETE WHERE {{ GRAPH <{graph}> {{ {pat} }} }}")
 
     def clear(self, graph: URIRef) -> None:
-        self.update(f"CLEAR SILENT GRAPH <{graph}>")
+        # deferred: SDT reloads do clear-then-add, which then becomes one atomic replace
+        self._pending_clear.add(str(graph))
 
     # -- reading ---------------------------------------------------------------------
     def triples(self, graph: URIRef) -> Iterator[Triple]:
         resp = self._query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{graph}> {{ ?s ?p ?o }} }}", None,
-                           "application/n-triples")
+                           "application/n-triples", every_graph=True)
         g = Graph()
         g.parse(data=resp.text, format="nt")
         yield from g
 
     def graphs(self) -> list[URIRef]:
-        _, rows = self.select("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }")
-        return [URIRef(r[0]) for r in rows if isinstance(r[0], URIRef)]
+        """Non-empty graphs this store can see: its own with scope "own", else every graph on the server."""
+        resp = self._query("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }", None,
+                           "application/sparql-results+json", every_graph=True)
+        names = [b["g"]["value"] for b in json.loads(resp.text)["results"]["bindings"] if b["g"]["type"] == "uri"]
+        return [URIRef(g) for g in names if self.scope == "all" or g in self._own]
 
     def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
         data = self._json(query, bindings)
@@ -272,7 +316,7 @@ class RemoteStore(Store):
             raise SDTQueryError(query, f"expected SPARQL JSON results, got {resp.headers.get('content-type')}") from exc
 
     def __len__(self) -> int:
-        _, rows = self.select("SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }")
+        _, rows = self.select("SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }")  # over the scope's graphs
         return int(rows[0][0].toPython()) if rows and rows[0][0] is not None else 0
 
     def close(self) -> None:

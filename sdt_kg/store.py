@@ -187,6 +187,7 @@ class RdflibStore(Store):
         except Exception as exc:
             raise SDTQueryError(query, str(exc)) from exc
 
+    @_quiet
     def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
         res = self._run(query, bindings)
         if res.type != "SELECT":
@@ -194,12 +195,14 @@ class RdflibStore(Store):
         names = [str(v) for v in res.vars or []]
         return names, [tuple(row) for row in res]
 
+    @_quiet
     def ask(self, query: str, bindings: Bindings | None = None) -> bool:
         res = self._run(query, bindings)
         if res.type != "ASK":
             raise SDTQueryError(query, f"expected an ASK query, got {res.type}")
         return bool(res.askAnswer)
 
+    @_quiet
     def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
         res = self._run(query, bindings)
         if res.type not in ("CONSTRUCT", "DESCRIBE"):

@@ -6,8 +6,6 @@ import copy
 import pytest
 
 from planner.context import build_context
-from planner.goal import parse_goal
-from planner.knowledge import Knowledge, SceneState
 from planner.proposers import get_proposer
 from planner.proposers.symbolic import SymbolicProposer
 from planner.types import ClassView, FailureContext, Goal, ObjectView, PlanningContext, RuleView, ActionPair, Triplet

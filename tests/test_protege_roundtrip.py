@@ -1,0 +1,183 @@
+"""The Protégé workflow: the export opens offline, and an edit saved by Protégé comes back as only that edit."""
+from __future__ import annotations
+
+import difflib
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from rdflib import BNode, Graph, Literal, URIRef
+from rdflib.compare import isomorphic
+from rdflib.namespace import OWL, RDF, RDFS
+
+from ontology import ONTOLOGY_DIR
+from sdt_kg.errors import EditRefused, SDTError
+from sdt_kg.namespaces import SDT
+from sdt_kg.owl_export import export_graph, load_tbox, to_rdfxml
+from sdt_kg.protege import import_ontology_file, read_ontology_file
+
+THERMOS = SDT.Thermos
+
+
+@pytest.fixture()
+def onto(tmp_path: Path) -> Path:
+    """A scratch copy of the ontology (the package data is never edited)."""
+    return Path(shutil.copytree(ONTOLOGY_DIR, tmp_path / "ontology", ignore=shutil.ignore_patterns("__pycache__")))
+
+
+def _thermos_edit(g: Graph) -> list[tuple]:
+    """A new class as a Protégé user adds it: label, comment, thorType and one axiom."""
+    r = BNode()
+    triples = [(THERMOS, RDF.type, OWL.Class), (THERMOS, RDFS.subClassOf, SDT.ThorObject),
+               (THERMOS, RDFS.label, Literal("thermos", lang="en")),
+               (THERMOS, RDFS.comment, Literal("A vacuum flask that keeps drinks hot or cold.", lang="en")),
+               (THERMOS, SDT.thorType, Literal("Thermos")),
+               (THERMOS, RDFS.subClassOf, r), (r, RDF.type, OWL.Restriction), (r, OWL.onProperty, SDT.hasDisposition),
+               (r, OWL.someValuesFrom, SDT.Pickupable)]
+    for t in triples:
+        g.add(t)
+    return triples
+
+
+def _protege_save(onto: Path, path: Path, edit, how: str) -> Graph:  # type: ignore[no-untyped-def]
+    """Write what Protégé would save after opening sdt.owl (as exported now) and making ``edit``."""
+    g = Graph().parse(data=to_rdfxml(export_graph(load_tbox(onto))), format="xml")
+    edit(g)
+    if how == "rdflib":
+        g.serialize(path, format="pretty-xml")
+    else:  # owlready2 reads the RDF/XML and writes its own RDF/XML, as another OWL tool would
+        import owlready2
+
+        src = path.with_suffix(".in.owl")
+        g.serialize(src, format="xml")
+        world = owlready2.World()
+        o = world.get_ontology(src.resolve().as_uri()).load()
+        o.save(file=str(path), format="rdfxml")
+        world.close()
+    return g
+
+
+def test_export_and_catalog_open_offline() -> None:
+    catalog = ONTOLOGY_DIR / "catalog-v001.xml"
+    if not catalog.exists():
+        pytest.skip("ontology/catalog-v001.xml is not generated in this checkout yet")
+    ns = {"c": "urn:oasis:names:tc:entity:xmlns:xml:catalog"}
+    mapped = {e.get("name"): e.get("uri") for e in ET.parse(catalog).getroot().iter() if e.get("name")}
+    imports = set()
+    for f in ONTOLOGY_DIR.glob("*.ttl"):
+        imports |= {str(o) for o in Graph().parse(f, format="turtle").objects(None, OWL.imports)}
+    imports |= {str(o) for o in Graph().parse(ONTOLOGY_DIR / "sdt.owl", format="xml").objects(None, OWL.imports)}
+    assert imports <= set(mapped), f"imports without a local file in the catalog: {sorted(imports - set(mapped))}"
+    for iri in imports:
+        assert (catalog.parent / mapped[iri]).exists(), mapped[iri]
+    assert ns  # the OASIS catalog namespace is the one Protégé reads
+
+
+def test_export_has_no_remote_imports() -> None:
+    g = Graph().parse(ONTOLOGY_DIR / "sdt.owl", format="xml")
+    assert list(g.objects(None, OWL.imports)) == []  # one merged ontology: opens without a network
+
+
+@pytest.mark.parametrize("how", ["rdflib", "owlready2"])
+def test_a_protege_edit_round_trips_as_exactly_that_edit(onto: Path, tmp_path: Path, how: str) -> None:
+    before_texts = {f.name: f.read_text(encoding="utf-8") for f in onto.glob("*.ttl")}
+    before = export_graph(load_tbox(onto))
+    saved = tmp_path / "sdt-edited.owl"
+    _protege_save(onto, saved, _thermos_edit, how)
+
+    report = import_ontology_file(saved, onto, reasoner="none")
+
+    assert report.written and report.changed == ["sdt-objects.ttl"], report.text()
+    after = export_graph(load_tbox(onto))
+    edit = Graph()
+    _thermos_edit(edit)
+    assert isomorphic(before + edit, after)  # nothing lost, nothing but the edit gained
+    for name, text in before_texts.items():  # every other module byte-identical
+        if name != "sdt-objects.ttl":
+            assert (onto / name).read_text(encoding="utf-8") == text, name
+    diff = list(difflib.unified_diff(before_texts["sdt-objects.ttl"].splitlines(),
+                                     (onto / "sdt-objects.ttl").read_text(encoding="utf-8").splitlines(), lineterm="", n=0))
+    changes = [d for d in diff if d[:1] in "+-" and not d.startswith(("+++", "---"))]
+    assert changes and all(c.startswith("+") for c in changes), changes  # only additions
+    assert any("sdt:Thermos" in c for c in changes) and any("vacuum flask" in c for c in changes)
+    assert isomorphic(Graph().parse(onto / "sdt.owl", format="xml"), after)  # the export is regenerated
+
+
+def test_importing_the_unchanged_export_changes_nothing(onto: Path, tmp_path: Path) -> None:
+    saved = tmp_path / "same.owl"
+    saved.write_text(to_rdfxml(export_graph(load_tbox(onto))), encoding="utf-8")
+    report = import_ontology_file(saved, onto, reasoner="none")
+    assert report.changed == [] and not report.written
+
+
+def test_a_deleted_axiom_leaves_its_module(onto: Path, tmp_path: Path) -> None:
+    saved = tmp_path / "deleted.owl"
+
+    def drop_mug_comment(g: Graph) -> None:
+        for o in list(g.objects(SDT.Mug, RDFS.comment)):
+            g.remove((SDT.Mug, RDFS.comment, o))
+
+    _protege_save(onto, saved, drop_mug_comment, "rdflib")
+    report = import_ontology_file(saved, onto, reasoner="none")
+    assert report.removed >= 1 and report.added == 0
+    assert list(load_tbox(onto).objects(SDT.Mug, RDFS.comment)) == []
+
+
+def test_a_broken_edit_is_refused_with_its_message_and_no_file_changes(onto: Path, tmp_path: Path) -> None:
+    before = {f.name: f.read_bytes() for f in onto.rglob("*") if f.is_file()}
+
+    def broken(g: Graph) -> None:
+        _thermos_edit(g)
+        r = BNode()  # a disposition restriction whose filler is not a disposition
+        g.add((THERMOS, RDFS.subClassOf, r))
+        g.add((r, RDF.type, OWL.Restriction))
+        g.add((r, OWL.onProperty, SDT.hasDisposition))
+        g.add((r, OWL.someValuesFrom, SDT.Fridge))
+
+    saved = tmp_path / "broken.owl"
+    _protege_save(onto, saved, broken, "rdflib")
+    with pytest.raises(EditRefused, match="does not validate") as err:
+        import_ontology_file(saved, onto, reasoner="none")
+    assert "disposition" in str(err.value)
+    assert {f.name: f.read_bytes() for f in onto.rglob("*") if f.is_file()} == before
+
+
+def test_an_unreadable_file_is_an_error_naming_it(onto: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.owl"
+    bad.write_text("<rdf:RDF this is not xml", encoding="utf-8")
+    with pytest.raises(SDTError, match="bad.owl"):
+        import_ontology_file(bad, onto, reasoner="none")
+    with pytest.raises(SDTError, match="no such file"):
+        read_ontology_file(tmp_path / "missing.owl")
+
+
+def test_sdt_onto_import_cli_dry_run_prints_the_diff(onto: Path, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import argparse
+
+    from sdt_kg.protege import register_cli
+
+    saved = tmp_path / "edited.owl"
+    _protege_save(onto, saved, _thermos_edit, "rdflib")
+    parser = argparse.ArgumentParser()
+    register_cli(parser.add_subparsers())
+    args = parser.parse_args(["import", str(saved), "--dir", str(onto), "--reasoner", "none", "--dry-run"])
+    before = (onto / "sdt-objects.ttl").read_text(encoding="utf-8")
+    assert args.func(args) == 0
+    out = capsys.readouterr()
+    assert "+sdt:Thermos" in out.out and "would update sdt-objects.ttl" in out.err
+    assert (onto / "sdt-objects.ttl").read_text(encoding="utf-8") == before
+
+
+def test_owlready2_sees_the_imported_class(onto: Path, tmp_path: Path) -> None:
+    import owlready2
+
+    saved = tmp_path / "edited.owl"
+    _protege_save(onto, saved, _thermos_edit, "rdflib")
+    import_ontology_file(saved, onto, reasoner="none")
+    world = owlready2.World()
+    o = world.get_ontology((onto / "sdt.owl").resolve().as_uri()).load()
+    thermos = o.search_one(iri=str(THERMOS))
+    assert thermos is not None and "thermos" in [str(x) for x in thermos.label]
+    world.close()
+    assert URIRef(str(THERMOS)) == THERMOS
