@@ -180,11 +180,12 @@ class EpisodeRunner:
         rec.validated, rec.explanation = v.valid, v.explanation
         if not v.valid:
             return False, f"rejected by C_a: {v.explanation}"
+        before = self.scene()  # types do not change with a step: bind from the state read before it
         with self.stage("execute"):
             out = self.executor.execute(pair)
         rec.executed, rec.success, rec.error = True, out.success, out.error
         if out.success:
-            self.grounder.commit(pair, self.scene())
+            self.grounder.commit(pair, before)
         return out.success, out.error
 
     # -- the loop -------------------------------------------------------------------------

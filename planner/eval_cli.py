@@ -122,6 +122,19 @@ def _run_with_progress(config: EvalConfig, solve_fn: Any, console: Any, enabled:
 
     if not enabled:
         return evaluate(config, solve_fn)
+    if not console.is_terminal:  # a pipe or a log file: plain lines every 5 %, no live bar
+        seen = {"n": 0, "ok": 0}
+
+        def line(total: int, rec: Mapping[str, Any] | None) -> None:
+            if rec is None:
+                console.print(f"sdt eval: {total} episodes ({config.suite}, {config.workers} worker(s))")
+                return
+            seen["n"] += 1
+            seen["ok"] += int(rec["metrics"]["success"])
+            if seen["n"] == total or seen["n"] % max(1, total // 20) == 0:
+                console.print(f"sdt eval: {seen['n']}/{total} done, {seen['ok']} succeeded")
+
+        return evaluate(config, solve_fn, line)
     with Progress(TextColumn("[bold]sdt eval[/] {task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("ok {task.fields[ok]}"), TimeElapsedColumn(), TimeRemainingColumn(),
                   console=console, transient=False) as bar:

@@ -70,6 +70,16 @@ def rows(sdt: SelectsSPARQL, query: str) -> list[dict[str, Any]]:
     return out
 
 
+def _literal(text: str) -> Any:
+    """A literal's lexical form → bool / float / str (the ABox uses xsd:boolean, xsd:double, strings)."""
+    if text in ("true", "false"):
+        return text == "true"
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def _truthy(v: Any) -> bool:
     v = pyvalue(v)
     return v is True or str(v).lower() in ("true", "1")
@@ -415,27 +425,31 @@ class SceneState:
 
     @classmethod
     def read(cls, sdt: SelectsSPARQL) -> "SceneState":
-        """Read every instance (``sdt:objectId``) and the agent from the SDT."""
-        q = """SELECT ?id ?p ?o ?oid WHERE { ?s sdt:objectId ?id . ?s ?p ?o .
-               FILTER(?p != rdf:type && ?p != sdt:objectId) OPTIONAL { ?o sdt:objectId ?oid } }"""
+        """Read every instance (``sdt:objectId``) and the agent from the SDT.
+
+        One row per object (its facts concatenated), so a scene of a hundred objects costs a
+        hundred result rows rather than thousands.
+        """
+        q = r"""SELECT ?id (GROUP_CONCAT(CONCAT(STR(?p), "\t", COALESCE(?oid, STR(?o))); SEPARATOR="\n") AS ?facts)
+               WHERE { ?s sdt:objectId ?id . ?s ?p ?o . FILTER(?p != rdf:type && ?p != sdt:objectId)
+                       OPTIONAL { ?o sdt:objectId ?oid } } GROUP BY ?id"""
         objs: dict[str, ObjState] = {}
         for r in rows(sdt, q):
             oid = str(pyvalue(r["id"]))
-            o = objs.get(oid)
-            if o is None:
-                o = objs[oid] = ObjState(oid, oid.split("|", 1)[0])
-            p = local(r["p"])
-            if p in _REL_PROPS:
-                ref = r.get("oid")
-                if ref is not None:
-                    getattr(o, _REL_PROPS[p]).append(str(pyvalue(ref)))
-            elif p == "sliceOf":
-                ref = r.get("oid")
-                o.slice_of = str(pyvalue(ref)) if ref is not None else None
-            elif p == "objectType":
-                o.object_type = str(pyvalue(r["o"]))
-            else:
-                o.props[p] = pyvalue(r["o"])
+            o = objs[oid] = ObjState(oid, oid.split("|", 1)[0])
+            for line in str(pyvalue(r.get("facts")) or "").split("\n"):
+                if "\t" not in line:
+                    continue
+                piri, val = line.split("\t", 1)
+                p = local(piri)
+                if p in _REL_PROPS:
+                    getattr(o, _REL_PROPS[p]).append(val)
+                elif p == "sliceOf":
+                    o.slice_of = val
+                elif p == "objectType":
+                    o.object_type = val
+                else:
+                    o.props[p] = _literal(val)
         for o in objs.values():
             if all(k in o.props for k in ("posX", "posY", "posZ")):
                 o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))

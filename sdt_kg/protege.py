@@ -29,8 +29,8 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rdflib import BNode, Graph, URIRef
-from rdflib.namespace import OWL, RDF
+from rdflib import BNode, Graph, Literal, URIRef
+from rdflib.namespace import OWL, RDF, XSD
 from rdflib.term import Node
 
 from .errors import EditRefused, InconsistentOntologyError, SDTError
@@ -76,7 +76,7 @@ def read_ontology_file(path: str | Path) -> Graph:
     g = Graph()
     try:
         if "<Ontology" in head and "http://www.w3.org/2002/07/owl#" in head and "<rdf:RDF" not in head:
-            return _read_owlxml(p)
+            return _plain_strings(_read_owlxml(p))
         if head.lstrip().startswith("<") or "<rdf:RDF" in head:
             g.parse(p, format="xml")
         elif p.suffix in (".nt", ".ntriples"):
@@ -89,6 +89,15 @@ def read_ontology_file(path: str | Path) -> Graph:
         raise SDTError(f"cannot read {p.name}: {exc}") from exc
     if len(g) == 0:
         raise SDTError(f"{p.name} holds no triples")
+    return _plain_strings(g)
+
+
+def _plain_strings(g: Graph) -> Graph:
+    """``"x"^^xsd:string`` → ``"x"``: the same literal in RDF 1.1, which OWL tools write either way."""
+    typed = [(s, p, o) for s, p, o in g if isinstance(o, Literal) and o.datatype == XSD.string]
+    for s, p, o in typed:
+        g.remove((s, p, o))
+        g.add((s, p, Literal(str(o))))
     return g
 
 
@@ -115,23 +124,52 @@ def _read_owlxml(p: Path) -> Graph:
 # ---------------------------------------------------------------------------------- statements
 
 
-def _key(g: Graph, node: Node, depth: int = 0) -> str:
-    """A content key of a term; a blank node's key is its (sorted) tree, so equal structures match."""
+def _list_items(g: Graph, node: Node) -> list[Node] | None:
+    """Items of a well-formed RDF list at ``node`` (cells with only first/rest, plus an optional rdf:List type)."""
+    items: list[Node] = []
+    seen: set[Node] = set()
+    while node != RDF.nil:
+        if not isinstance(node, BNode) or node in seen:
+            return None
+        seen.add(node)
+        po = [(p, o) for p, o in g.predicate_objects(node) if not (p == RDF.type and o == RDF.List)]
+        firsts = [o for p, o in po if p == RDF.first]
+        rests = [o for p, o in po if p == RDF.rest]
+        if len(po) != 2 or len(firsts) != 1 or len(rests) != 1:
+            return None
+        items.append(firsts[0])
+        node = rests[0]
+    return items
+
+
+def _key(g: Graph, node: Node, path: frozenset[Node] = frozenset()) -> str:
+    """A content key of a term; a blank node's key is its (sorted) tree, so equal structures match.
+
+    RDF lists are keyed as their item sequence (iteratively, so long unions are no problem).
+    """
     if not isinstance(node, BNode):
         return node.n3()
-    if depth > 50:  # a cycle through blank nodes; cannot be keyed structurally
-        return f"_:{node}"
-    parts = sorted(f"{p.n3()} {_key(g, o, depth + 1)}" for p, o in g.predicate_objects(node))
+    if node in path:  # a cycle through blank nodes cannot be keyed structurally
+        return "_:cycle"
+    inner = path | {node}
+    items = _list_items(g, node)
+    if items is not None:
+        return "(" + " ".join(_key(g, i, inner) for i in items) + ")"
+    parts = sorted(f"{p.n3()} {_key(g, o, inner)}" for p, o in g.predicate_objects(node))
     return "[" + " ; ".join(parts) + "]"
 
 
 def _tree(g: Graph, node: Node, out: list[Triple], seen: set[Node]) -> None:
-    if not isinstance(node, BNode) or node in seen:
-        return
-    seen.add(node)
-    for p, o in g.predicate_objects(node):
-        out.append((node, p, o))
-        _tree(g, o, out, seen)
+    """Every triple reachable from a blank node (iterative: lists can be long)."""
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if not isinstance(n, BNode) or n in seen:
+            continue
+        seen.add(n)
+        for p, o in g.predicate_objects(n):
+            out.append((n, p, o))
+            stack.append(o)
 
 
 def statements(g: Graph) -> dict[tuple[str, str, str], list[Triple]]:

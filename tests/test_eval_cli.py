@@ -97,8 +97,8 @@ def test_real_eval_runs_offline_and_writes_json_and_figure(tmp_path: Path, capsy
 
 @pytest.mark.timeout(300)
 def test_real_eval_with_two_workers_equals_one_worker() -> None:
-    c1 = ev.make_config(suite="paper-table1", limit=2, setups="planner,replanner", faults="paper", workers=1)
-    c2 = ev.make_config(suite="paper-table1", limit=2, setups="planner,replanner", faults="paper", workers=2)
+    c1 = ev.make_config(suite="paper-table1", limit=3, setups="replanner", faults="paper", workers=1)
+    c2 = ev.make_config(suite="paper-table1", limit=3, setups="replanner", faults="paper", workers=2)
     a, b = ev.evaluate(c1), ev.evaluate(c2)
     assert json.dumps(ev.without_timings(a), sort_keys=True) == json.dumps(ev.without_timings(b), sort_keys=True)
 

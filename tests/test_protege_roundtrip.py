@@ -8,14 +8,13 @@ from pathlib import Path
 
 import pytest
 from rdflib import BNode, Graph, Literal, URIRef
-from rdflib.compare import isomorphic
 from rdflib.namespace import OWL, RDF, RDFS
 
 from ontology import ONTOLOGY_DIR
 from sdt_kg.errors import EditRefused, SDTError
 from sdt_kg.namespaces import SDT
 from sdt_kg.owl_export import export_graph, load_tbox, to_rdfxml
-from sdt_kg.protege import import_ontology_file, read_ontology_file
+from sdt_kg.protege import import_ontology_file, read_ontology_file, statements
 
 THERMOS = SDT.Thermos
 
@@ -45,7 +44,7 @@ def _protege_save(onto: Path, path: Path, edit, how: str) -> Graph:  # type: ign
     g = Graph().parse(data=to_rdfxml(export_graph(load_tbox(onto))), format="xml")
     edit(g)
     if how == "rdflib":
-        g.serialize(path, format="pretty-xml")
+        g.serialize(path, format="xml")  # plain RDF/XML (pretty-xml drops typed list cells)
     else:  # owlready2 reads the RDF/XML and writes its own RDF/XML, as another OWL tool would
         import owlready2
 
@@ -92,7 +91,8 @@ def test_a_protege_edit_round_trips_as_exactly_that_edit(onto: Path, tmp_path: P
     after = export_graph(load_tbox(onto))
     edit = Graph()
     _thermos_edit(edit)
-    assert isomorphic(before + edit, after)  # nothing lost, nothing but the edit gained
+    # nothing lost, nothing but the edit gained (blank-node trees compared by content, as isomorphism would)
+    assert set(statements(before + edit)) == set(statements(after)) and len(before) + len(edit) == len(after)
     for name, text in before_texts.items():  # every other module byte-identical
         if name != "sdt-objects.ttl":
             assert (onto / name).read_text(encoding="utf-8") == text, name
@@ -101,7 +101,7 @@ def test_a_protege_edit_round_trips_as_exactly_that_edit(onto: Path, tmp_path: P
     changes = [d for d in diff if d[:1] in "+-" and not d.startswith(("+++", "---"))]
     assert changes and all(c.startswith("+") for c in changes), changes  # only additions
     assert any("sdt:Thermos" in c for c in changes) and any("vacuum flask" in c for c in changes)
-    assert isomorphic(Graph().parse(onto / "sdt.owl", format="xml"), after)  # the export is regenerated
+    assert set(statements(Graph().parse(onto / "sdt.owl", format="xml"))) == set(statements(after))  # regenerated
 
 
 def test_importing_the_unchanged_export_changes_nothing(onto: Path, tmp_path: Path) -> None:
@@ -114,14 +114,18 @@ def test_importing_the_unchanged_export_changes_nothing(onto: Path, tmp_path: Pa
 def test_a_deleted_axiom_leaves_its_module(onto: Path, tmp_path: Path) -> None:
     saved = tmp_path / "deleted.owl"
 
-    def drop_mug_comment(g: Graph) -> None:
-        for o in list(g.objects(SDT.Mug, RDFS.comment)):
-            g.remove((SDT.Mug, RDFS.comment, o))
+    from rdflib.namespace import SKOS
 
-    _protege_save(onto, saved, drop_mug_comment, "rdflib")
+    synonyms = sorted(Graph().parse(onto / "sdt-objects.ttl", format="turtle").objects(SDT.Mug, SKOS.altLabel))
+    assert synonyms, "the fixture expects sdt:Mug to have synonyms"
+
+    def drop_a_synonym(g: Graph) -> None:
+        g.remove((SDT.Mug, SKOS.altLabel, synonyms[0]))
+
+    _protege_save(onto, saved, drop_a_synonym, "rdflib")
     report = import_ontology_file(saved, onto, reasoner="none")
-    assert report.removed >= 1 and report.added == 0
-    assert list(load_tbox(onto).objects(SDT.Mug, RDFS.comment)) == []
+    assert (report.removed, report.added, report.changed) == (1, 0, ["sdt-objects.ttl"])
+    assert sorted(load_tbox(onto).objects(SDT.Mug, SKOS.altLabel)) == synonyms[1:]
 
 
 def test_a_broken_edit_is_refused_with_its_message_and_no_file_changes(onto: Path, tmp_path: Path) -> None:
