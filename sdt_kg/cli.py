@@ -59,6 +59,9 @@ def register(subparsers: Any, context: Any) -> None:
     o.set_defaults(func=lambda a: (o.print_help(), 2)[1])
     # sub-subcommands registered by other packages (e.g. "onto import") can use this parser
     register.onto_subparsers = osub  # type: ignore[attr-defined]
+    from sdt_kg.protege import register_cli  # `sdt onto import FILE`: the Protégé round trip
+
+    register_cli(osub)
 
 
 def _err(msg: str) -> int:

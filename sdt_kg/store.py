@@ -376,7 +376,7 @@ def register_store(name: str, factory: Callable[..., Store]) -> None:
 
 def store_names() -> list[str]:
     """Names of the registered backends."""
-    return sorted(_REGISTRY)
+    return sorted(set(_REGISTRY) | set(_LAZY_PLUGINS))
 
 
 def open_store(spec: str | Store | None = None, **kwargs: object) -> Store:
@@ -391,6 +391,11 @@ def open_store(spec: str | Store | None = None, **kwargs: object) -> Store:
     if name == "memory":
         name = DEFAULT_BACKEND
     factory = _REGISTRY.get(name)
+    if factory is None and name in _LAZY_PLUGINS:  # plugins that register themselves on import
+        import importlib
+
+        importlib.import_module(_LAZY_PLUGINS[name])
+        factory = _REGISTRY.get(name)
     if factory is None:
         import difflib
 
@@ -399,6 +404,9 @@ def open_store(spec: str | Store | None = None, **kwargs: object) -> Store:
         raise SDTError(f"unknown store backend {name!r}: known are {', '.join(store_names())}{hint}")
     return factory(arg, **kwargs) if arg else factory(**kwargs)
 
+
+# Plugins living in their own module, imported on first use (keeps httpx off the embedded path).
+_LAZY_PLUGINS: dict[str, str] = {"sparql": "sdt_kg.remote_store"}
 
 register_store("rdflib", lambda **kw: RdflibStore())
 register_store("oxigraph", lambda path=None, **kw: OxigraphStore(path))

@@ -59,8 +59,6 @@ def _protege_save(onto: Path, path: Path, edit, how: str) -> Graph:  # type: ign
 
 def test_export_and_catalog_open_offline() -> None:
     catalog = ONTOLOGY_DIR / "catalog-v001.xml"
-    if not catalog.exists():
-        pytest.skip("ontology/catalog-v001.xml is not generated in this checkout yet")
     ns = {"c": "urn:oasis:names:tc:entity:xmlns:xml:catalog"}
     mapped = {e.get("name"): e.get("uri") for e in ET.parse(catalog).getroot().iter() if e.get("name")}
     imports = set()
@@ -70,7 +68,8 @@ def test_export_and_catalog_open_offline() -> None:
     assert imports <= set(mapped), f"imports without a local file in the catalog: {sorted(imports - set(mapped))}"
     for iri in imports:
         assert (catalog.parent / mapped[iri]).exists(), mapped[iri]
-    assert ns  # the OASIS catalog namespace is the one Protégé reads
+    root = ET.parse(catalog).getroot()
+    assert root.tag == f"{{{ns['c']}}}catalog"  # the OASIS catalog namespace is the one Protégé reads
 
 
 def test_export_has_no_remote_imports() -> None:
