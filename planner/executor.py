@@ -2,8 +2,9 @@
 
 The 5.x call is built from the ontology's arity: arity 0 takes no argument, arity 1 passes
 ``objectId=<object>``, arity 2 passes ``objectId=<target>`` (ai2thor 5.x ``PutObject``: the held
-object is implicit). Navigation (``GoToObject``) to the object acted on comes first when the
-SDT says it is not visible.
+object is implicit), plus the action's ``sdt:thorCallArguments`` from the ontology (ALFRED's
+call convention: PutObject with forceAction/placeStationary, CloseObject with forceAction).
+Navigation (``GoToObject``) to the object acted on comes first when the SDT says it is not visible.
 """
 from __future__ import annotations
 
@@ -49,6 +50,10 @@ class Executor:
         self.steps = 0
         self.sync_seconds = 0.0
 
+    def call_arguments(self, action: str) -> dict[str, Any]:
+        info = self.knowledge.actions().get(action)
+        return dict(info.call_arguments) if info is not None else {}
+
     def arity(self, action: str) -> int:
         info = self.knowledge.actions().get(action)
         return info.arity if info is not None else (2 if action == "PutObject" else 1)
@@ -58,7 +63,8 @@ class Executor:
         t0 = time.perf_counter()
         self.steps += 1
         try:
-            event = self.backend.step(pair.action, **thor_kwargs(pair, self.arity(pair.action)))
+            kwargs = {**self.call_arguments(pair.action), **thor_kwargs(pair, self.arity(pair.action))}
+            event = self.backend.step(pair.action, **kwargs)
             md = event.metadata
             ok, err = bool(md.get("lastActionSuccess")), str(md.get("errorMessage") or "")
         except (ValueError, RuntimeError) as exc:

@@ -13,10 +13,16 @@ or a test fake), where a row is a ``{var: value}`` dict or a tuple.
 """
 from __future__ import annotations
 
+import functools
+import json
+
 import math
+import re
 import weakref
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Protocol, Sequence
+
+from sdt_kg.namespaces import object_id_of, scene_graph
 
 SDT_NS = "https://w3id.org/sdt-planner/ontology#"
 
@@ -31,7 +37,12 @@ def local(value: Any) -> str:
     >>> local("https://w3id.org/sdt-planner/ontology#Apple"), local("Fridge")
     ('Apple', 'Fridge')
     """
-    s = str(value).strip("<>")
+    return _local(str(value))
+
+
+@functools.lru_cache(maxsize=65536)  # the same few hundred IRIs are split on every scene read
+def _local(text: str) -> str:
+    s = text.strip("<>")
     if s.startswith(SDT_NS):
         return s[len(SDT_NS):]
     if "#" in s:
@@ -145,6 +156,7 @@ class ActionInfo:
     name: str
     arity: int
     recovery: bool
+    call_arguments: dict[str, Any] = field(default_factory=dict)  # sdt:thorCallArguments
 
 
 class Knowledge:
@@ -357,15 +369,17 @@ class Knowledge:
     def actions(self) -> dict[str, ActionInfo]:
         """Thor action name → arity and whether it is a recovery action."""
         if self._actions is None:
-            q = """SELECT ?name ?arity ?k WHERE { ?a sdt:thorAction ?name . OPTIONAL { ?a sdt:arity ?arity }
+            q = """SELECT ?name ?arity ?k ?args WHERE { ?a sdt:thorAction ?name . OPTIONAL { ?a sdt:arity ?arity }
+                   OPTIONAL { ?a sdt:thorCallArguments ?args }
                    OPTIONAL { ?a a ?k . FILTER(?k IN (sdt:HighLevelAction, sdt:RecoveryAction)) } }"""
             acc: dict[str, ActionInfo] = {}
             for r in rows(self.sdt, q):
                 name = str(pyvalue(r["name"]))
                 arity = int(pyvalue(r["arity"])) if r.get("arity") is not None else 1
                 rec = r.get("k") is not None and local(r["k"]) == "RecoveryAction"
+                args = json.loads(str(pyvalue(r["args"]))) if r.get("args") is not None else {}
                 prev = acc.get(name)
-                acc[name] = ActionInfo(name, arity, rec or (prev.recovery if prev else False))
+                acc[name] = ActionInfo(name, arity, rec or (prev.recovery if prev else False), args or (prev.call_arguments if prev else {}))
             self._actions = acc
         return self._actions
 
@@ -414,6 +428,19 @@ class AgentState:
 
 
 _REL_PROPS = {"inReceptacle": "parents", "contains": "contains", "controls": "controls"}
+_PIECE_ID = re.compile(r"\|[A-Za-z]+_\d+$")  # a piece's id ends in |AppleSliced_0 (a SinkBasin's does not)
+
+
+def _scene_abox(sdt: Any) -> Any:
+    """The SDT's in-memory ABox of its current scene, or None for other SPARQL sources."""
+    scene = getattr(sdt, "scene", None)
+    if not callable(scene) or getattr(sdt, "default_graph", None) is None:
+        return None
+    try:
+        box = scene()
+    except Exception:  # no scene loaded: fall back to SPARQL, which reports it
+        return None
+    return box if hasattr(box, "object_triples") and hasattr(box, "agent") else None
 
 
 @dataclass
@@ -425,14 +452,20 @@ class SceneState:
 
     @classmethod
     def read(cls, sdt: SelectsSPARQL) -> "SceneState":
-        """Read every instance (``sdt:objectId``) and the agent from the SDT.
+        """Read every instance (``sdt:objectId``) and the agent of the current scene graph from the SDT.
 
-        One row per object (its facts concatenated), so a scene of a hundred objects costs a
-        hundred result rows rather than thousands.
+        An SDT keeps each scene's ABox as per-object triple sets (what it writes to its store), so the
+        snapshot is built from those; anything else that answers SPARQL is read with one SELECT,
+        restricted to the scene's named graph.
         """
-        q = r"""SELECT ?id (GROUP_CONCAT(CONCAT(STR(?p), "\t", COALESCE(?oid, STR(?o))); SEPARATOR="\n") AS ?facts)
-               WHERE { ?s sdt:objectId ?id . ?s ?p ?o . FILTER(?p != rdf:type && ?p != sdt:objectId)
-                       OPTIONAL { ?o sdt:objectId ?oid } } GROUP BY ?id"""
+        box = _scene_abox(sdt)
+        if box is not None:
+            return cls._from_abox(box)
+        graph = getattr(sdt, "default_graph", None)
+        scope = f"GRAPH <{scene_graph(graph)}>" if graph else ""
+        q = rf"""SELECT ?id (GROUP_CONCAT(CONCAT(STR(?p), "\t", COALESCE(?oid, STR(?o))); SEPARATOR="\n") AS ?facts)
+               WHERE {{ {scope} {{ ?s sdt:objectId ?id . ?s ?p ?o . FILTER(?p != rdf:type && ?p != sdt:objectId)
+                       OPTIONAL {{ ?o sdt:objectId ?oid }} }} }} GROUP BY ?id"""
         objs: dict[str, ObjState] = {}
         for r in rows(sdt, q):
             oid = str(pyvalue(r["id"]))
@@ -453,11 +486,11 @@ class SceneState:
         for o in objs.values():
             if all(k in o.props for k in ("posX", "posY", "posZ")):
                 o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
-            if o.slice_of is None and o.object_id.count("|") >= 4:  # `<src>|AppleSliced_0` id form
+            if o.slice_of is None and _PIECE_ID.search(o.object_id):  # `<src>|AppleSliced_0` id form
                 src = o.object_id.rsplit("|", 1)[0]
                 o.slice_of = src if src in objs else None
         agent = AgentState()
-        qa = "SELECT ?p ?o ?oid WHERE { ?a a sdt:Agent ; ?p ?o . OPTIONAL { ?o sdt:objectId ?oid } }"
+        qa = f"SELECT ?p ?o ?oid WHERE {{ {scope} {{ ?a a sdt:Agent ; ?p ?o . OPTIONAL {{ ?o sdt:objectId ?oid }} }} }}"
         pos: dict[str, float] = {}
         for r in rows(sdt, qa):
             p = local(r["p"])
@@ -469,6 +502,42 @@ class SceneState:
                 agent.horizon = float(pyvalue(r["o"]))
             elif p in ("posX", "posY", "posZ"):
                 pos[p] = float(pyvalue(r["o"]))
+        if len(pos) == 3:
+            agent.pos = (pos["posX"], pos["posY"], pos["posZ"])
+        return cls(objs, agent)
+
+    @classmethod
+    def _from_abox(cls, box: Any) -> "SceneState":
+        objs: dict[str, ObjState] = {}
+        for oid, triples in box.object_triples.items():
+            o = objs[oid] = ObjState(oid, box.types.get(oid, oid.split("|", 1)[0]))
+            for _, p, v in triples:
+                name = local(p)
+                if name in _REL_PROPS:
+                    getattr(o, _REL_PROPS[name]).append(object_id_of(v))
+                elif name == "sliceOf":
+                    o.slice_of = object_id_of(v)
+                elif name in ("type", "objectId", "objectType"):
+                    continue
+                else:
+                    o.props[name] = v.toPython() if hasattr(v, "toPython") else v
+        for o in objs.values():
+            for rel in ("parents", "contains", "controls"):
+                getattr(o, rel).sort()  # deterministic order, as the SELECT gave
+            if all(k in o.props for k in ("posX", "posY", "posZ")):
+                o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+        agent = AgentState()
+        pos: dict[str, float] = {}
+        for _, p, v in box.agent:
+            name = local(p)
+            if name == "holds":
+                agent.holds = object_id_of(v)
+            elif name == "isStanding":
+                agent.standing = bool(v.toPython())
+            elif name == "cameraHorizon":
+                agent.horizon = float(v.toPython())
+            elif name in ("posX", "posY", "posZ"):
+                pos[name] = float(v.toPython())
         if len(pos) == 3:
             agent.pos = (pos["posX"], pos["posY"], pos["posZ"])
         return cls(objs, agent)

@@ -22,6 +22,8 @@ True
 """
 from __future__ import annotations
 
+import functools
+
 import logging
 import re
 from typing import Any, Callable, Iterable, Mapping
@@ -64,8 +66,22 @@ _PIECE = re.compile(r"^(?P<src>.+)\|(?P<type>[A-Za-z]+)_(?P<n>\d+)$")
 _ROUND = 4  # metres/degrees: drop physics jitter below 0.1 mm so sync does not churn
 
 
+@functools.lru_cache(maxsize=65536)
+def _num_cached(v: float) -> Literal:
+    return Literal(v, datatype=XSD.double)
+
+
 def _num(v: Any) -> Literal:
-    return Literal(round(float(v), _ROUND), datatype=XSD.double)
+    # rounded values repeat (positions, 0/1 openness), and building rdflib Literals dominates sync time
+    return _num_cached(round(float(v), _ROUND))
+
+
+_TRUE, _FALSE = Literal(True), Literal(False)
+
+
+@functools.lru_cache(maxsize=65536)
+def _str_lit(v: str) -> Literal:
+    return Literal(v)
 
 
 def objects_of(metadata: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -76,7 +92,7 @@ def objects_of(metadata: Mapping[str, Any]) -> list[dict[str, Any]]:
     if not isinstance(objs, list):
         raise SDTError(f"metadata['objects'] must be a list, got {type(objs).__name__}")
     for i, o in enumerate(objs):
-        if not isinstance(o, Mapping) or "objectId" not in o or "objectType" not in o:
+        if not (type(o) is dict or isinstance(o, Mapping)) or "objectId" not in o or "objectType" not in o:
             raise SDTError(f"metadata['objects'][{i}] lacks 'objectId'/'objectType'")
     return objs
 
@@ -85,7 +101,7 @@ def object_triples(obj: Mapping[str, Any], graph_name: str, types_of: TypesOf) -
     """The triples describing one metadata object (its subject is always its instance IRI)."""
     oid = obj["objectId"]
     s = inst_iri(oid, graph_name)
-    out: set[Triple] = {(s, SDT.objectId, Literal(oid)), (s, SDT.objectType, Literal(obj["objectType"]))}
+    out: set[Triple] = {(s, SDT.objectId, _str_lit(oid)), (s, SDT.objectType, _str_lit(obj["objectType"]))}
     for c in types_of(obj["objectType"]):
         out.add((s, RDF.type, c))
     for key, cap, prop in BOOL_FIELDS:
@@ -93,17 +109,17 @@ def object_triples(obj: Mapping[str, Any], graph_name: str, types_of: TypesOf) -
             continue
         val = bool(obj[key])
         if cap is None or obj.get(cap) or val:
-            out.add((s, prop, Literal(val)))
+            out.add((s, prop, _TRUE if val else _FALSE))
     if obj.get("temperature") is not None:
-        out.add((s, SDT.temperature, Literal(str(obj["temperature"]))))
+        out.add((s, SDT.temperature, _str_lit(str(obj["temperature"]))))
     if obj.get("fillLiquid") is not None:
-        out.add((s, SDT.fillLiquid, Literal(str(obj["fillLiquid"]))))
+        out.add((s, SDT.fillLiquid, _str_lit(str(obj["fillLiquid"]))))
     if obj.get("openable") and obj.get("openness") is not None:
         out.add((s, SDT.openness, _num(obj["openness"])))
     if obj.get("distance") is not None:
         out.add((s, SDT.distance, _num(obj["distance"])))
     pos = obj.get("position")
-    if isinstance(pos, Mapping):
+    if type(pos) is dict or isinstance(pos, Mapping):
         for axis, prop in (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ)):
             if pos.get(axis) is not None:
                 out.add((s, prop, _num(pos[axis])))
@@ -150,16 +166,20 @@ def agent_triples(metadata: Mapping[str, Any], graph_name: str) -> set[Triple]:
     return out
 
 
+_PLAIN = frozenset({str, bool, int, float, list, type(None)})
+
+
 def _snapshot(obj: Mapping[str, Any]) -> tuple[Any, ...]:
     """The fields an object's triples depend on, in a comparable form."""
     out = []
     for k in OBJECT_KEYS:
         v = obj.get(k)
-        if isinstance(v, Mapping):
-            v = tuple(sorted((kk, round(float(vv), _ROUND) if isinstance(vv, (int, float)) else vv) for kk, vv in v.items()))
-        elif isinstance(v, list):
+        t = type(v)  # exact type checks: typing.Mapping isinstance calls dominated sync time
+        if t is dict or (t not in _PLAIN and isinstance(v, Mapping)):
+            v = tuple(sorted((kk, round(vv, _ROUND) if type(vv) is float else vv) for kk, vv in v.items()))
+        elif t is list:
             v = tuple(sorted(v))  # receptacleObjectIds order is not stable in ai2thor
-        elif isinstance(v, float):
+        elif t is float:
             v = round(v, _ROUND)
         out.append(v)
     return tuple(out)

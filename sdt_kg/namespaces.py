@@ -10,6 +10,8 @@
 """
 from __future__ import annotations
 
+import functools
+
 from urllib.parse import quote, unquote
 
 from rdflib import Namespace, URIRef
@@ -47,6 +49,7 @@ def agent_iri(graph_name: str) -> URIRef:
     return URIRef(f"{INST_BASE}{graph_name}/agent")
 
 
+@functools.lru_cache(maxsize=65536)
 def object_id_of(iri: str) -> str:
     """Inverse of :func:`inst_iri`: the objectId encoded in an instance IRI."""
     return unquote(str(iri).rsplit("/", 1)[-1])

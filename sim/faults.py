@@ -63,6 +63,7 @@ _APPLIANCE_DEFAULTS: tuple[tuple[str, dict[str, Any]], ...] = (
 _CROUCH_PLACE_BY_TASK: dict[str, str] = {"pick_cool_then_place_in_recep": "Fridge"}
 RECEP_SMALL_SCALE = 0.02  # usable area fraction: a knife-sized drawer no longer fits the object
 CLOSED_CONTAINER_TYPES: tuple[str, ...] = ("Drawer", "Cabinet", "Fridge", "Microwave", "Safe", "Box")
+STORAGE_CONTAINER_TYPES: tuple[str, ...] = ("Drawer", "Cabinet", "Safe", "Box")  # preferred hiding places
 
 
 class FaultError(ValueError):
@@ -199,11 +200,19 @@ def fault_in_closed(world: Any, ctx: FaultContext, rng: random.Random, seed: int
     objs = _targets(world, ctx, lambda o: o["objectId"] != getattr(world, "held", None))
     if not objs:
         return _not_applicable("in_closed", seed, f"no {ctx.target_type} to hide")
-    containers = _closed_containers(world)
+    # the task's own appliance (a microwave for heating, a fridge for cooling) would do the task's work
+    # for it, so hide the object in storage; an appliance is used only when nothing else accepts it
+    busy = _APPLIANCE_BY_TASK.get(ctx.task_type or "", (None, {}))[0]
+    containers = sorted(
+        (c for c in _closed_containers(world) if c["objectType"] != busy),
+        key=lambda c: c["objectType"] not in STORAGE_CONTAINER_TYPES,
+    )
     rec = FaultRecord("in_closed", seed, True)
     for o in objs:
         oid = o["objectId"]
         ok = [c for c in containers if _accepts(world, oid, c)]
+        storage = [c for c in ok if c["objectType"] in STORAGE_CONTAINER_TYPES]
+        ok = storage or ok
         if not ok:
             rec.note += f"no closed container accepts {oid}; "
             continue

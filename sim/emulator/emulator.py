@@ -487,7 +487,9 @@ class Emulator:
                 "position": vec(cx, py, cz), "rotation": dict(src["rotation"]),
                 "axisAlignedBoundingBox": {"center": vec(cx, py, cz), "size": vec(sx, s["y"], sz)},
                 "mass": (src["mass"] or 0.0) / n, "salientMaterials": self.facts.salient_materials(piece_type)
-                or src["salientMaterials"], "temperature": src["temperature"],
+                # §2.2/§2.5: Slice() instantiates fresh prefabs and propagates only Cook(); a new piece is at
+                # room temperature until a heat/cold zone touches it (the contextual pass below)
+                or src["salientMaterials"], "temperature": "RoomTemp",
                 **{k2: bool(v) for k2, v in flags.items()},
             }
             o = w.add_object(raw)
