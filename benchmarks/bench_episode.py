@@ -10,7 +10,6 @@ time the world alone takes for the task, with no planning, grounding or reasonin
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -18,6 +17,9 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _report import finish  # noqa: E402
 
 
 def run(faults: str = "paper", repeat: int = 1, limit: int | None = None) -> dict[str, Any]:
@@ -82,10 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     r = run(a.faults, a.repeat, a.limit)
-    print(report(r))
-    if a.json:
-        Path(a.json).write_text(json.dumps(r, indent=1))
-    return 0
+    return finish(r, report, a.json)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ graph construction pays, so the difference is the SDT's querying (C_a checks and
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -18,6 +17,9 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _report import finish  # noqa: E402
 
 DEFAULT_SCENES = "FloorPlan1,FloorPlan201,FloorPlan301,FloorPlan401"  # one kitchen, living room, bedroom, bathroom
 
@@ -90,10 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     r = run([s for s in a.scenes.split(",") if s], a.per_object)
-    print(report(r))
-    if a.json:
-        Path(a.json).write_text(json.dumps(r, indent=1))
-    return 0
+    return finish(r, report, a.json)
 
 
 if __name__ == "__main__":

@@ -11,13 +11,15 @@ the episodes alone (the heap one episode needs on top of the loaded SDT); the st
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tracemalloc
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _report import finish  # noqa: E402
 
 
 def _rss_mib() -> float:
@@ -69,10 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     r = run(a.episodes)
-    print(report(r))
-    if a.json:
-        Path(a.json).write_text(json.dumps(r, indent=1))
-    return 0
+    return finish(r, report, a.json)
 
 
 if __name__ == "__main__":

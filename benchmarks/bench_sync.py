@@ -10,7 +10,6 @@ another graph (``sdt.load_scene``).
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -18,6 +17,9 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _report import finish  # noqa: E402
 
 
 def _ms(xs: list[float]) -> dict[str, float]:
@@ -78,10 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None, help="write the figures as JSON")
     a = ap.parse_args(argv)
     r = run(a.scene, a.cycles)
-    print(report(r))
-    if a.json:
-        Path(a.json).write_text(json.dumps(r, indent=1))
-    return 0
+    return finish(r, report, a.json)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,9 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _report import finish  # noqa: E402
 
 
 def run(goal: str = "oracle", limit: int | None = None, workers: tuple[int, ...] = (1, 2)) -> dict[str, Any]:
@@ -61,10 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     r = run(a.goal, a.limit, tuple(int(w) for w in a.workers.split(",")))
-    print(report(r))
-    if a.json:
-        Path(a.json).write_text(json.dumps(r, indent=1))
-    return 0
+    return finish(r, report, a.json)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,10 @@
 """planner: the adaptive planner on top of the Semantic Digital Twin.
 
 ``planner.solve(task, backend, proposer="symbolic", ...) -> Episode`` runs one task;
-see :mod:`planner.solve` (the function shadows the module name on the package).
+it is defined in :mod:`planner.solver`, together with ``default_sdt``.
 """
 from __future__ import annotations
 
-from planner.solve import solve
+from planner.solver import default_sdt, solve
 
-__all__ = ["solve"]
+__all__ = ["default_sdt", "solve"]

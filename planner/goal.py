@@ -93,12 +93,6 @@ class Lexicon:
                     exact = [lab for lab in labs if " ".join(words(lab.phrase)) == raw]
                     if exact and len({lab.kind for lab in exact}) < len({lab.kind for lab in labs}):
                         labs = exact  # "microwave" is the class; "microwaved" the state
-                    split = self._state_prefix(stems[i: i + n], labs)
-                    if split:  # "clean cloth": a state word, then a label of the same class
-                        k, state_labs = split
-                        out.append(Mention(i, i + k, " ".join(toks[i: i + k]), "state", tuple(dict.fromkeys(x.name for x in state_labs))))
-                        i += k
-                        continue
                     for kind in ("state", "class"):
                         names = [lab.name for lab in sorted(labs, key=lambda lab: not lab.preferred) if lab.kind == kind]
                         if names:
@@ -108,15 +102,6 @@ class Lexicon:
             else:
                 i += 1
         return out
-
-    def _state_prefix(self, key: Sequence[str], labs: list[Label]) -> tuple[int, list[Label]] | None:
-        classes = {lab.name for lab in labs if lab.kind == "class"}
-        for k in range(1, len(key)):
-            head = [lab for lab in self.index.get(tuple(key[:k]), []) if lab.kind == "state"]
-            rest = {lab.name for lab in self.index.get(tuple(key[k:]), []) if lab.kind == "class"}
-            if head and classes & rest:
-                return k, head
-        return None
 
     def head_matches(self, phrase: str, candidates: Iterable[str], knowledge: Knowledge) -> list[str]:
         """Classes among ``candidates`` whose label ends with the last word of ``phrase`` ("knife" → "butter knife")."""

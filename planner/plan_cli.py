@@ -45,7 +45,7 @@ def _task(args: argparse.Namespace) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     from planner.proposers.base import ProposerError
-    from planner.solve import solve
+    from planner.solver import solve
 
     if not args.alfred and not (args.instruction and args.scene):
         print("sdt plan: give an instruction with --scene, or --alfred TASK_KEY [--ann N]", file=sys.stderr)

@@ -1,136 +1,17 @@
-"""``planner.solve``: one task on one backend, returning an :class:`~planner.episode.Episode`.
+"""Old import path ``from planner.solve import solve, default_sdt``; use ``planner.solver`` (or ``from planner import solve``).
 
->>> from planner import solve
->>> ep = solve("Put a chilled bottle of wine on the table", scene="FloorPlan17")
->>> ep.success, ep.goal["states"], ep.goal["destination_type"]
-(True, ['Cold'], 'DiningTable')
->>> ep.executed_rejected()  # nothing C_a refused ever reached the simulator
-[]
+A submodule named like a package attribute replaces that attribute when it is first
+imported, which would turn ``planner.solve`` from the function into a module. So this
+path registers the function itself under the module name: ``planner.solve`` stays the
+function whichever import runs first, and the old ``from planner.solve import ...``
+forms keep working through the function's attributes.
 """
 from __future__ import annotations
 
-import functools
-import time
-from typing import Any, Iterable, Mapping
+import sys
 
-from planner.episode import Episode, EpisodeRunner
-from planner.goal import goal_from_pddl
-from planner.knowledge import Knowledge, scene_from_metadata
-from planner.proposers import get_proposer
-from planner.proposers.base import Proposer
-from planner.replanner import check_goal
+from planner.solver import EPISODE_GRAPH, default_sdt, solve
 
-EPISODE_GRAPH = "episode"
-
-
-@functools.lru_cache(maxsize=4)
-def default_sdt(backend: str = "oxigraph", reasoner: str = "hermit") -> Any:
-    """The SDT shared by the episodes of a process (TBox and closure are loaded once)."""
-    from sdt_kg import SDT
-
-    return SDT.load(backend=backend, reasoner=reasoner)
-
-
-def _is_alfred(task: Any) -> bool:
-    return hasattr(task, "task") and hasattr(task, "repeat_idx") and hasattr(task.task, "pddl_params")
-
-
-def _fault_names(faults: Any, task: Any) -> list[str]:
-    from sim.faults import paper_faults, parse_faults
-
-    if faults is None or faults == "none":
-        return []
-    if faults == "paper":
-        pid = getattr(task, "paper_task_id", None)
-        return paper_faults(pid) if pid else []
-    return parse_faults(faults)
-
-
-def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic", faults: str | Iterable[str] | None = None,
-          max_resolver_iterations: int = 4, max_replans: int = 3, setup: str = "replanner", *, scene: str | Mapping[str, Any] | None = None,
-          goal: str = "nl", seed: int = 0, sdt: Any = None, ann: int | None = None, examples: list[dict[str, Any]] | None = None,
-          max_steps: int = 120, fault_context: Any = None) -> Episode:
-    """Solve a task and return its Episode.
-
-    ``task``: a natural-language instruction (then ``scene`` names the FloorPlan or gives a
-    metadata dict), an ALFRED instruction (``sim.alfred.AlfredInstruction``), or an ALFRED task
-    (``AlfredTask``, with ``ann`` the annotation index). ``goal="oracle"`` gives the proposer the
-    ALFRED ``pddl_params`` goal. ``faults``: names, a comma list, ``"paper"`` (the preset of a
-    paper task) or None. ``setup``: ``planner`` (triplets only), ``resolver`` (+ failure
-    resolver) or ``replanner`` (+ failure resolver and replanner).
-    """
-    from sim.emulator import Emulator
-    from sim.faults import FaultContext, apply_faults
-
-    t0 = time.perf_counter()
-    sdt = sdt if sdt is not None else default_sdt()
-    knowledge = Knowledge.of(sdt)
-    prop = get_proposer(proposer)
-    emu = backend if backend is not None else Emulator()
-    alfred = None
-    if not _is_alfred(task) and hasattr(task, "pddl_params"):  # an AlfredTask plus an annotation index
-        from sim.alfred.tasks import AlfredInstruction
-
-        task = AlfredInstruction(task, int(ann or 0))
-    if _is_alfred(task):
-        from sim.alfred.initial_state import build_initial_state, teleport_action
-        from sim.goals import ThorEnvLike
-
-        alfred = task
-        instruction = task.instruction
-        state = build_initial_state(task.task)
-        env = ThorEnvLike(emu)
-        env.reset(state.metadata)
-        env.step(teleport_action(task.task.scene.init_action))
-        fctx = FaultContext.from_task(task.task)
-        scene_name = task.task.floor_plan
-        key = task.key
-        oracle = goal_from_pddl(task.task.pddl_params, task.task.task_type, knowledge) if goal == "oracle" else None
-    else:
-        instruction = str(task)
-        if scene is None:
-            raise ValueError("a natural-language task needs scene= (e.g. 'FloorPlan17' or a metadata dict)")
-        env = emu
-        env.reset(scene)
-        scene_name = scene if isinstance(scene, str) else str(scene.get("sceneName", "scene"))
-        key = instruction
-        oracle = None
-        fctx = None
-    ep = Episode(key, instruction, scene_name, prop.name, setup)
-    if alfred is not None and getattr(alfred, "paper", None):
-        ep.paper = dict(alfred.paper)
-    names = _fault_names(faults, alfred)
-    if fault_context is not None:  # aim the faults at given instances (e.g. the drawer a test expects)
-        fctx = fault_context
-    sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
-    if names:
-        if fctx is None:  # free text: aim the faults at the parsed goal's objects
-            from planner.goal import parse_goal
-            from planner.knowledge import SceneState
-
-            g = parse_goal(instruction, knowledge, SceneState.read(sdt).types()).goal
-            fctx = FaultContext(target_type=g.object_type if g else None, destination_type=g.destination_type if g else None)
-        records = apply_faults(emu, names, fctx, seed=seed)
-        ep.faults = [r.to_dict() for r in records]
-        env.step("Pass")
-        sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
-    runner = EpisodeRunner(sdt, env, prop, instruction, setup=setup, oracle_goal=oracle,
-                           max_resolver_iterations=max_resolver_iterations, max_replans=max_replans,
-                           examples=examples, max_steps=max_steps, episode=ep)
-    runner.run()
-    md = env.last_event.metadata
-    if alfred is not None:
-        from sim.goals import check_goals
-
-        checks = check_goals(alfred.task, md, env.tracker)
-        ep.checks = {k: v.to_dict() for k, v in checks.items()}
-        ep.success = checks["alfred"].satisfied
-        ep.goal_condition_rate = checks["alfred"].fraction
-    elif runner.goal is not None:
-        st = check_goal(runner.goal, scene_from_metadata(md), knowledge)
-        ep.checks = {"state": {"check": "state", "satisfied": st.satisfied, "conditions_met": len(st.met),
-                               "conditions_total": len(st.met) + len(st.unmet), "details": st.met + st.unmet}}
-        ep.success = st.satisfied
-        ep.goal_condition_rate = st.fraction
-    ep.wall_time = time.perf_counter() - t0
-    return ep
+for _name, _value in (("solve", solve), ("default_sdt", default_sdt), ("EPISODE_GRAPH", EPISODE_GRAPH)):
+    setattr(solve, _name, _value)
+sys.modules[__name__] = solve  # type: ignore[assignment]

@@ -35,7 +35,7 @@ from rdflib.term import Node
 
 from .errors import EditRefused, InconsistentOntologyError, SDTError
 from .namespaces import SDT
-from .turtle import read_header, serialize_sorted, write_atomic
+from .turtle import rdf_list_items, read_header, serialize_sorted, write_atomic
 
 log = logging.getLogger("sdt_kg.protege")
 
@@ -125,21 +125,8 @@ def _read_owlxml(p: Path) -> Graph:
 
 
 def _list_items(g: Graph, node: Node) -> list[Node] | None:
-    """Items of a well-formed RDF list at ``node`` (cells with only first/rest, plus an optional rdf:List type)."""
-    items: list[Node] = []
-    seen: set[Node] = set()
-    while node != RDF.nil:
-        if not isinstance(node, BNode) or node in seen:
-            return None
-        seen.add(node)
-        po = [(p, o) for p, o in g.predicate_objects(node) if not (p == RDF.type and o == RDF.List)]
-        firsts = [o for p, o in po if p == RDF.first]
-        rests = [o for p, o in po if p == RDF.rest]
-        if len(po) != 2 or len(firsts) != 1 or len(rests) != 1:
-            return None
-        items.append(firsts[0])
-        node = rests[0]
-    return items
+    """Items of a well-formed RDF list at ``node`` (Protégé may type each cell rdf:List)."""
+    return rdf_list_items(g, node, ignore_list_type=True)
 
 
 def _key(g: Graph, node: Node, path: frozenset[Node] = frozenset()) -> str:

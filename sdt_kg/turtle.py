@@ -26,9 +26,10 @@ import re
 import tempfile
 from collections import defaultdict
 from pathlib import Path
-from typing import Iterable
+from typing import Callable, Iterable
 
 from rdflib import BNode, Graph, Literal, URIRef
+from rdflib.term import Node
 from rdflib.compare import to_canonical_graph
 from rdflib.namespace import OWL, RDF, XSD
 
@@ -51,6 +52,35 @@ _LOCAL_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
 _INT_RE = re.compile(r"^[+-]?[0-9]+$")
 _LINE_LIMIT = 100  # inline blank nodes longer than this are broken over lines
 _INDENT = "    "
+
+
+def rdf_list_items(
+    g: Graph, head: Node, cell_ok: Callable[[Node], bool] | None = None, ignore_list_type: bool = False
+) -> list[Node] | None:
+    """Items of a well-formed RDF list at ``head`` (each cell only rdf:first/rdf:rest), else None.
+
+    ``cell_ok`` can refuse a cell; ``ignore_list_type`` tolerates the ``rdf:type rdf:List`` that some
+    tools (Protégé) add to each cell.
+
+    >>> from rdflib.collection import Collection
+    >>> g = Graph(); head = BNode(); _ = Collection(g, head, [Literal(1), Literal(2)])
+    >>> [int(x) for x in rdf_list_items(g, head)]
+    [1, 2]
+    """
+    items: list[Node] = []
+    node, seen = head, set()
+    while node != RDF.nil:
+        if not isinstance(node, BNode) or node in seen or (cell_ok is not None and not cell_ok(node)):
+            return None
+        seen.add(node)
+        po = [(p, o) for p, o in g.predicate_objects(node) if not (ignore_list_type and p == RDF.type and o == RDF.List)]
+        firsts = [o for p, o in po if p == RDF.first]
+        rests = [o for p, o in po if p == RDF.rest]
+        if len(po) != 2 or len(firsts) != 1 or len(rests) != 1:
+            return None
+        items.append(firsts[0])
+        node = rests[0]
+    return items
 
 
 class _Writer:
@@ -76,22 +106,8 @@ class _Writer:
         self._guard: set[BNode] = set()
 
     def _as_list(self, head: BNode) -> list | None:
-        """Items of a well-formed RDF list starting at ``head``, else None."""
-        items, node, seen = [], head, set()
-        while node != RDF.nil:
-            if not isinstance(node, BNode) or node in seen:
-                return None
-            if node != head and node not in self.inline:
-                return None
-            seen.add(node)
-            po = list(self.g.predicate_objects(node))
-            firsts = [o for p, o in po if p == RDF.first]
-            rests = [o for p, o in po if p == RDF.rest]
-            if len(po) != 2 or len(firsts) != 1 or len(rests) != 1:
-                return None
-            items.append(firsts[0])
-            node = rests[0]
-        return items
+        """Items of a well-formed RDF list starting at ``head`` whose cells are all inlined, else None."""
+        return rdf_list_items(self.g, head, cell_ok=lambda n: n == head or n in self.inline)
 
     def is_list_cell(self, node: BNode) -> bool:
         """True for the non-head cells of an inlined list (never written on their own)."""

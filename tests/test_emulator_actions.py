@@ -23,13 +23,6 @@ BOWL = "Bowl|+00.27|+01.10|-00.75"
 WINE = "WineBottle|-01.00|+01.65|-02.58"
 
 
-@pytest.fixture()
-def emu() -> Emulator:
-    e = Emulator()
-    e.reset("FloorPlan1")
-    return e
-
-
 def thrown(ev, exc: str, msg: str) -> bool:
     """ai2thor's convention for exceptions raised inside an action (§3.1)."""
     return ev.metadata["errorMessage"].startswith(f"{exc}: {msg}. trace: ")

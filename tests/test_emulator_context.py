@@ -23,13 +23,6 @@ COUNTER = "CounterTop|-00.08|+01.15|00.00"
 FLOOR = "Floor|+00.00|+00.00|+00.00"
 
 
-@pytest.fixture()
-def emu() -> Emulator:
-    e = Emulator()
-    e.reset("FloorPlan1")
-    return e
-
-
 def put(emu: Emulator, obj: str, recep: str):
     emu.step("PickupObject", objectId=obj, forceAction=True)
     return emu.step("PutObject", objectId=recep, forceAction=True)

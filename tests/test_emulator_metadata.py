@@ -18,13 +18,6 @@ FRIDGE = "Fridge|-02.10|+00.00|+01.07"
 WINE = "WineBottle|-01.00|+01.65|-02.58"
 
 
-@pytest.fixture()
-def emu() -> Emulator:
-    e = Emulator()
-    e.reset("FloorPlan1")
-    return e
-
-
 def test_emulator_satisfies_the_protocol(emu):
     assert isinstance(emu, SimBackend)
     assert isinstance(emu.last_event, Event)

@@ -7,7 +7,7 @@ import pytest
 
 from planner.goal import accuracy_report, goal_from_pddl, parse_goal, stem
 from planner.knowledge import Knowledge
-from planner.solve import default_sdt
+from planner.solver import default_sdt
 from sim.alfred.tasks import CHC_MANIFEST
 from sim.scenes import load_scene_metadata
 
@@ -52,3 +52,30 @@ def test_goal_parse_accuracy_on_the_345_chc_instructions(knowledge, capsys):
         for kind, n in r["miss_kinds"][:12]:
             print(f"  {n:3d}  {kind}   e.g. {r['examples'][kind][0]!r}")
     assert r["n"] == 345 and r["accuracy"] > 0.6
+
+
+def test_no_class_label_swallows_a_state_word_of_that_class(knowledge):
+    """A label like "cleaning cloth" (= "clean" + "cloth") would hide the state of "a clean cloth"."""
+    from planner.goal import Lexicon
+
+    lex = Lexicon.of(knowledge)
+    bad = []
+    for key, labs in lex.index.items():
+        for lab in (x for x in labs if x.kind == "class"):
+            for n in range(1, len(key)):
+                states = {x.name for x in lex.index.get(key[:n], []) if x.kind == "state"}
+                rest = {x.name for x in lex.index.get(key[n:], []) if x.kind == "class"}
+                takes = {s for s in states if any(knowledge.rule_applies(r, lab.name) for r in knowledge.rules_producing(s))}
+                if takes and lab.name in rest:
+                    bad.append((lab.phrase, lab.name, sorted(takes)))
+    assert bad == []
+
+
+@pytest.mark.parametrize("text,goal", [
+    ("Get wash rag wet and put it away in drawer.", ("Cloth", ["Clean"], "Drawer")),
+    ("Put a clean wash cloth in the tub.", ("Cloth", ["Clean"], "BathtubBasin")),
+    ("Put a cleaned washcloth away in a cabinet.", ("Cloth", ["Clean"], "Cabinet")),
+])
+def test_a_state_word_before_a_cloth_word_is_the_state(knowledge, text, goal):
+    g = parse_goal(text, knowledge).goal
+    assert (g.object_type, g.states, g.destination_type) == goal

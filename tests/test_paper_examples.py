@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from planner.proposers.scripted import ScriptedProposer
-from planner.solve import default_sdt, solve
+from planner.solver import default_sdt, solve
 from sim.alfred.tasks import iter_paper_tasks
 from sim.faults import FaultContext
 

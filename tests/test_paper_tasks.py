@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from planner.solve import default_sdt, solve
+from planner.solver import default_sdt, solve
 from sim.alfred.tasks import iter_paper_tasks
 
 PAPER = list(iter_paper_tasks())

@@ -48,7 +48,7 @@ def test_a_new_cold_source_in_the_ontology_changes_the_plan():
 
 
 def test_without_the_new_rule_the_fridge_is_used():
-    from planner.solve import default_sdt
+    from planner.solver import default_sdt
 
     sdt = default_sdt()
     sdt.load_scene(_scene_with_freezer(), graph="nofreezer")
