@@ -51,8 +51,6 @@ def build_app(args: argparse.Namespace, context: Any):  # type: ignore[no-untype
     from sdt_kg import SDT
     from sdt_kg.service import Limits, create_app
 
-    if str(args.store).startswith("sparql:"):
-        import sdt_kg.remote_store  # noqa: F401  # registers the "sparql" backend
     sdt = SDT.load(backend=args.store, reasoner=args.reasoner, ontology_dir=args.ontology_dir)
     for name in args.scene or []:
         sdt.load_scene(context.scene_loader(name), graph=name)

@@ -26,7 +26,7 @@ import threading
 import time
 import uuid
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 from urllib.parse import parse_qs
 from xml.sax.saxutils import escape, quoteattr
 
@@ -37,7 +37,7 @@ from pydantic import BaseModel, Field
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.term import Node
 
-from .errors import SDTError, SDTQueryError, UnknownNameError, close_matches
+from .errors import SDTError, SDTQueryError, UnknownNameError
 from .namespaces import PREFIXES, scene_graph
 from .remote_store import query_form
 from .store import OxigraphStore, RdflibStore, Store

@@ -26,7 +26,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 from sim.alfred.ids import parse_object_id
 from sim.alfred.initial_state import IdMapper, build_initial_state, teleport_action
-from sim.alfred.tasks import AlfredTask, LowAction
+from sim.alfred.tasks import AlfredTask
 from sim.goals import AlfredActionError, GoalCheck, ThorEnvLike, check_goals
 
 BackendFactory = Callable[[], Any]

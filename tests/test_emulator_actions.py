@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import pytest
 
-from sim.emulator import Emulator
 
 APPLE = "Apple|-00.47|+01.15|+00.48"
 FRIDGE = "Fridge|-02.10|+00.00|+01.07"

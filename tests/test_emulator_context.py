@@ -1,7 +1,6 @@
 """Contextual interactions (§2): zones, appliances, water, slicing ids, containment bookkeeping."""
 from __future__ import annotations
 
-import pytest
 
 from sim.emulator import Emulator
 
