@@ -23,7 +23,7 @@ from _report import finish  # noqa: E402
 
 
 def run(faults: str = "paper", repeat: int = 1, limit: int | None = None) -> dict[str, Any]:
-    from planner.solve import default_sdt, solve
+    from planner.solver import default_sdt, solve
     from sim.alfred import iter_paper_tasks
     from sim.replay import replay_task
 

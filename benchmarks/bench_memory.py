@@ -35,11 +35,11 @@ def _peak_rss_mib() -> float:
 
 
 def run(episodes: int = 14) -> dict[str, Any]:
-    import planner.solve  # noqa: F401  (the imports an evaluation needs, without the SDT)
+    import planner.solver  # noqa: F401  (the imports an evaluation needs, without the SDT)
     import sim.alfred  # noqa: F401
 
     base = _rss_mib()
-    from planner.solve import default_sdt, solve
+    from planner.solver import default_sdt, solve
     from sim.alfred import iter_paper_tasks
 
     default_sdt()

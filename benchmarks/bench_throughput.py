@@ -24,7 +24,7 @@ from _report import finish  # noqa: E402
 
 def run(goal: str = "oracle", limit: int | None = None, workers: tuple[int, ...] = (1, 2)) -> dict[str, Any]:
     from planner import evaluation as ev
-    from planner.solve import default_sdt
+    from planner.solver import default_sdt
 
     t0 = time.perf_counter()
     default_sdt()  # loaded once here; forked workers share it

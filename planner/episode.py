@@ -19,7 +19,7 @@ from planner.goal import parse_goal
 from planner.grounding import Grounder, GroundingError
 from planner.knowledge import Knowledge, SceneState
 from planner.proposers.base import Proposer, ProposerError
-from planner.replanner import GoalStatus, check_goal
+from planner.replanner import GoalStatus, check_goal, goal_candidates, states_holding
 from planner.resolver import FailureRecord, FailureResolver
 from planner.types import ActionPair, Goal, PlanningContext, Triplet, Usage
 
@@ -137,6 +137,7 @@ class EpisodeRunner:
         self._scene: SceneState | None = None
         self._scene_at = -1
         self.goal: Goal | None = None
+        self.reached: dict[str, set[str]] = {}  # objectId → goal states it has held during the episode
 
     # -- stage helpers ------------------------------------------------------------------
     @contextmanager
@@ -186,6 +187,7 @@ class EpisodeRunner:
         rec.executed, rec.success, rec.error = True, out.success, out.error
         if out.success:
             self.grounder.commit(pair, before)
+            self._observe()
         return out.success, out.error
 
     # -- the loop -------------------------------------------------------------------------
@@ -202,6 +204,7 @@ class EpisodeRunner:
             with self.stage("propose"):
                 proposal = self.proposer.propose(ctx)
             self.goal = proposal.goal
+            self._observe()
             ep.goal = proposal.goal.to_dict()
             ep.proposed = [t.to_list() for t in proposal.triplets]
             self.run_triplets(proposal.triplets, "plan")
@@ -227,10 +230,20 @@ class EpisodeRunner:
             ep.wall_time = time.perf_counter() - t0
         return ep
 
+    def _observe(self) -> None:
+        """Remember which goal states each goal instance has reached (a later step may undo one)."""
+        if self.goal is None or not self.goal.states:
+            return
+        scene = self.scene()
+        for o in goal_candidates(self.goal, scene, self.knowledge):
+            now = states_holding(o, self.goal.states, self.knowledge)
+            if now:
+                self.reached.setdefault(o.object_id, set()).update(now)
+
     def goal_status(self) -> GoalStatus:
         assert self.goal is not None
         prefer = self.grounder.bindings.get(self.knowledge.slices_into(self.goal.object_type) or "") or self.grounder.bindings.get(self.goal.object_type)
-        return check_goal(self.goal, self.scene(), self.knowledge, prefer)
+        return check_goal(self.goal, self.scene(), self.knowledge, prefer, self.reached)
 
     def run_triplets(self, triplets: list[Triplet], phase: str) -> None:
         queue: deque[tuple[Triplet, int, str]] = deque((t, 0, phase) for t in triplets)

@@ -247,7 +247,7 @@ def _oracle_goal(item: Any) -> dict[str, Any] | None:
     try:
         from planner.goal import goal_from_pddl
         from planner.knowledge import Knowledge
-        from planner.solve import default_sdt
+        from planner.solver import default_sdt
 
         return goal_from_pddl(item.task.pddl_params, item.task.task_type, Knowledge.of(default_sdt())).to_dict()
     except Exception:  # a fake solve in tests has no SDT; the reason then falls back to the episode's own data
@@ -346,7 +346,7 @@ def _paper_numbers(item: Any) -> dict[str, Any] | None:
 def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = None) -> dict[str, Any]:
     """Run one episode and return its record (``tasks[i]`` of the results)."""
     if solve_fn is None:
-        from planner.solve import solve as solve_fn
+        from planner.solver import solve as solve_fn
     proposer = make_proposer(config, job.noise)
     t0 = time.perf_counter()
     try:
@@ -397,7 +397,7 @@ _WORKER: dict[str, Any] = {}
 def _worker_init(config: EvalConfig, items: Sequence[Any], solve_fn: SolveFn | None, preload: bool) -> None:
     _WORKER.update(config=config, items=items, solve_fn=solve_fn)
     if preload:  # spawn start: load the SDT once per worker, not per episode
-        from planner.solve import default_sdt
+        from planner.solver import default_sdt
 
         default_sdt()
 
@@ -418,7 +418,7 @@ def run_jobs(config: EvalConfig, items: Sequence[Any], jobs: Sequence[Job], solv
         return [r for r in records if r is not None]
     fork = "fork" in multiprocessing.get_all_start_methods() and sys.platform.startswith("linux")
     if fork and solve_fn is None:  # load the SDT here once; forked workers share it copy-on-write
-        from planner.solve import default_sdt
+        from planner.solver import default_sdt
 
         default_sdt()
     ctx = multiprocessing.get_context("fork" if fork else "spawn")

@@ -134,6 +134,13 @@ def _resolve_class(m: Mention, lex: Lexicon, knowledge: Knowledge, scene_types: 
     return heads[0] if heads else m.names[0]
 
 
+def _present_first(cands: list[tuple[Mention, str]], types: set[str] | None) -> list[tuple[Mention, str]]:
+    """Mentions of classes the scene has, before those it lacks (a word can name nothing that is there)."""
+    if types is None:
+        return cands
+    return [mc for mc in cands if mc[1] in types] + [mc for mc in cands if mc[1] not in types]
+
+
 def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str] | None = None) -> GoalParse:
     """Parse an instruction into a Goal from the ontology's labels and rules.
 
@@ -165,6 +172,7 @@ def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str
     containers = {c for s in states for r in knowledge.rules_producing(s) for c in (*r.placed_in, *r.activated_by)}
     pickupable = [(m, c) for m, c in norm if "Pickupable" in knowledge.affords(c)]
     obj_cands = [(m, c) for m, c in pickupable if c not in tools] or pickupable
+    obj_cands = _present_first(obj_cands, types)
     if not obj_cands:
         return GoalParse(None, ms, ["no pickupable object class is named in the instruction"])
     obj_m, obj = obj_cands[0]
@@ -179,7 +187,7 @@ def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str
             notes.append(f"state {s} dropped: no rule produces it for {obj}")
     states = kept
     recs = [(m, c) for m, c in norm if m is not obj_m and c != obj and "Receptacle" in knowledge.affords(c)]
-    dest_cands = [(m, c) for m, c in recs if c not in containers and c not in tools]
+    dest_cands = _present_first([(m, c) for m, c in recs if c not in containers and c not in tools], types)
     dest = dest_cands[0][1] if dest_cands else (recs[-1][1] if recs else None)
     if dest is None:
         notes.append("no destination receptacle named")

@@ -8,7 +8,7 @@ object's ``sdt:slicesInto`` class, on which the other states are then tested.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Iterable, Mapping, Sequence
 
 from planner.knowledge import Knowledge, ObjState, SceneState
 from planner.types import Goal
@@ -39,8 +39,57 @@ def _transform_states(goal: Goal, knowledge: Knowledge) -> list[str]:
     return [s for s in goal.states if s == ts]
 
 
-def check_goal(goal: Goal, scene: SceneState, knowledge: Knowledge, prefer: str | None = None) -> GoalStatus:
-    """Which goal conditions hold now, judged on the instance that meets most of them."""
+def goal_candidates(goal: Goal, scene: SceneState, knowledge: Knowledge) -> list[ObjState]:
+    """The instances the goal is judged on: pieces of the object once it must be (and is) in pieces, else the object."""
+    piece_cls = knowledge.slices_into(goal.object_type)
+    pieces = scene.of_type(piece_cls) if (_transform_states(goal, knowledge) and piece_cls) else []
+    return pieces or scene.of_type(goal.object_type)
+
+
+def states_holding(o: ObjState, states: Sequence[str], knowledge: Knowledge) -> set[str]:
+    """Which of ``states`` hold for ``o`` now (through their stateProperty/stateValue)."""
+    sem = knowledge.state_semantics()
+    out = set()
+    for s in states:
+        st = sem.get(s)
+        if st is not None and o.props.get(st.prop, False if isinstance(st.value, bool) else None) == st.value:
+            out.add(s)
+    return out
+
+
+def overriding_rule(o: ObjState, state: str, scene: SceneState, knowledge: Knowledge) -> tuple[str, str] | None:
+    """(container, state) when ``o`` sits in a container whose always-active rule sets the same property otherwise.
+
+    E.g. an apple heated and then put into a fridge: the fridge's rule makes it Cold, so
+    "Hot" can only have held before (ALFRED's heat-then-place tasks ask exactly that).
+    """
+    sem = knowledge.state_semantics()
+    st = sem.get(state)
+    if st is None:
+        return None
+    for p in o.parents:
+        po = scene.objects.get(p)
+        if po is None:
+            continue
+        for r in knowledge.rules():
+            if r.activated_by or not any(knowledge.is_a(po.object_type, c) for c in r.placed_in):
+                continue
+            if not knowledge.rule_applies(r, o.object_type):
+                continue
+            for s2 in r.produces:
+                other = sem.get(s2)
+                if s2 != state and other is not None and other.prop == st.prop and other.value != st.value:
+                    return p, s2
+    return None
+
+
+def check_goal(goal: Goal, scene: SceneState, knowledge: Knowledge, prefer: str | None = None,
+               reached: Mapping[str, Iterable[str]] | None = None) -> GoalStatus:
+    """Which goal conditions hold now, judged on the instance that meets most of them.
+
+    ``reached`` (objectId → goal states seen to hold earlier in the episode) lets a state count
+    when it held before and the object's container now overrides it by an always-active rule.
+    """
     sem = knowledge.state_semantics()
     transforming = _transform_states(goal, knowledge)
     piece_cls = knowledge.slices_into(goal.object_type)
@@ -61,6 +110,11 @@ def check_goal(goal: Goal, scene: SceneState, knowledge: Knowledge, prefer: str 
             # the ABox asserts a boolean only when capable or non-default: absent means false
             val = o.props.get(st.prop, False if st is not None and isinstance(st.value, bool) else None) if st else None
             ok = st is not None and val == st.value
+            if not ok and st is not None and reached and s in set(reached.get(o.object_id, ())):
+                over = overriding_rule(o, s, scene, knowledge)
+                if over is not None:
+                    met.append(f"state {s}: {o.object_id} was {s} before {over[0]} made it {over[1]}")
+                    continue
             (met if ok else unmet).append(f"state {s}: {o.object_id} {st.prop if st else s}={val}"
                                           + ("" if ok else f" (needs {st.value if st else s})"))
         if goal.destination_type:

@@ -104,16 +104,63 @@ Act = Callable[[ActionPair, str, bool], tuple[bool, str]]
 _POSTURE = ("Crouch", "Stand", "LookDown", "LookUp")  # steps a navigation afterwards would undo
 
 
+def _local(iri: Any) -> str:
+    return str(iri).rsplit("#", 1)[-1]
+
+
+def enabling_steps(sdt: Any, refused: dict[str, Any], valid: list[dict[str, Any]]) -> list[ActionPair]:
+    """Valid steps on a refused step's object whose ontology effect changes what its failed C_a part tests.
+
+    E.g. OpenObject Microwave is refused by the part "object is off if it must be" (its ASK
+    tests ``sdt:isToggled``); ToggleObjectOff Microwave is valid and has the effect
+    ``isToggled false`` on its object, so it enables the opening.
+    """
+    check = refused.get("check")
+    failed = set(getattr(check, "failed_parts", ()) or ())
+    try:
+        spec = sdt.action(refused["action"])
+    except Exception:  # noqa: BLE001 - an action the SDT does not know enables nothing
+        return []
+    asks = " ".join(p.ask for p in spec.parts if p.label in failed)
+    if not asks:
+        return []
+    out = []
+    for d in valid:
+        if d.get("object") != refused.get("object") or d.get("target") is not None or d["action"] == refused["action"]:
+            continue
+        try:
+            effects = sdt.action(d["action"]).effects
+        except Exception:  # noqa: BLE001
+            continue
+        if any(e.on == "object" and (f"sdt:{_local(e.property)}" in asks or str(e.property) in asks) for e in effects):
+            out.append(ActionPair(d["action"], d.get("object")))
+    return sorted(out, key=lambda p: (p.action, p.object_id or ""))
+
+
 def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: Knowledge) -> list[list[ActionPair]]:
-    """A' from the ActionSearch Graph: (valid step now, retry) pairs for the objects concerned."""
+    """A' from the ActionSearch Graph: (valid step now, retry) pairs for the objects concerned.
+
+    A step C_a refuses now enters as a chain (enabling step, that step, retry) when a valid
+    step on the same object has an effect on what the refusing part tests (see
+    :func:`enabling_steps`), so one resolver iteration runs e.g. ToggleObjectOff, OpenObject, PickupObject.
+    """
     objects = [o for o in (failed.object_id, failed.target_id, scene.agent.holds) if o]
-    graph = sdt.action_search_graph(list(dict.fromkeys(objects)))
+    graph = sdt.action_search_graph(list(dict.fromkeys(objects)), include_invalid=True)
     ftype = scene.objects[failed.target_id].object_type if failed.target_id in scene.objects else None
     out: list[list[ActionPair]] = []
     seen: set[tuple] = set()
-    for node, d in graph.nodes(data=True):
-        if d.get("kind") != "step":
+    steps = [d for _, d in graph.nodes(data=True) if d.get("kind") == "step"]
+    valid = [d for d in steps if d.get("valid", True)]
+    for d in steps:
+        if d.get("valid", True) or d.get("target") is not None or d["action"] == failed.action:
             continue
+        for pre in enabling_steps(sdt, d, valid):
+            chain = [pre, ActionPair(d["action"], d.get("object")), failed]
+            key = tuple((p.action, p.object_id, p.target_id) for p in chain)
+            if key not in seen:
+                seen.add(key)
+                out.append(chain)
+    for d in valid:
         step = ActionPair(d["action"], d.get("object"), d.get("target"))
         if step == failed:
             continue

@@ -1,6 +1,6 @@
 """``POST /plan``: the planner behind the SDT service (added by ``sdt serve``).
 
-The route runs :func:`planner.solve.solve` in the embedded emulator. Planning uses its own
+The route runs :func:`planner.solver.solve` in the embedded emulator. Planning uses its own
 SDT (same ontology directory and reasoner as the served one, an embedded store holding
 only the episode), because the planner reads the whole default graph of its SDT and must
 not see the served scenes. One plan runs at a time; queries keep being answered meanwhile.
@@ -84,7 +84,7 @@ def plan_router(context: Any = None) -> APIRouter:
         from sdt_kg.service import ServiceError
 
         try:
-            from planner.solve import solve  # the function (the package attribute may be the module)
+            from planner.solver import solve  # the function (the package attribute may be the module)
             from planner.proposers import get_proposer
             from planner.proposers.base import ProposerError
         except ImportError as exc:  # a partial install without the planner's dependencies

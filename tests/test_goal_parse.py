@@ -79,3 +79,12 @@ def test_no_class_label_swallows_a_state_word_of_that_class(knowledge):
 def test_a_state_word_before_a_cloth_word_is_the_state(knowledge, text, goal):
     g = parse_goal(text, knowledge).goal
     assert (g.object_type, g.states, g.destination_type) == goal
+
+
+def test_a_class_the_scene_lacks_yields_to_one_it_has(knowledge):
+    text = "heat the wine glasses with microwave, put it in the cabinet above"
+    types = {"Cup", "Microwave", "Cabinet", "CounterTop"}
+    g = parse_goal(text, knowledge, types).goal
+    assert (g.object_type, g.states, g.destination_type) == ("Cup", ["Hot"], "Cabinet")
+    # without scene knowledge the first named pickupable class stays the object
+    assert parse_goal(text, knowledge).goal.object_type != "Cup"

@@ -179,7 +179,7 @@ def test_two_planners_share_one_server_in_separate_graphs(server: str, pair: tup
 
 
 def test_planning_against_the_server_equals_embedded(server: str) -> None:
-    from planner.solve import solve
+    from planner.solver import solve
 
     task = "Put a chilled bottle of wine on the table"
     eps = [solve(task, scene="FloorPlan17", sdt=SDT.load(backend=b)) for b in (open_remote(server), "oxigraph")]

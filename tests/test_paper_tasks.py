@@ -7,10 +7,9 @@ from planner.solver import default_sdt, solve
 from sim.alfred.tasks import iter_paper_tasks
 
 PAPER = list(iter_paper_tasks())
-# Task 7 heats tomato slices: the ontology lets no Microwave accept TomatoSliced (5.x placement
-# restrictions), so only the stove can heat them and ALFRED counts microwave heating only.
-KNOWN = {7: "ontology: sdt:Microwave does not accept TomatoSliced; ALFRED counts only microwave heating"}
-KNOWN_FAULTS = {**KNOWN, 6: "the microwave left on with the apple inside: repairs consume the heating steps"}
+# Every paper task is expected to succeed; a task listed here (id → reason) is a strict xfail.
+KNOWN: dict[int, str] = {}
+KNOWN_FAULTS: dict[int, str] = {**KNOWN}
 
 
 def _param(inst, known):

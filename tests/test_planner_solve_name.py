@@ -8,10 +8,10 @@ import types
 import pytest
 
 _ORDERS = [
-    "import planner.solve",
-    "from planner.solve import solve, default_sdt",
     "import planner.evaluation",
     "import planner.solver",
+    "from planner.solver import solve, default_sdt",
+    "import planner",
 ]
 
 
@@ -19,11 +19,9 @@ _ORDERS = [
 def test_from_planner_import_solve_gives_the_function_after_any_import(first: str) -> None:
     code = (f"{first}\n"
             "import planner, planner.solver\n"
-            "from planner import solve\n"
-            "from planner.solve import solve as old\n"
+            "from planner import solve, default_sdt\n"
             "assert isinstance(solve, type(lambda: 0)), type(solve)\n"
-            "assert solve is planner.solve is planner.solver.solve is old\n"
-            "from planner.solve import default_sdt\n"
+            "assert solve is planner.solve is planner.solver.solve\n"
             "assert default_sdt is planner.solver.default_sdt\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

@@ -113,3 +113,19 @@ def test_registry_gives_interchangeable_proposers_by_name():
     assert get_proposer("scripted", triplets=[["PickupObject", "Thing", 0]]).name == "scripted"
     with pytest.raises(ValueError, match="symbolic"):
         get_proposer("symbolc")
+
+
+def test_a_triplet_on_pieces_that_do_not_exist_yet_is_repaired_by_making_them_first():
+    from planner.proposers.symbolic import SymbolicProposer
+    from planner.types import ClassView, ObjectView, PlanningContext, RuleView, Triplet
+
+    ctx = PlanningContext("put a slice of the thing on the desk",
+                          objects=[ObjectView("Thing|1", "Thing"), ObjectView("Blade|1", "Blade"), ObjectView("Desk|1", "Desk")],
+                          rule_views=[RuleView("BladeCuts", produces=["Cut"], tools=["Blade"])],
+                          classes={"Thing": ClassView("Thing", slices_into="ThingPiece"),
+                                   "Desk": ClassView("Desk", accepts=["Blade", "ThingPiece"])})
+    rejected = Triplet("PickupObject", "ThingPiece")
+    fix = SymbolicProposer().repair(ctx, rejected, "cannot ground 'ThingPiece': the scene has no ThingPiece (nothing has been sliced yet)", [])
+    acts = [t.to_list() for t in fix]
+    assert ["SliceObject", "Thing", 0] in acts and acts[-1] == rejected.to_list()
+    assert acts.index(["PickupObject", "Blade", 0]) < acts.index(["SliceObject", "Thing", 0])

@@ -18,7 +18,7 @@ class FakeSDT:
     def __init__(self, steps):
         self.steps = steps
 
-    def action_search_graph(self, objects):
+    def action_search_graph(self, objects, **options):
         g = nx.MultiDiGraph()
         for a, o, t in self.steps:
             g.add_node(("step", a, o, t), kind="step", action=a, object=o, target=t)

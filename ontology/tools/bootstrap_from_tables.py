@@ -118,7 +118,7 @@ ALT = {
     "CD": ["compact disc", "disc", "cd"],
     "CellPhone": ["cell phone", "phone", "mobile phone", "cellphone", "smartphone"],
     "Chair": ["chair"],
-    "Cloth": ["rag", "washcloth", "wash cloth", "wash rag", "dish cloth", "dishcloth", "cleaning cloth"],
+    "Cloth": ["rag", "washcloth", "dish cloth", "dishcloth"],  # no "clean…"/"wash…" words: they are state words
     "CoffeeMachine": ["coffee maker", "coffeemaker", "coffee machine", "espresso machine"],
     "CoffeeTable": ["coffee table", "low table"],
     "CounterTop": ["counter", "countertop", "kitchen counter", "kitchen island", "island", "counter top"],
@@ -174,7 +174,7 @@ ALT = {
     "Plate": ["plates", "dish", "dinner plate"],
     "Plunger": ["toilet plunger"],
     "Poster": ["wall poster"],
-    "Pot": ["cooking pot", "saucepan", "stock pot", "pot"],
+    "Pot": ["saucepan", "stock pot", "pot"],  # not "cooking pot": "cooking" is a state word
     "Potato": ["potatoes"],
     "PotatoSliced": ["potato slices", "sliced potato", "slice of potato", "piece of potato",
                      "potato piece", "slice potato"],

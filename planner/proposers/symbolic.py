@@ -256,6 +256,14 @@ class SymbolicProposer(Proposer):
         f = _Facts(context)
         a, o, t = rejected.action, f.view(rejected.object), f.view(rejected.target)
         held = f.view(context.holding) if context.holding else None
+        missing = [slot for slot in (rejected.object, rejected.target) if slot and f.view(slot) is None]
+        for slot in missing:  # pieces that do not exist yet: make them first (e.g. slice before taking a slice)
+            piece = f.type_of(slot)
+            for src in sorted(c.name for c in context.classes.values() if c.slices_into == piece):
+                b = _PlanBuilder(f)
+                states = [r.produces[0] for r in context.rule_views if r.produces and f.is_transform(r.produces[0], src)]
+                if states and f.present(src) and b.apply_rule(src, states[0]):
+                    return b.out + [rejected]
         subject = t if a == "PutObject" else o
         if subject is not None:  # already in the requested state: nothing to do
             st = subject.states
@@ -316,7 +324,7 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
     r = _rel(failure)
     inside = _multi(failure, "inReceptacle")
     g = failure.grounded
-    step = pair[0]
+    step = pair[-2] if len(pair) > 1 else pair[0]  # the step the retry needs (after its enabling step in a chain)
     focus = g.target_id if g.action == "PutObject" else g.object_id
     kind = failure.error_kind
     score = 0.0
@@ -327,7 +335,8 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
             score += 10  # the target is inside this closed container: open it first
         elif kind in ("closed",) and step.object_id == focus:
             score += 10
-    if kind == "not_visible":
+    enclosed = any(r.get((c, "isOpen")) is False for c in inside.get(focus or "", []))
+    if kind == "not_visible" and not enclosed:  # inside a closed container no posture or walk can see it
         standing = r.get(("agent", "isStanding")) is not False
         low = r.get((focus or "", "height"), 0.0) < r.get(("agent", "height"), 0.0)  # type: ignore[operator]
         if step.action == "Crouch" and standing:
@@ -360,4 +369,4 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
         score += 8
     if step.object_id in (g.object_id, g.target_id) or stype == ftype:
         score += 0.5
-    return score
+    return score - 0.25 * max(0, len(pair) - 2)  # a longer chain only where its step fits better
