@@ -137,6 +137,28 @@ def enabling_steps(sdt: Any, refused: dict[str, Any], valid: list[dict[str, Any]
     return sorted(out, key=lambda p: (p.action, p.object_id or ""))
 
 
+def _can_enable(sdt: Any, step: ActionPair, retry: ActionPair) -> bool:
+    """Could ``retry`` pass C_a after ``step``? True when it passes now, or when an ontology effect of
+    ``step`` on one of ``retry``'s objects changes a property that a failing part of ``retry`` tests."""
+    if not hasattr(sdt, "check"):  # nothing to predict with: keep the pair for the ranker
+        return True
+    try:
+        check = sdt.check(retry.action, retry.object_id, retry.target_id)
+    except Exception:  # noqa: BLE001 - an unknown object/action cannot be enabled
+        return False
+    if check.valid:
+        return True
+    try:
+        spec, effects = sdt.action(retry.action), sdt.action(step.action).effects
+    except Exception:  # noqa: BLE001
+        return False
+    failed = set(check.failed_parts or ())
+    asks = " ".join(p.ask for p in spec.parts if p.label in failed)
+    touched = {step.object_id if e.on == "object" else step.target_id for e in effects
+               if f"sdt:{_local(e.property)}" in asks or str(e.property) in asks}
+    return bool(touched & {retry.object_id, retry.target_id} - {None})
+
+
 def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: Knowledge) -> list[list[ActionPair]]:
     """A' from the ActionSearch Graph: (valid step now, retry) pairs for the objects concerned.
 
@@ -171,6 +193,8 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
         if step.action == "PutObject" and retry.action == "PutObject" and step.object_id == retry.object_id:
             if step.target_id == retry.target_id:
                 continue  # the retry itself
+        if retry != failed and not _can_enable(sdt, step, retry):
+            continue  # e.g. walking to a closed drawer cannot make putting into it valid; opening it can
         pair = [step, retry]
         key = tuple((p.action, p.object_id, p.target_id) for p in pair)
         if key not in seen:

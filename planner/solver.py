@@ -11,6 +11,7 @@ The function lives here, in ``planner.solver``; the package exports it as ``plan
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from typing import Any, Iterable, Mapping
@@ -46,6 +47,22 @@ def _fault_names(faults: Any, task: Any) -> list[str]:
         pid = getattr(task, "paper_task_id", None)
         return paper_faults(pid) if pid else []
     return parse_faults(faults)
+
+
+_DESTINATION_FAULTS = {"recep_small", "recep_full"}
+
+
+def _planned_destination(task: Any, destination_type: str | None, **kwargs: Any) -> str | None:
+    """The receptacle of ``destination_type`` that a fault-free symbolic run last put something into."""
+    if not destination_type:
+        return None
+    dry = solve(task, proposer="symbolic", faults=None, **kwargs)
+    for step in reversed(dry.steps):
+        pair = step.grounded
+        if step.executed and not step.error and pair and pair[0] == "PutObject" and isinstance(pair[2], str):
+            if destination_type in (pair[2].split("|", 1)[0], pair[2].rsplit("|", 1)[-1]):  # Sink|…|SinkBasin
+                return pair[2]
+    return None
 
 
 def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic", faults: str | Iterable[str] | None = None,
@@ -104,6 +121,13 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
     names = _fault_names(faults, alfred)
     if fault_context is not None:  # aim the faults at given instances (e.g. the drawer a test expects)
         fctx = fault_context
+    elif fctx is not None and set(names) & _DESTINATION_FAULTS:
+        # the paper's small drawer is the one the robot reaches for: aim the fault at the receptacle a
+        # fault-free run of the offline planner puts the object in (ALFRED's own choice may differ)
+        chosen = _planned_destination(task, fctx.destination_type, setup=setup, goal=goal, seed=seed, sdt=sdt,
+                                      max_steps=max_steps)
+        if chosen:
+            fctx = dataclasses.replace(fctx, destination_ids=[chosen])
     sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
     if names:
         if fctx is None:  # free text: aim the faults at the parsed goal's objects

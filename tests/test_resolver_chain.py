@@ -46,3 +46,22 @@ def test_one_resolver_iteration_runs_the_whole_chain_and_no_posture_step(sdt):
                     "Target object not found within the specified visibility.")
     assert rec.resolved and rec.iterations == 1
     assert ran == [["ToggleObjectOff", MW, 0], ["OpenObject", MW, 0], ["PickupObject", APPLE, 0]]
+
+
+def test_a_recovery_pair_that_cannot_make_its_retry_valid_is_not_a_candidate() -> None:
+    """Walking to a closed drawer leaves PutObject into it invalid; opening it is the candidate (the paper's knife)."""
+    from sim.scenes import load_scene_metadata
+
+    sdt = default_sdt()
+    md = load_scene_metadata("FloorPlan1")
+    knife = next(o for o in md["objects"] if o["objectType"] == "Knife")
+    knife["isPickedUp"], knife["parentReceptacles"] = True, None
+    md["inventoryObjects"] = [{"objectId": knife["objectId"], "objectType": "Knife"}]
+    drawers = sorted(o["objectId"] for o in md["objects"] if o["objectType"] == "Drawer")
+    sdt.load_scene(md, graph="resolver-lookahead")
+    failed = ActionPair("PutObject", knife["objectId"], drawers[0])
+    pairs = candidate_pairs(sdt, failed, SceneState.read(sdt), Knowledge.of(sdt))
+    steps = {(p[0].action, p[0].object_id, p[-1].target_id) for p in pairs if len(p) == 2 and p[-1].target_id != drawers[0]}
+    other = drawers[1]
+    assert ("OpenObject", other, other) in steps
+    assert ("GoToObject", other, other) not in steps
