@@ -197,6 +197,7 @@ class SceneABox:
         self.agent: set[Triple] = set()
         self.agent_uri = agent_iri(graph_name)
         self.metadata: dict[str, Any] = {}
+        self.derived: set[Triple] = set()  # relations the SDT infers from the scene once (e.g. flowsInto)
         self._iris: dict[str, URIRef] = {}
 
     def iri(self, object_id: str) -> URIRef:
@@ -253,7 +254,7 @@ class SceneABox:
 
     def all_triples(self) -> set[Triple]:
         """Everything this ABox holds."""
-        out = set(self.agent)
+        out = set(self.agent) | self.derived
         for ts in self.object_triples.values():
             out |= ts
         return out

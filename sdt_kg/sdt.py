@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,9 +149,32 @@ class SDT:
         self.store.clear(scene_graph(name))
         box = SceneABox(name, self.types_of)
         added, _ = box.delta(metadata)
-        self.store.add(scene_graph(name), added)
+        box.derived = self._flow_relations(box, metadata)
+        self.store.add(scene_graph(name), added | box.derived)
         self._scenes[name] = box
         self.default_graph = name
+
+    def _flow_relations(self, box: SceneABox, metadata: Mapping[str, Any]) -> set[tuple[Node, Node, Node]]:
+        """``faucet sdt:flowsInto basin`` for the rules whose activator flows into their place.
+
+        The metadata has no such link, so each activator instance (a Faucet, a ShowerHead) is linked
+        to the nearest instance of the rule's place (x/z distance), as ALFRED picks the basin
+        closest to the faucet; fixtures do not move, so this is computed once per scene.
+        """
+        pairs = self.select("SELECT DISTINCT ?act ?place WHERE { ?r sdt:activatorRelation sdt:flowsInto ; "
+                            "sdt:activatedBy ?act ; sdt:placedIn ?place }")
+        objs = [o for o in metadata.get("objects", []) if isinstance(o.get("position"), Mapping)]
+        out: set[tuple[Node, Node, Node]] = set()
+        for row in pairs:
+            act, place = str(row["act"]).rsplit("#", 1)[-1], str(row["place"]).rsplit("#", 1)[-1]
+            places = [o for o in objs if o["objectType"] == place]
+            for a in (o for o in objs if o["objectType"] == act):
+                if not places:
+                    break
+                pa = a["position"]
+                near = min(places, key=lambda o: (math.hypot(o["position"]["x"] - pa["x"], o["position"]["z"] - pa["z"]), o["objectId"]))
+                out.add((box.iri(a["objectId"]), SDT_NS.flowsInto, box.iri(near["objectId"])))
+        return out
 
     def sync(self, metadata: Mapping[str, Any], graph: str | None = None) -> SyncStats:
         """Delta-update a scene to new metadata: only triples of changed fields are added/removed."""
