@@ -194,9 +194,11 @@ class EpisodeRunner:
     def run(self) -> Episode:
         t0 = time.perf_counter()
         ep = self.ep
+        parse_notes: list[str] = []
         try:
             with self.stage("goal"):
                 parsed = parse_goal(self.instruction, self.knowledge, self.scene().types())
+            parse_notes = parsed.notes
             self.ep_parsed = parsed.goal
             ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None
             ep.oracle_goal = self.oracle_goal.to_dict() if self.oracle_goal else None
@@ -222,6 +224,8 @@ class EpisodeRunner:
                     self.run_triplets(extra, "replan")
         except ProposerError as exc:
             ep.error = f"proposer: {exc}"
+            if self.ep_parsed is None and self.oracle_goal is None and parse_notes:
+                ep.error += f" ({'; '.join(parse_notes)})"
         finally:
             if self.goal is not None:
                 ep.planner_goal = self.goal_status().to_dict()

@@ -15,6 +15,8 @@ required state.
 """
 from __future__ import annotations
 
+import difflib
+
 import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
@@ -141,6 +143,26 @@ def _present_first(cands: list[tuple[Mention, str]], types: set[str] | None) -> 
     return [mc for mc in cands if mc[1] in types] + [mc for mc in cands if mc[1] not in types]
 
 
+def _no_object_note(instruction: str, lex: "Lexicon", knowledge: Knowledge, types: set[str] | None) -> str:
+    """Say which words the ontology did not know, their closest labels, and what the scene offers."""
+    known = {w for key in lex.index for w in key}
+    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known]
+    label_words = sorted({lab.phrase for labs in lex.index.values() for lab in labs if lab.kind == "class"})
+    hints = []
+    for w in unknown:  # only misspellings are worth naming; most unknown words are verbs and articles
+        close = difflib.get_close_matches(w, label_words, n=3, cutoff=0.75)
+        if close:
+            hints.append(f"{w!r} (did you mean {', '.join(close)}?)")
+    msg = "no pickupable object class is named in the instruction"
+    if hints:
+        msg += "; unknown words: " + ", ".join(hints)
+    if types:
+        here = sorted(t for t in types if "Pickupable" in knowledge.affords(t))[:12]
+        if here:
+            msg += "; pickupable types in this scene: " + ", ".join(here)
+    return msg
+
+
 def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str] | None = None) -> GoalParse:
     """Parse an instruction into a Goal from the ontology's labels and rules.
 
@@ -174,7 +196,7 @@ def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str
     obj_cands = [(m, c) for m, c in pickupable if c not in tools] or pickupable
     obj_cands = _present_first(obj_cands, types)
     if not obj_cands:
-        return GoalParse(None, ms, ["no pickupable object class is named in the instruction"])
+        return GoalParse(None, ms, [_no_object_note(instruction, lex, knowledge, types)])
     obj_m, obj = obj_cands[0]
     # drop states that the object cannot take (e.g. a state word that described the destination)
     kept = []

@@ -44,7 +44,7 @@ def register(subparsers: Any, context: Any) -> None:
     common(c)
     c.set_defaults(func=lambda a: _check(a, context))
 
-    o = subparsers.add_parser("onto", help="ontology tools: validate, export")
+    o = subparsers.add_parser("onto", help="ontology tools: validate, export, import (a Protégé edit)")
     osub = o.add_subparsers(dest="onto_command", metavar="SUBCOMMAND")
     v = osub.add_parser("validate", help="SHACL shapes + reasoner consistency (exit 0 valid, 1 invalid)")
     v.add_argument("--dir", type=Path, default=None, help="ontology folder (default: the packaged one)")

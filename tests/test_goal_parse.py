@@ -88,3 +88,15 @@ def test_a_class_the_scene_lacks_yields_to_one_it_has(knowledge):
     assert (g.object_type, g.states, g.destination_type) == ("Cup", ["Hot"], "Cabinet")
     # without scene knowledge the first named pickupable class stays the object
     assert parse_goal(text, knowledge).goal.object_type != "Cup"
+
+
+def test_an_unreadable_goal_names_misspelt_words_and_what_the_scene_offers() -> None:
+    from planner.goal import parse_goal
+    from planner.knowledge import Knowledge
+    from planner.solver import default_sdt
+
+    k = Knowledge.of(default_sdt())
+    p = parse_goal("Put a chilled aple on the tabel", k, {"Apple", "Mug", "DiningTable"})
+    assert p.goal is None
+    assert "'aple' (did you mean apple" in p.notes[0] and "'tabel' (did you mean table" in p.notes[0]
+    assert "pickupable types in this scene: Apple, Mug" in p.notes[0]
