@@ -20,7 +20,7 @@ from planner.grounding import Grounder, GroundingError
 from planner.knowledge import Knowledge, SceneState
 from planner.proposers.base import Proposer, ProposerError
 from planner.replanner import GoalStatus, check_goal, goal_candidates, states_holding
-from planner.resolver import FailureRecord, FailureResolver
+from planner.resolver import FailureRecord, FailureResolver, classify
 from planner.types import ActionPair, Goal, PlanningContext, Triplet, Usage
 
 SETUPS = ("planner", "resolver", "replanner")  # the paper's ablation: triplets only; + resolver; + replanner
@@ -268,16 +268,18 @@ class EpisodeRunner:
             if msg.startswith("rejected by C_a"):
                 self._repair(queue, Triplet(pair.action, pair.object_id, pair.target_id), msg, depth)
                 continue
-            if self.setup in ("resolver", "replanner"):
-                with self.stage("resolve"):
-                    fr = self.resolver.resolve(self.instruction, t, pair, msg)
-                self.ep.failures.append(fr)
-                if fr.resolved and fr.final:
-                    final = ActionPair(fr.final[0], fr.final[1] or None, fr.final[2] or None)
-                    for oid in (final.object_id, final.target_id):
-                        if oid:
-                            self.grounder.rebind(oid, self.scene())
-                    self.done.append(Triplet(final.action, final.object_id, final.target_id))
+            if self.setup not in ("resolver", "replanner"):  # triplets only: the failure stands, unresolved
+                self.ep.failures.append(FailureRecord(t.to_list(), pair.to_list(), msg, classify(msg)))
+                continue
+            with self.stage("resolve"):
+                fr = self.resolver.resolve(self.instruction, t, pair, msg)
+            self.ep.failures.append(fr)
+            if fr.resolved and fr.final:
+                final = ActionPair(fr.final[0], fr.final[1] or None, fr.final[2] or None)
+                for oid in (final.object_id, final.target_id):
+                    if oid:
+                        self.grounder.rebind(oid, self.scene())
+                self.done.append(Triplet(final.action, final.object_id, final.target_id))
 
     def _repair(self, queue: deque, rejected: Triplet, explanation: str, depth: int) -> None:
         if depth >= self.max_repairs:
