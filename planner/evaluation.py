@@ -173,8 +173,18 @@ def make_config(**kw: Any) -> EvalConfig:
         cfg["noise"] = parse_noise(kw["noise"])
     for name in ("seed", "workers", "limit", "max_resolver_iterations", "max_replans"):
         if kw.get(name) is not None:
-            cfg[name] = int(kw[name])
+            try:
+                cfg[name] = int(kw[name])
+            except (TypeError, ValueError):
+                raise EvalError(f"--{name.replace('_', '-')} must be an integer, got {kw[name]!r}") from None
+    for name in ("max_resolver_iterations", "max_replans"):
+        if cfg.get(name) is not None and cfg[name] < 0:
+            raise EvalError(f"--{name.replace('_', '-')} must be 0 or more, got {cfg[name]}")
     if kw.get("proposer") is not None:
+        from planner.proposers import proposer_names
+
+        if str(kw["proposer"]) not in proposer_names():
+            raise EvalError(f"unknown proposer {kw['proposer']!r}: choose one of {', '.join(proposer_names())}")
         cfg["proposer"] = str(kw["proposer"])
     if cfg.get("workers", 1) < 1:
         raise EvalError("--workers must be at least 1")
@@ -250,7 +260,7 @@ def _oracle_goal(item: Any) -> dict[str, Any] | None:
         from planner.solver import default_sdt
 
         return goal_from_pddl(item.task.pddl_params, item.task.task_type, Knowledge.of(default_sdt())).to_dict()
-    except Exception:  # a fake solve in tests has no SDT; the reason then falls back to the episode's own data
+    except AttributeError:  # an item without an ALFRED task (a test fake): group by the episode's own data
         return None
 
 

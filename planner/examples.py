@@ -26,13 +26,6 @@ from planner.types import Goal, Triplet
 ALFRED_DIR = Path(sim.__file__).resolve().parent / "data" / "alfred"
 COMPACT_PATH = ALFRED_DIR / "alfred_valid_seen_compact.json.gz"
 
-# ALFRED task type → the SDT state its goal requires (the task type *is* the state in ALFRED's PDDL).
-TASK_TYPE_STATES: dict[str, tuple[str, ...]] = {
-    "pick_clean_then_place_in_recep": ("Clean",),
-    "pick_heat_then_place_in_recep": ("Hot",),
-    "pick_cool_then_place_in_recep": ("Cold",),
-}
-
 # Order in which task types are drawn when the caller names none: the clean/heat/cool
 # tasks the evaluation runs come first, so k=3 gives one of each.
 DEFAULT_TYPE_ORDER: tuple[str, ...] = (
@@ -92,20 +85,20 @@ def triplets_from_trajectory(traj: dict[str, Any]) -> list[Triplet]:
 
 
 def goal_from_pddl_params(pddl_params: dict[str, Any], task_type: str) -> Goal:
-    """The goal an ALFRED trajectory checks: target object type, required states, destination type.
+    """The goal an ALFRED trajectory checks (target type, required states, destination type).
+
+    Read through the ontology exactly like the planner's oracle goal (``planner.goal.goal_from_pddl``):
+    the task type's word ("heat") names a state by its label, slicing adds the object's transform state.
 
     >>> goal_from_pddl_params({"object_target": "Apple", "object_sliced": True, "parent_target": "DiningTable"},
     ...                       "pick_clean_then_place_in_recep").to_dict()
     {'object_type': 'Apple', 'states': ['Clean', 'Sliced'], 'destination_type': 'DiningTable'}
     """
-    states = list(TASK_TYPE_STATES.get(task_type, ()))
-    if pddl_params.get("object_sliced"):
-        states.append("Sliced")
-    return Goal(
-        object_type=str(pddl_params.get("object_target") or ""),
-        states=states,
-        destination_type=pddl_params.get("parent_target") or None,
-    )
+    from planner.goal import goal_from_pddl  # the planner package, loaded on first use
+    from planner.knowledge import Knowledge
+    from planner.solver import default_sdt
+
+    return goal_from_pddl(pddl_params, task_type, Knowledge.of(default_sdt()))
 
 
 def example_from_trajectory(traj: dict[str, Any], ann: int = 0) -> dict[str, Any]:

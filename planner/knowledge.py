@@ -301,7 +301,8 @@ class Knowledge:
                     try:
                         a["prio"] = float(pyvalue(r["prio"]))
                     except (TypeError, ValueError):
-                        pass
+                        raise ValueError(f"ontology rule {local(r['r'])}: sdt:priority must be a number, "
+                                         f"got {pyvalue(r['prio'])!r}") from None
                 if r.get("comment") is not None:
                     a["comment"] = str(pyvalue(r["comment"]))
             self._rules = [

@@ -346,7 +346,8 @@ PAPER_FAULTS: dict[int, tuple[str, ...]] = {
     9: ("needs_crouch",),  # the paper's wine bottle low in the fridge
     10: (),
     11: (),
-    12: ("dirty",),  # "a wet sponge": the sponge starts dirty
+    # the paper's kind "dirty" cannot apply: a DishSponge is not dirtyable in 5.0.0 metadata
+    12: ("in_closed",),  # 1 failure: the sponge in a closed container
     13: (),
     14: ("in_closed",),  # 1 failure (2 replans)
 }

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -296,3 +297,15 @@ def test_plot_writes_a_png_with_and_without_noise(tmp_path: Path) -> None:
     from PIL import Image
 
     assert Image.open(noisy).size[0] > Image.open(plain).size[0]  # the noise panel is a second axes
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"seed": "x"}, "--seed must be an integer, got 'x'"),
+    ({"max_replans": -3}, "--max-replans must be 0 or more"),
+    ({"proposer": "gpt"}, "unknown proposer 'gpt': choose one of symbolic"),
+])
+def test_bad_api_options_are_refused_naming_the_option(kwargs: dict, message: str) -> None:
+    from planner.evaluation import EvalError, make_config
+
+    with pytest.raises(EvalError, match=re.escape(message)):
+        make_config(**kwargs)

@@ -160,3 +160,9 @@ def test_paper_preset_covers_the_14_tasks_with_valid_names() -> None:
     assert paper_faults(9) == ["needs_crouch"] and paper_faults(3) == ["recep_small"]
     with pytest.raises(FaultError):
         paper_faults(15)
+
+
+@pytest.mark.parametrize("paper_id", sorted(k for k, v in PAPER_FAULTS.items() if v))
+def test_every_fault_of_the_paper_preset_applies_to_its_task(paper_id: int) -> None:
+    _, recs, _ = setup(paper_id, ",".join(PAPER_FAULTS[paper_id]))
+    assert [r.name for r in recs if r.applied] == list(PAPER_FAULTS[paper_id]), [r.to_dict() for r in recs]

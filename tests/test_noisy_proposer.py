@@ -110,7 +110,7 @@ def test_corruptions_use_object_types_from_the_context_or_its_actions() -> None:
 def test_every_change_is_recorded_and_labelled_as_emulated_proposer_error() -> None:
     noisy = NoisyProposer(Scripted(), p=1.0, seed=2)
     proposal = noisy.propose(ctx())
-    assert noisy.label == LABEL == "emulated proposer error"
+    assert noisy.label == "emulated proposer error"
     assert LABEL in (NoisyProposer.__doc__ or "")
     assert proposal.raw["label"] == LABEL and proposal.raw["inner"] == "inner-raw"
     assert proposal.raw["noise"] and all(d["label"] == LABEL and d["call"] == "propose#0" for d in proposal.raw["noise"])

@@ -204,8 +204,16 @@ def test_the_service_serves_an_external_store(pair: tuple[SDT, SDT]) -> None:
 
 
 def test_open_store_knows_the_sparql_backend(server: str) -> None:
+    from rdflib import URIRef
+
+    from sdt_kg.namespaces import SDT as NS
+
     st = open_store(f"sparql:{server}")
-    assert isinstance(st, RemoteStore) and st.ask("ASK { ?s ?p ?o }") in (True, False)
+    assert isinstance(st, RemoteStore)
+    g = URIRef("https://w3id.org/sdt-planner/graph/scene/open-store-test")
+    st.add(g, {(NS.Mug, NS.affords, NS.Pickupable)})
+    assert st.ask("ASK { sdt:Mug sdt:affords sdt:Pickupable }") is True  # what this store wrote, through the server
+    assert st.ask("ASK { sdt:Mug sdt:affords sdt:Sliceable }") is False
 
 
 def test_an_unreachable_server_is_an_sdt_error_naming_it() -> None:
