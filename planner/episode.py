@@ -269,7 +269,9 @@ class EpisodeRunner:
                 self._repair(queue, Triplet(pair.action, pair.object_id, pair.target_id), msg, depth)
                 continue
             if self.setup not in ("resolver", "replanner"):  # triplets only: the failure stands, unresolved
-                self.ep.failures.append(FailureRecord(t.to_list(), pair.to_list(), msg, classify(msg)))
+                fr = FailureRecord(t.to_list(), pair.to_list(), msg, classify(msg))
+                if not any(f.grounded == fr.grounded and f.kind == fr.kind for f in self.ep.failures):
+                    self.ep.failures.append(fr)  # a repair retrying the same step is the same failure case
                 continue
             with self.stage("resolve"):
                 fr = self.resolver.resolve(self.instruction, t, pair, msg)

@@ -9,9 +9,9 @@ WINE = next(t for t in iter_paper_tasks() if t.paper_task_id == 9)
 
 def test_triplets_only_setup_counts_its_unresolved_failure() -> None:
     ep = solve(WINE, goal="oracle", faults="paper", setup="planner")
-    # the pickup low in the fridge fails, and so does every repair's retry of it: all counted, none resolved
-    assert ep.no_failures >= 1 and ep.iterations_per_failure == [0] * ep.no_failures
-    assert all(not f.resolved and f.kind == "not_visible" for f in ep.failures)
+    # the pickup low in the fridge fails; repairs that retry the same step are the same failure case
+    assert ep.no_failures == 1 and ep.iterations_per_failure == [0]
+    assert not ep.failures[0].resolved and ep.failures[0].kind == "not_visible"
     assert not ep.success
 
 
