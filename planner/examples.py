@@ -20,11 +20,10 @@ import re
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-import sim
 from planner.types import Goal, Triplet
+from sim.alfred.tasks import COMPACT_VALID_SEEN
 
-ALFRED_DIR = Path(sim.__file__).resolve().parent / "data" / "alfred"
-COMPACT_PATH = ALFRED_DIR / "alfred_valid_seen_compact.json.gz"
+COMPACT_PATH = COMPACT_VALID_SEEN  # the vendored valid_seen trajectories (sim owns the data)
 
 # Order in which task types are drawn when the caller names none: the clean/heat/cool
 # tasks the evaluation runs come first, so k=3 gives one of each.

@@ -24,6 +24,7 @@ from sdt_kg import SDT, SDTError, scene_graph
 from sdt_kg.remote_store import RemoteStore, open_remote, query_form, substitute
 from sdt_kg.store import open_store
 from sim.scenes import load_scene_metadata
+from tests.proc_utils import stop
 
 pytestmark = pytest.mark.oxigraph_server
 
@@ -69,12 +70,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             time.sleep(0.1)
         yield url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
+        stop(proc)
         log.close()
 
 

@@ -27,6 +27,7 @@ from rdflib.query import Result
 from sdt_kg import SDT
 from sdt_kg.service import Limits, create_app
 from sim.scenes import list_scenes, load_scene_metadata
+from tests.proc_utils import stop
 
 TOKEN = "test-token-123"
 AFFORD_Q = "SELECT ?d WHERE { sdt:Apple sdt:affords ?d } ORDER BY ?d"
@@ -434,9 +435,4 @@ def test_sdt_serve_starts_answers_and_stops(tmp_path: Path) -> None:
         upd = httpx.post(url + "/sparql", data={"update": "CLEAR ALL"}, timeout=10)
         assert upd.status_code == 403  # started without --update-token: read-only
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
+        stop(proc)
