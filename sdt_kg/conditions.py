@@ -228,8 +228,8 @@ def explain(store: Store, part: Part, bindings: Mapping[str, Node], context: Map
         names, rows = store.select(q)
         for i, n in enumerate(names):
             vals = [display(r[i]) for r in rows if r[i] is not None]
-            if vals:
-                values[n] = ", ".join(dict.fromkeys(vals))
+            if vals:  # sorted: stores return rows in no defined order, explanations must not vary
+                values[n] = ", ".join(sorted(dict.fromkeys(vals)))
     return string.Formatter().vformat(part.explanation, (), _Fill(values))
 
 

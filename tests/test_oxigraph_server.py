@@ -99,8 +99,7 @@ def _verdict(sdt: SDT, action: str, obj: str | None, target: str | None, graph: 
         r = sdt.check(action, obj, target, graph=graph)
     except SDTError as exc:
         return ("error", type(exc).__name__, str(exc))
-    # GROUP_CONCAT has no defined order, so alternatives ("Knife or ButterKnife") may be listed either way
-    return (r.valid, r.failed_parts, sorted(re.findall(r"[^\s();,]+", r.explanation)), r.object_id, r.target_id)
+    return (r.valid, r.failed_parts, r.explanation, r.object_id, r.target_id)  # explanations are deterministic
 
 
 def _triplets(sdt: SDT, graph: str) -> list[tuple[str, str | None, str | None]]:

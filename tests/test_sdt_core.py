@@ -189,8 +189,8 @@ def test_bindings_are_substituted(sdt: SDT) -> None:
 
 def test_construct_returns_a_graph(sdt: SDT) -> None:
     g = sdt.construct("CONSTRUCT { ?f sdt:isOpen ?o } WHERE { ?f a sdt:Fridge ; sdt:isOpen ?o }")
-    fridges = [r["f"] for r in sdt.select("SELECT ?f WHERE { ?f a sdt:Fridge }")]
-    assert sorted(g.subjects()) == sorted(fridges) and {o.toPython() for o in g.objects()} == {False}
+    rows = sdt.select("SELECT ?f ?o WHERE { ?f a sdt:Fridge ; sdt:isOpen ?o }")
+    assert rows and {(s, o.toPython()) for s, _, o in g} == {(r["f"], r["o"]) for r in rows}
 
 
 def test_malformed_sparql_raises_with_the_parser_message(sdt: SDT) -> None:
