@@ -7,7 +7,6 @@ and against the embedded store, and the answers must be equal.
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import socket
 import subprocess
