@@ -217,19 +217,15 @@ class ClaudeProposer(Proposer):
         return PlanProposal(goal=final_goal, triplets=triplets, usage=usage, raw=raw)
 
     def repair(self, context: PlanningContext, rejected: Triplet, explanation: str, done: Sequence[Triplet]) -> list[Triplet]:
-        (_, triplets), _, _ = self._ask(
-            self.system_blocks(context),
-            prompts.repair_message(context, rejected, explanation, done),
-            prompts.PLAN_TOOL,
-            lambda x: parse_plan(x, require_goal=False, allow_empty=True),
-        )
-        return triplets
+        return self._ask_triplets(context, prompts.repair_message(context, rejected, explanation, done))
 
     def replan(self, context: PlanningContext, goal: Goal, unmet: Sequence[str], done: Sequence[Triplet]) -> list[Triplet]:
+        return self._ask_triplets(context, prompts.replan_message(context, goal, unmet, done))
+
+    def _ask_triplets(self, context: PlanningContext, message: Any) -> list[Triplet]:
+        """Repairs and replans: the plan tool, where no goal and an empty list are valid answers."""
         (_, triplets), _, _ = self._ask(
-            self.system_blocks(context),
-            prompts.replan_message(context, goal, unmet, done),
-            prompts.PLAN_TOOL,
+            self.system_blocks(context), message, prompts.PLAN_TOOL,
             lambda x: parse_plan(x, require_goal=False, allow_empty=True),
         )
         return triplets
