@@ -157,9 +157,10 @@ def _no_object_note(instruction: str, lex: "Lexicon", knowledge: Knowledge, type
     if hints:
         msg += "; unknown words: " + ", ".join(hints)
     if types:
-        here = sorted(t for t in types if "Pickupable" in knowledge.affords(t))[:12]
+        here = sorted(t for t in types if "Pickupable" in knowledge.affords(t))
         if here:
-            msg += "; pickupable types in this scene: " + ", ".join(here)
+            more = f" and {len(here) - 12} more" if len(here) > 12 else ""  # say the list is cut
+            msg += "; pickupable types in this scene: " + ", ".join(here[:12]) + more
     return msg
 
 

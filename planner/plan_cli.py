@@ -21,7 +21,9 @@ def register(subparsers: Any, context: Any) -> None:
     p.add_argument("--alfred", metavar="TASK_KEY", help="ALFRED task key <task>/<trial> (or a unique prefix)")
     p.add_argument("--ann", type=int, default=0, help="annotation index (repeat_idx) of the ALFRED task")
     p.add_argument("--alfred-dir", help="an ALFRED json_2.1.0 split directory (default: the vendored valid_seen set)")
-    p.add_argument("--proposer", default="symbolic", help="symbolic (offline, default), claude, scripted")
+    p.add_argument("--proposer", default="symbolic",
+                   help="symbolic (offline, default) | claude (needs ANTHROPIC_API_KEY) | scripted | noisy:P[:NAME] "
+                        "(NAME, default symbolic, wrapped in a seeded NoisyProposer: emulated proposer error)")
     p.add_argument("--faults", default=None, help="comma list of faults, 'paper', 'all' or 'none'")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--goal", choices=("nl", "oracle"), default="nl", help="oracle: give the proposer ALFRED's pddl_params goal")
@@ -43,21 +45,35 @@ def _task(args: argparse.Namespace) -> Any:
     return AlfredInstruction(task, args.ann)
 
 
+def _fail(msg: object) -> int:
+    from planner.cli import one_line
+
+    print(f"sdt plan: error: {one_line(msg) if isinstance(msg, BaseException) else msg}", file=sys.stderr)
+    return 2
+
+
 def run(args: argparse.Namespace) -> int:
+    from planner.proposers import check_proposer_env, get_proposer
     from planner.proposers.base import ProposerError
-    from planner.solver import solve
 
     if not args.alfred and not (args.instruction and args.scene):
-        print("sdt plan: give an instruction with --scene, or --alfred TASK_KEY [--ann N]", file=sys.stderr)
-        return 2
+        return _fail("give an instruction with --scene, or --alfred TASK_KEY [--ann N]")
+    if args.ann < 0:
+        return _fail(f"--ann must be 0 or more, got {args.ann}")
+    try:
+        check_proposer_env(args.proposer)  # a missing key fails now, before the SDK and the SDT load
+        proposer = get_proposer(args.proposer, seed=args.seed)
+    except (ProposerError, ValueError) as exc:
+        return _fail(exc)
+    from planner.solver import solve
+
     try:
         task = _task(args) if args.alfred else args.instruction
-        ep = solve(task, proposer=args.proposer, faults=args.faults, seed=args.seed, goal=args.goal, setup=args.setup,
+        ep = solve(task, proposer=proposer, faults=args.faults, seed=args.seed, goal=args.goal, setup=args.setup,
                    max_resolver_iterations=args.max_resolver_iterations, max_replans=args.max_replans,
                    scene=None if args.alfred else args.scene)
-    except (ProposerError, ValueError, KeyError) as exc:
-        print(f"sdt plan: {exc}", file=sys.stderr)
-        return 2
+    except (ProposerError, ValueError, LookupError, FileNotFoundError) as exc:
+        return _fail(exc)
     if args.json:
         print(ep.to_json(indent=1))
     else:

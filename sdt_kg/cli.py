@@ -6,12 +6,13 @@ Exit codes: ``check`` 0 valid, 1 invalid, 2 error; ``query`` 0 ok, 2 error;
 from __future__ import annotations
 
 import argparse
+import copy
 import csv
 import io
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from .errors import SDTError
 
@@ -40,6 +41,11 @@ def register(subparsers: Any, context: Any) -> None:
     c.add_argument("--scene", default=None, help="scene, e.g. FloorPlan1")
     c.add_argument("--state-json", type=Path, default=None,
                    help="ai2thor metadata JSON to use as the state (e.g. with the agent holding something)")
+    c.add_argument("--holding", metavar="OBJ", default=None,
+                   help="set up the state with the agent holding OBJ (objectId or type name; the nearest of the type)")
+    c.add_argument("--open", metavar="OBJ", action="append", default=[], help="set up the state with OBJ open (repeatable)")
+    c.add_argument("--on", metavar="OBJ", action="append", default=[],
+                   help="set up the state with OBJ switched on (repeatable)")
     c.add_argument("--json", action="store_true", help="print the result as JSON")
     common(c)
     c.set_defaults(func=lambda a: _check(a, context))
@@ -65,11 +71,80 @@ def register(subparsers: Any, context: Any) -> None:
 
 
 def _err(msg: str) -> int:
-    print(f"error: {msg}", file=sys.stderr)
+    one = " | ".join(line.strip() for line in str(msg).splitlines() if line.strip())  # the CLI's errors are one line
+    print(f"error: {one}", file=sys.stderr)
     return 2
 
 
+def _check_metadata(md: Any, source: str) -> dict[str, Any]:
+    """The ai2thor metadata shape the ABox reads (SDTError naming the first wrong field otherwise)."""
+    if not isinstance(md, dict) or not isinstance(md.get("objects"), list):
+        raise SDTError(f"{source}: expected ai2thor metadata, a JSON object with an 'objects' list "
+                       f"(got {type(md.get('objects') if isinstance(md, dict) else md).__name__})")
+    for i, o in enumerate(md["objects"]):
+        if not isinstance(o, dict):
+            raise SDTError(f"{source}: objects[{i}] is a {type(o).__name__}, expected an object")
+        for key in ("objectId", "objectType"):
+            if not isinstance(o.get(key), str):
+                raise SDTError(f"{source}: objects[{i}].{key} must be a string, got {o.get(key)!r}")
+        for key, want in (("parentReceptacles", list), ("receptacleObjectIds", list), ("position", dict)):
+            if o.get(key) is not None and not isinstance(o[key], want):
+                raise SDTError(f"{source}: objects[{i}].{key} must be a {want.__name__} or null, "
+                               f"got {type(o[key]).__name__}")
+    return md
+
+
+def _find_object(md: dict[str, Any], name: str, option: str) -> dict[str, Any]:
+    """The object an option names: an objectId, else the nearest object of that type (case-insensitive)."""
+    from .errors import UnknownNameError
+
+    objs = md["objects"]
+    exact = [o for o in objs if o["objectId"] == name]
+    if exact:
+        return exact[0]
+    typed = [o for o in objs if o["objectType"].lower() == name.lower()]
+    if not typed:
+        raise UnknownNameError("object", name, sorted({o["objectType"] for o in objs}), f" for {option}")
+    return min(typed, key=lambda o: (float(o.get("distance") or 0.0), o["objectId"]))
+
+
+def apply_state_options(md: dict[str, Any], holding: str | None = None, open_: Sequence[str] = (),
+                        on: Sequence[str] = ()) -> dict[str, Any]:
+    """A copy of ``md`` set up as the simulator would leave it: OBJ held (off its receptacle), opened, switched on."""
+    md = copy.deepcopy(md)
+    for name in open_:
+        o = _find_object(md, name, "--open")
+        if o.get("openable") is False:
+            raise SDTError(f"--open {name}: {o['objectId']} cannot be opened (its metadata says openable: false)")
+        o["isOpen"], o["openness"] = True, 1.0
+    for name in on:
+        o = _find_object(md, name, "--on")
+        if o.get("toggleable") is False:
+            raise SDTError(f"--on {name}: {o['objectId']} cannot be switched on (its metadata says toggleable: false)")
+        o["isToggled"] = True
+    if holding:
+        held = _find_object(md, holding, "--holding")
+        if held.get("pickupable") is False:
+            raise SDTError(f"--holding {holding}: {held['objectId']} cannot be picked up (pickupable: false)")
+        oid = held["objectId"]
+        for o in md["objects"]:
+            if o["objectId"] == oid:
+                o["isPickedUp"], o["parentReceptacles"] = True, None
+            elif o.get("receptacleObjectIds") and oid in o["receptacleObjectIds"]:
+                o["receptacleObjectIds"] = [i for i in o["receptacleObjectIds"] if i != oid]
+        md["inventoryObjects"] = [{"objectId": oid, "objectType": held["objectType"]}]
+    return md
+
+
 def _state(args: argparse.Namespace, context: Any, required: bool) -> dict[str, Any] | None:
+    md = _base_state(args, context, required)
+    flags = (getattr(args, "holding", None), getattr(args, "open", ()) or (), getattr(args, "on", ()) or ())
+    if md is not None and any(flags):
+        md = apply_state_options(md, *flags)
+    return md
+
+
+def _base_state(args: argparse.Namespace, context: Any, required: bool) -> dict[str, Any] | None:
     if args.state_json is not None:
         try:
             md = json.loads(Path(args.state_json).read_text(encoding="utf-8"))
@@ -77,7 +152,8 @@ def _state(args: argparse.Namespace, context: Any, required: bool) -> dict[str, 
             raise SDTError(f"cannot read --state-json {args.state_json}: {exc}") from exc
         if isinstance(md, dict) and "metadata" in md and "objects" not in md:
             md = md["metadata"]  # an Event dump
-        if args.scene and isinstance(md, dict):
+        md = _check_metadata(md, f"--state-json {args.state_json}")
+        if args.scene:
             md.setdefault("sceneName", args.scene)
         return md
     if args.scene is not None:
@@ -95,7 +171,12 @@ def _load(args: argparse.Namespace, md: dict[str, Any] | None):  # type: ignore[
 
     sdt = SDT.load(backend=args.backend, reasoner=args.reasoner, ontology_dir=args.ontology_dir)
     if md is not None:
-        sdt.load_scene(md)
+        try:
+            sdt.load_scene(md)
+        except (TypeError, AttributeError, ValueError) as exc:  # a field of the wrong type deep in the metadata
+            if isinstance(exc, SDTError):
+                raise
+            raise SDTError(f"the state is not valid ai2thor metadata: {type(exc).__name__}: {exc}") from exc
     return sdt
 
 

@@ -35,7 +35,7 @@ from .abox import SceneABox, objects_of
 from .conditions import ActionSpec, CheckResult, display, evaluate, load_actions
 from .errors import SDTError, UnknownNameError
 from .namespaces import INFERRED_GRAPH, SDT as SDT_NS, TBOX_GRAPH, local_name, scene_graph
-from .reasoning import Closure, compute_closure
+from .reasoning import Closure, cache_dir, cached_closure, compute_closure, effective_reasoner, prune_cache, tbox_hash, touch, write_atomic
 from .store import Store, open_store
 
 log = logging.getLogger("sdt_kg")
@@ -70,16 +70,31 @@ class SyncStats:
 class SDT:
     """A Semantic Digital Twin: one store holding the TBox, its closure and scene ABoxes."""
 
-    def __init__(self, store: Store, tbox: Graph, closure: Closure, ontology_dir: Path | None, reasoner: str) -> None:
+    def __init__(self, store: Store, tbox: Graph | None, closure: Closure, ontology_dir: Path | None, reasoner: str,
+                 *, snapshot: bytes | None = None) -> None:
+        """``tbox`` may be None when ``snapshot`` (N-Quads of the TBox and closure graphs) is given."""
+        if tbox is None and snapshot is None:
+            raise SDTError("SDT needs the TBox graph or a TBox snapshot")
         self.store = store
-        self.tbox = tbox
+        self._tbox = tbox
         self.closure = closure
         self.ontology_dir = ontology_dir
         self.reasoner = reasoner
         self._scenes: dict[str, SceneABox] = {}
         self.default_graph: str | None = None
         self._warned_types: set[str] = set()
-        self._install_tbox()
+        self._install_tbox(snapshot)
+
+    @property
+    def tbox(self) -> Graph:
+        """The asserted TBox as an rdflib ``Graph`` (read back from the store on first use after a cached load)."""
+        if self._tbox is None:
+            self._tbox = self.store.graph(TBOX_GRAPH)
+        return self._tbox
+
+    @tbox.setter
+    def tbox(self, graph: Graph) -> None:
+        self._tbox = graph
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -99,26 +114,50 @@ class SDT:
         ``extra_turtle``: further Turtle files or texts added to the TBox (e.g. a test fixture).
         """
         directory = Path(ontology_dir) if ontology_dir is not None else default_ontology_dir()
-        tbox, content = _read_tbox(tbox_files(directory), extra_turtle)
+        files = tbox_files(directory)
+        extra = [_extra_text(e) for e in extra_turtle]
+        content = _tbox_content(files, extra)
+        store = open_store(backend)
+        if use_cache:  # warm start: the closure and a native N-Quads snapshot, no Turtle parsing
+            closure = cached_closure(content, reasoner)
+            snapshot = _read_snapshot(content, reasoner) if closure is not None else None
+            if closure is not None and snapshot is not None:
+                try:
+                    sdt = cls(store, None, closure, directory, reasoner, snapshot=snapshot)
+                except (SDTError, SyntaxError, ValueError, OSError) as exc:  # a damaged snapshot: rebuild it
+                    log.warning("TBox snapshot unusable (%s); re-reading the Turtle files", exc)
+                else:
+                    log.info("SDT loaded from the TBox snapshot (closure by %s, cached)", closure.reasoner)
+                    return sdt
+        tbox = _parse_tbox(files, extra)
         closure = compute_closure(tbox, reasoner, use_cache=use_cache, content=content)
         log.info("SDT loaded: %d TBox triples from %s, closure by %s%s", len(tbox), directory,
                  closure.reasoner, " (cached)" if closure.from_cache else "")
-        return cls(open_store(backend), tbox, closure, directory, reasoner)
+        sdt = cls(store, tbox, closure, directory, reasoner)
+        if use_cache:
+            _write_snapshot(content, reasoner, tbox, closure)
+        return sdt
 
-    def _install_tbox(self) -> None:
+    def _install_tbox(self, snapshot: bytes | None = None) -> None:
         self.store.clear(TBOX_GRAPH)
         self.store.clear(INFERRED_GRAPH)
-        self.store.add(TBOX_GRAPH, self.tbox)
-        self.store.add(INFERRED_GRAPH, self.closure.triples())
+        if snapshot is not None:
+            self.store.load_nquads(snapshot)
+        else:
+            self.store.add(TBOX_GRAPH, self.tbox)
+            self.store.add(INFERRED_GRAPH, self.closure.triples())
         self.actions: dict[str, ActionSpec] = load_actions(self.store)
-        self._class_by_type = {str(t): URIRef(c) for c, t in self.tbox.subject_objects(SDT_NS.thorType)}
+        _, rows = self.store.select(f"SELECT ?c ?t WHERE {{ GRAPH <{TBOX_GRAPH}> {{ ?c sdt:thorType ?t }} }}")
+        self._class_by_type = {str(t): URIRef(c) for c, t in rows}
         self._labels: dict[str, URIRef] | None = None
 
     def reload_tbox(self, use_cache: bool = True) -> None:
         """Re-read the ontology directory (after an edit), re-reason, and re-type every scene."""
         if self.ontology_dir is None:
             raise SDTError("this SDT was not loaded from an ontology directory")
-        self.tbox, content = _read_tbox(tbox_files(self.ontology_dir), ())
+        files = tbox_files(self.ontology_dir)
+        content = _tbox_content(files, [])
+        self.tbox = _parse_tbox(files, [])
         self.closure = compute_closure(self.tbox, self.reasoner, use_cache=use_cache, content=content)
         self._install_tbox()
         for name, box in self._scenes.items():
@@ -249,7 +288,7 @@ class SDT:
         """The ontology's definition of an action; unknown names raise with close matches."""
         spec = self.actions.get(name)
         if spec is None:
-            raise UnknownNameError("action", name, self.actions)
+            raise UnknownNameError("action", name, self.actions, f"; valid actions: {', '.join(sorted(self.actions))}")
         return spec
 
     def resolve(self, name: str, graph: str | None = None) -> list[str]:
@@ -406,10 +445,12 @@ class SDT:
         """Lower-case word → class or state IRI, from ``rdfs:label`` and ``skos:altLabel``."""
         if self._labels is None:
             idx: dict[str, URIRef] = {}
+            _, rows = self.store.select(f"SELECT ?s ?p ?o WHERE {{ GRAPH <{TBOX_GRAPH}> {{ ?s ?p ?o "
+                                        "VALUES ?p { rdfs:label skos:altLabel } FILTER(isIRI(?s) && isLiteral(?o)) } }")
             for p in (SKOS.altLabel, RDFS.label):  # labels win over synonyms
-                for s, o in self.tbox.subject_objects(p):
-                    if isinstance(s, URIRef) and isinstance(o, Literal):
-                        idx[str(o).lower()] = s
+                for s, pp, o in rows:
+                    if pp == p:
+                        idx[str(o).lower()] = URIRef(s)
             for t, c in self._class_by_type.items():
                 idx.setdefault(t.lower(), c)
             self._labels = idx
@@ -428,24 +469,70 @@ class SDT:
 # ---------------------------------------------------------------------- helpers
 
 
-def _read_tbox(files: Sequence[Path], extra: Iterable[str | Path]) -> tuple[Graph, bytes]:
-    g = Graph()
+#: bump when the snapshot's content changes (invalidates cached snapshots)
+SNAPSHOT_VERSION = "1"
+
+
+def _extra_text(e: str | Path) -> str:
+    """An extra TBox given as a ``.ttl`` path or as Turtle text."""
+    if isinstance(e, Path) or (isinstance(e, str) and e.endswith(".ttl") and "\n" not in e):
+        return Path(e).read_text(encoding="utf-8")
+    return str(e)
+
+
+def _tbox_content(files: Sequence[Path], extra: Sequence[str]) -> bytes:
+    """The bytes the caches are keyed by: every file's name and content, then the extra texts."""
     content = bytearray()
     for f in files:
-        data = f.read_bytes()
-        content += f.name.encode() + b"\0" + data + b"\0"
+        content += f.name.encode() + b"\0" + f.read_bytes() + b"\0"
+    for text in extra:
+        content += b"extra\0" + text.encode() + b"\0"
+    return bytes(content)
+
+
+def _parse_tbox(files: Sequence[Path], extra: Sequence[str]) -> Graph:
+    g = Graph()
+    for f in files:
         try:
-            g.parse(data=data.decode("utf-8"), format="turtle")
+            g.parse(data=f.read_bytes().decode("utf-8"), format="turtle")
         except Exception as exc:
             raise SDTError(f"cannot parse ontology file {f.name}: {exc}") from exc
-    for e in extra:
-        text = Path(e).read_text(encoding="utf-8") if isinstance(e, Path) or (isinstance(e, str) and e.endswith(".ttl") and "\n" not in e) else str(e)
-        content += b"extra\0" + text.encode() + b"\0"
+    for text in extra:
         try:
             g.parse(data=text, format="turtle")
         except Exception as exc:
             raise SDTError(f"cannot parse extra Turtle: {exc}") from exc
-    return g, bytes(content)
+    return g
+
+
+def _snapshot_path(content: bytes, reasoner: str) -> Path:
+    key = tbox_hash(b"snapshot-v" + SNAPSHOT_VERSION.encode() + b"\0" + content, effective_reasoner(reasoner))
+    return cache_dir() / f"tbox-{key}.nq"
+
+
+def _read_snapshot(content: bytes, reasoner: str) -> bytes | None:
+    path = _snapshot_path(content, reasoner)
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    touch(path)
+    return data
+
+
+def _write_snapshot(content: bytes, reasoner: str, tbox: Graph, closure: Closure) -> None:
+    """The TBox and inferred graphs as N-Quads, which pyoxigraph loads natively (no rdflib parse)."""
+    from .store import OxigraphStore
+
+    path = _snapshot_path(content, reasoner)
+    try:
+        tmp = OxigraphStore()
+        tmp.add(TBOX_GRAPH, tbox)
+        tmp.add(INFERRED_GRAPH, closure.triples())
+        write_atomic(path, tmp.store.dump(format=tmp._ox.RdfFormat.N_QUADS))
+        prune_cache(path.parent, "tbox-*.nq")
+    except OSError as exc:  # a read-only cache must not break loading
+        log.warning("cannot write the TBox snapshot %s: %s", path, exc)
 
 
 def _scene_name(metadata: Mapping[str, Any]) -> str:
