@@ -8,6 +8,7 @@ direction stays ontology → sdt_kg → planner → sim:
 * ``planner.plan_cli`` — ``sdt plan``
 * ``planner.eval_cli`` — ``sdt eval``
 * ``planner.serve_cli`` — ``sdt serve``
+* ``planner.fidelity`` — ``sdt fidelity``
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "planner.plan_cli",
     "planner.eval_cli",
     "planner.serve_cli",
+    "planner.fidelity",
 )
 
 

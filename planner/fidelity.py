@@ -1,0 +1,239 @@
+"""``sdt fidelity``: how well C_a predicts the world, measured by a seeded random walk.
+
+For each scene the emulator is reset and the SDT loads its metadata; then ``steps`` random
+actions are drawn (PickupObject, PutObject, OpenObject, CloseObject, ToggleObjectOn,
+ToggleObjectOff, SliceObject, GoToObject, uniformly). Each is sent in the robot's call form:
+the action's ``sdt:thorCallArguments`` from the ontology, preceded by a ``GoToObject`` when the
+SDT says the object acted on (the receptacle, for PutObject) is not visible. ``sdt.check``
+runs right before the step, the SDT is synced right after it, and the pair
+(C_a verdict, world outcome) is recorded.
+
+Arguments: with probability ``FOCUS`` the object is drawn among the scene objects whose
+metadata has the capability the action needs (pickupable, receptacle, openable, toggleable,
+sliceable), otherwise among all objects; PutObject's first argument is the held object (a
+random pickupable when nothing is held), its target is drawn the same way.
+
+A *capacity* failure ("No valid positions to place object found") is not a C_a matter (the
+spawn-point search of §3.3 step 8 depends on free space, not on the ontology): it is counted
+as its own class and left out of the agreement, and reported beside it.
+
+Deterministic per seed: the generator is seeded with ``f"{seed}:{scene}"`` and every choice
+is made over sorted id lists.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import sys
+import time
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+from planner.executor import Executor
+from planner.types import ActionPair
+
+ACTIONS: tuple[str, ...] = ("PickupObject", "PutObject", "OpenObject", "CloseObject", "ToggleObjectOn",
+                            "ToggleObjectOff", "SliceObject", "GoToObject")
+# the metadata capability an action's argument needs (the focused draw); None = any object
+CAPABILITY: dict[str, str | None] = {"PickupObject": "pickupable", "PutObject": "receptacle", "OpenObject": "openable",
+                                     "CloseObject": "openable", "ToggleObjectOn": "toggleable",
+                                     "ToggleObjectOff": "toggleable", "SliceObject": "sliceable", "GoToObject": None}
+FOCUS = 0.7
+CAPACITY_ERROR = "No valid positions to place object found"  # §3.3 step 8: not a C_a matter
+DEFAULT_SCENES = ("FloorPlan1", "FloorPlan5", "FloorPlan201", "FloorPlan205", "FloorPlan301", "FloorPlan305",
+                  "FloorPlan401", "FloorPlan405")
+
+
+@dataclass
+class Trial:
+    """One random action: what C_a said and what the world did."""
+
+    scene: str
+    index: int
+    action: str
+    object_id: str | None
+    target_id: str | None
+    valid: bool
+    no_op: bool
+    success: bool
+    explanation: str = ""
+    error: str = ""
+
+    @property
+    def capacity(self) -> bool:
+        return not self.success and CAPACITY_ERROR in self.error
+
+    @property
+    def agrees(self) -> bool:
+        return self.valid == self.success
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"scene": self.scene, "step": self.index, "action": self.action, "object": self.object_id,
+                "target": self.target_id, "valid": self.valid, "no_op": self.no_op, "success": self.success,
+                "explanation": self.explanation, "error": self.error}
+
+
+@dataclass
+class FidelityReport:
+    """All trials of one run, with the agreement figures."""
+
+    scenes: list[str]
+    steps: int
+    seed: int
+    trials: list[Trial] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def _scored(self) -> list[Trial]:
+        return [t for t in self.trials if not t.capacity]
+
+    def per_action(self) -> dict[str, dict[str, Any]]:
+        """action → confusion counts (valid/invalid × success/failure), agreement, capacity failures."""
+        out: dict[str, dict[str, Any]] = {}
+        for a in ACTIONS:
+            ts = [t for t in self.trials if t.action == a]
+            scored = [t for t in ts if not t.capacity]
+            c = Counter((t.valid, t.success) for t in scored)
+            n = len(scored)
+            out[a] = {"n": n, "valid_success": c[(True, True)], "valid_failure": c[(True, False)],
+                      "invalid_success": c[(False, True)], "invalid_failure": c[(False, False)],
+                      "no_op": sum(t.no_op for t in ts), "capacity": sum(t.capacity for t in ts),
+                      "agreement": (c[(True, True)] + c[(False, False)]) / n if n else None}
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        scored = self._scored()
+        valid = [t for t in scored if t.valid]
+        n = len(scored)
+        return {"scenes": self.scenes, "steps_per_scene": self.steps, "seed": self.seed, "trials": len(self.trials),
+                "scored": n, "capacity_failures": len(self.trials) - n,
+                "agreement": sum(t.agrees for t in scored) / n if n else None,
+                "valid_then_success": sum(t.success for t in valid) / len(valid) if valid else None,
+                "seconds": round(self.seconds, 2)}
+
+    def examples(self, per_kind: int = 3) -> dict[str, list[dict[str, Any]]]:
+        """Up to ``per_kind`` disagreements per (action, kind), grouped by explanation/error."""
+        out: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for t in self.trials:
+            if t.agrees or t.capacity:
+                continue
+            key = f"{t.action} {'valid→failure' if t.valid else 'invalid→success'}"
+            if len(out[key]) < per_kind:
+                out[key].append(t.to_dict())
+        return dict(sorted(out.items()))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"summary": self.summary(), "per_action": self.per_action(), "examples": self.examples()}
+
+
+def _pick(rng: random.Random, objs: list[dict[str, Any]], cap: str | None, exclude: str | None = None) -> str | None:
+    pool = [o for o in objs if o["objectId"] != exclude]
+    if cap is not None and rng.random() < FOCUS:
+        focused = [o for o in pool if o.get(cap)]
+        pool = focused or pool
+    ids = sorted(o["objectId"] for o in pool)
+    return rng.choice(ids) if ids else None
+
+
+def _visible_in_sdt(sdt: Any, object_id: str) -> bool:
+    box = sdt.scene()
+    return bool(sdt.ask("ASK { ?o sdt:isVisible true }", {"o": box.iri(object_id)}))
+
+
+def walk_scene(sdt: Any, backend: Any, scene: str, steps: int, seed: int) -> list[Trial]:
+    """Run the random walk on one scene; the SDT follows the backend (load, then sync per step)."""
+    rng = random.Random(f"{seed}:{scene}")
+    ev = backend.reset(scene)
+    sdt.load_scene(ev.metadata, graph=scene)
+    ex = Executor(backend, sdt)
+    out: list[Trial] = []
+    for i in range(steps):
+        action = rng.choice(ACTIONS)
+        objs = backend.last_event.metadata["objects"]
+        held = [x["objectId"] for x in backend.last_event.metadata.get("inventoryObjects") or []]
+        if action == "PutObject":
+            obj = held[0] if held else _pick(rng, objs, "pickupable")
+            tgt = _pick(rng, objs, "receptacle", exclude=obj)
+        else:
+            obj, tgt = _pick(rng, objs, CAPABILITY[action]), None
+        if obj is None or (action == "PutObject" and tgt is None):
+            continue
+        pair = ActionPair(action, obj, tgt)
+        nav = ex.navigation_target(pair)
+        if nav is not None and nav not in held and not _visible_in_sdt(sdt, nav):
+            ex.execute(ActionPair("GoToObject", nav))
+        r = sdt.check(action, obj, tgt, graph=scene)
+        outcome = ex.execute(pair)
+        out.append(Trial(scene, i, action, obj, tgt, bool(r.valid), bool(getattr(r, "no_op", False)), outcome.success,
+                         str(r.explanation or getattr(r, "note", "") or ""), outcome.error.split(". trace:")[0]))
+    sdt.drop_scene(scene)
+    return out
+
+
+def run_fidelity(scenes: Sequence[str], steps: int, seed: int, sdt: Any = None, backend: Any = None) -> FidelityReport:
+    """The random walk over ``scenes`` (see the module docstring)."""
+    from sdt_kg import SDT
+    from sim.emulator import Emulator
+
+    t0 = time.perf_counter()
+    sdt = sdt if sdt is not None else SDT.load()
+    backend = backend if backend is not None else Emulator()
+    rep = FidelityReport(list(scenes), steps, seed)
+    for s in scenes:
+        rep.trials.extend(walk_scene(sdt, backend, s, steps, seed))
+    rep.seconds = time.perf_counter() - t0
+    return rep
+
+
+def _pct(x: float | None) -> str:
+    return "—" if x is None else f"{100 * x:.1f}%"
+
+
+def format_report(rep: FidelityReport) -> str:
+    """The agreement table, the confusion matrix per action and examples of disagreements."""
+    s = rep.summary()
+    lines = [f"C_a fidelity: {len(rep.scenes)} scenes × {rep.steps} random actions, seed {rep.seed} "
+             f"({s['trials']} actions, {s['seconds']} s)", "",
+             f"{'action':<16} {'n':>5} {'agree':>7}   {'V→ok':>5} {'V→fail':>6} {'I→ok':>5} {'I→fail':>6} "
+             f"{'no-op':>5} {'capacity':>8}"]
+    for a, d in rep.per_action().items():
+        lines.append(f"{a:<16} {d['n']:>5} {_pct(d['agreement']):>7}   {d['valid_success']:>5} {d['valid_failure']:>6} "
+                     f"{d['invalid_success']:>5} {d['invalid_failure']:>6} {d['no_op']:>5} {d['capacity']:>8}")
+    lines += ["", f"overall agreement {_pct(s['agreement'])} over {s['scored']} actions; "
+                  f"valid → success {_pct(s['valid_then_success'])}; "
+                  f"{s['capacity_failures']} capacity failures ('{CAPACITY_ERROR}') counted apart"]
+    ex = rep.examples()
+    if ex:
+        lines += ["", "disagreements (examples):"]
+        for k, ts in ex.items():
+            lines.append(f"  {k}:")
+            for t in ts:
+                why = t["explanation"] if not t["valid"] else t["error"]
+                lines.append(f"    {t['scene']} #{t['step']} {t['object']} {t['target'] or ''}: {why[:140]}")
+    return "\n".join(lines)
+
+
+def register(subparsers: Any, context: Any = None) -> None:
+    """Add ``fidelity`` to the ``sdt`` CLI (called by planner/cli.py)."""
+    p = subparsers.add_parser("fidelity", help="measure how well C_a predicts the emulated world (random walk)",
+                              description=__doc__.split("\n\n")[1] if __doc__ else None)
+    p.add_argument("--scenes", default=",".join(DEFAULT_SCENES), help="comma-separated scene names")
+    p.add_argument("--steps", type=int, default=300, help="random actions per scene (default 300)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object {summary, per_action, examples}")
+    p.set_defaults(func=run_cli)
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    scenes = [s.strip() for s in str(args.scenes).split(",") if s.strip()]
+    if not scenes or args.steps < 1:
+        print("sdt fidelity: give at least one scene (--scenes FloorPlan1,...) and --steps >= 1", file=sys.stderr)
+        return 2
+    try:
+        rep = run_fidelity(scenes, args.steps, args.seed)
+    except ValueError as exc:  # an unknown scene name
+        print(f"sdt fidelity: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(rep.to_dict(), indent=2) if args.json else format_report(rep))
+    return 0
