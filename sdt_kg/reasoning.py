@@ -12,7 +12,9 @@ the ``inferred`` named graph:
 
 HermiT costs seconds, so the closure is cached on disk keyed by a hash of the TBox
 content (``$SDT_CACHE_DIR``, else ``$XDG_CACHE_HOME/sdt-planner``, else
-``~/.cache/sdt-planner``); a changed TBox recomputes.
+``~/.cache/sdt-planner``); a changed TBox recomputes. Each kind of cache entry keeps its
+:data:`CACHE_KEEP` most recently used files (``$SDT_CACHE_KEEP`` overrides); older ones are
+deleted when a new one is written.
 
 >>> from rdflib import Graph
 >>> tbox = Graph().parse(data='''
@@ -38,6 +40,7 @@ import logging
 import os
 import shutil
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -366,6 +369,57 @@ def cache_dir() -> Path:
     return Path(base) / "sdt-planner"
 
 
+#: cache files kept per kind (closure-*.json, tbox-*.nq): the newest by last use
+CACHE_KEEP = 8
+
+
+def _keep() -> int:
+    try:
+        return max(1, int(os.environ.get("SDT_CACHE_KEEP", CACHE_KEEP)))
+    except ValueError:
+        return CACHE_KEEP
+
+
+def prune_cache(directory: Path | None = None, pattern: str = "closure-*.json", keep: int | None = None) -> list[Path]:
+    """Delete all but the ``keep`` most recently used cache files matching ``pattern``; return the deleted."""
+    directory = directory or cache_dir()
+    keep = _keep() if keep is None else keep
+    try:
+        files = sorted(directory.glob(pattern), key=lambda p: p.stat().st_mtime, reverse=True)
+    except OSError:
+        return []
+    gone = []
+    for old in files[keep:]:
+        try:
+            old.unlink()
+            gone.append(old)
+        except OSError:  # another process pruned it first, or a read-only cache
+            pass
+    return gone
+
+
+def touch(path: Path) -> None:
+    """Mark a cache file as just used (its mtime orders pruning)."""
+    try:
+        now = time.time()
+        os.utime(path, (now, now))
+    except OSError:
+        pass
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` so a concurrent reader never sees half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def tbox_hash(tbox: Graph | bytes | str, reasoner: str) -> str:
     """Hash of the TBox content (file bytes, or a canonical N-Triples dump of a graph)."""
     h = hashlib.sha256(f"closure-v{CLOSURE_VERSION}|{reasoner}|".encode())
@@ -386,10 +440,8 @@ def _save(path: Path, c: Closure) -> None:
         "affords": {str(k): sorted(str(x) for x in v) for k, v in c.affords.items()},
         "accepts": {str(k): sorted(str(x) for x in v) for k, v in c.accepts.items()},
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, sort_keys=True), encoding="utf-8")
-    os.replace(tmp, path)  # atomic: a concurrent reader never sees half a file
+    write_atomic(path, json.dumps(data, sort_keys=True).encode("utf-8"))
+    prune_cache(path.parent, "closure-*.json")
 
 
 def _load(path: Path) -> Closure | None:
@@ -397,6 +449,7 @@ def _load(path: Path) -> Closure | None:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+    touch(path)
 
     def conv(d: dict[str, list[str]]) -> dict[URIRef, frozenset[URIRef]]:
         return {URIRef(k): frozenset(URIRef(x) for x in v) for k, v in d.items()}
@@ -408,6 +461,21 @@ def _load(path: Path) -> Closure | None:
         reasoner=data["reasoner"],
         from_cache=True,
     )
+
+
+def effective_reasoner(reasoner: str) -> str:
+    """``reasoner``, or ``"owlrl"`` where HermiT was asked for and Java is absent."""
+    return "owlrl" if reasoner == "hermit" and not java_available() else reasoner
+
+
+def cached_closure(content: Graph | bytes | str, reasoner: str) -> Closure | None:
+    """The cached closure of a TBox (its content bytes, or the graph), or None; never reasons."""
+    reasoner = effective_reasoner(reasoner)
+    path = cache_dir() / f"closure-{tbox_hash(content, reasoner)}.json"
+    cached = _load(path) if path.exists() else None
+    if cached is not None:
+        log.info("inferred closure loaded from cache %s (reasoner %s)", path, cached.reasoner)
+    return cached
 
 
 def compute_closure(
@@ -429,9 +497,8 @@ def compute_closure(
         return classify(tbox, reasoner)
     key = tbox_hash(content if content is not None else tbox, reasoner)
     path = cache_dir() / f"closure-{key}.json"
-    cached = _load(path) if path.exists() else None
+    cached = cached_closure(content if content is not None else tbox, reasoner)
     if cached is not None:
-        log.info("inferred closure loaded from cache %s (reasoner %s)", path, cached.reasoner)
         return cached
     closure = classify(tbox, reasoner)
     try:

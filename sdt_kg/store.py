@@ -71,6 +71,16 @@ class Store(abc.ABC):
             raise SDTError(f"cannot parse Turtle for graph <{graph}>: {exc}") from exc
         self.add(graph, g)
 
+    def load_nquads(self, data: bytes) -> None:
+        """Add N-Quads (each quad into its named graph), e.g. a cached TBox snapshot."""
+        ds = Dataset()
+        with warnings.catch_warnings():  # rdflib's nquads parser uses its own deprecated API
+            warnings.simplefilter("ignore", DeprecationWarning)
+            ds.parse(data=data.decode("utf-8"), format="nquads")
+        for g in ds.graphs():
+            if isinstance(g.identifier, URIRef) and len(g):
+                self.add(g.identifier, g)
+
     # -- reading -----------------------------------------------------------------
     @abc.abstractmethod
     def triples(self, graph: URIRef) -> Iterator[Triple]:
@@ -157,6 +167,10 @@ class RdflibStore(Store):
             self._g(graph).parse(data=data, format="turtle")
         except Exception as exc:
             raise SDTError(f"cannot parse Turtle for graph <{graph}>: {exc}") from exc
+
+    @_quiet
+    def load_nquads(self, data: bytes) -> None:
+        self.ds.parse(data=data.decode("utf-8"), format="nquads")
 
     @_quiet
     def triples(self, graph: URIRef) -> Iterator[Triple]:
@@ -288,6 +302,9 @@ class OxigraphStore(Store):
             self.store.load(data, format=ox.RdfFormat.TURTLE, to_graph=ox.NamedNode(str(graph)))
         except SyntaxError as exc:
             raise SDTError(f"cannot parse Turtle for graph <{graph}>: {exc}") from exc
+
+    def load_nquads(self, data: bytes) -> None:
+        self.store.load(data, format=self._ox.RdfFormat.N_QUADS)  # native parser: no term conversion
 
     def triples(self, graph: URIRef) -> Iterator[Triple]:
         g = self._ox.NamedNode(str(graph))
