@@ -366,6 +366,10 @@ class Knowledge:
                 self._states[local(r["s"])] = StateSemantics(local(r["s"]), local(r["p"]), v)
         return self._states
 
+    def state_named(self, prop: str, value: Any) -> str | None:
+        """The ObjectState whose ABox meaning is ``prop = value`` (e.g. isToggled true → On)."""
+        return next((n for n, st in sorted(self.state_semantics().items()) if st.prop == prop and st.value == value), None)
+
     # -- actions ---------------------------------------------------------------------------
     def actions(self) -> dict[str, ActionInfo]:
         """Thor action name → arity and whether it is a recovery action."""

@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any, Union
 
+from planner.goal.language import Goal  # noqa: F401  (re-exported: every stage exchanges goals)
+
 Slot = Union[str, int]  # a type name, an objectId, the paper's slice form, or 0 for "none"
 
 
@@ -56,26 +58,6 @@ class Triplet:
 
     def __str__(self) -> str:  # the paper prints triplets as lists
         return str(self.to_list())
-
-
-@dataclass
-class Goal:
-    """The goal condition a proposer predicts alongside its triplets.
-
-    ``states`` holds SDT state names (``"Cold"``, ``"Hot"``, ``"Clean"``, ``"Sliced"``, …);
-    their ABox meaning is read from the ontology (``sdt:stateProperty``/``sdt:stateValue``).
-    """
-
-    object_type: str
-    states: list[str] = field(default_factory=list)
-    destination_type: str | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Goal":
-        return cls(object_type=d["object_type"], states=list(d.get("states") or []), destination_type=d.get("destination_type"))
 
 
 @dataclass

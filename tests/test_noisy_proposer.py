@@ -58,7 +58,7 @@ def test_p_zero_is_the_identity_on_every_method() -> None:
     c = ctx()
     assert noisy.propose(c).triplets == PLAN
     assert noisy.repair(c, PLAN[0], "why", []) == PLAN[:3]
-    assert noisy.replan(c, Goal("WineBottle"), ["Cold"], []) == PLAN[3:]
+    assert noisy.replan(c, Goal("WineBottle", ["Cold"]), ["Cold"], []) == PLAN[3:]
     assert noisy.rank(failure(), CANDIDATES) == [0, 1, 2, 3]
     assert noisy.changes == []
 
@@ -120,7 +120,7 @@ def test_every_change_is_recorded_and_labelled_as_emulated_proposer_error() -> N
 def test_repair_and_replan_outputs_are_perturbed_too() -> None:
     noisy = NoisyProposer(Scripted(), p=1.0, seed=1)
     assert noisy.repair(ctx(), PLAN[0], "why", []) != PLAN[:3]
-    assert noisy.replan(ctx(), Goal("WineBottle"), ["Cold"], []) != PLAN[3:]
+    assert noisy.replan(ctx(), Goal("WineBottle", ["Cold"]), ["Cold"], []) != PLAN[3:]
     assert {c.call.split("#")[0] for c in noisy.changes} == {"repair", "replan"}
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from planner.knowledge import Knowledge, Label
-from planner.types import Goal
+from planner.goal.language import Goal, GoalError
 
 _WORD = re.compile(r"[a-z]+")
 _SUFFIXES = ("ing", "ed", "es", "s", "e")  # English inflection only; vocabulary comes from the ontology
@@ -217,27 +217,10 @@ def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str
     ts = transform_state(knowledge, obj)
     if ts in states:  # the transforming state goes last, as ALFRED lists it (object + "Sliced")
         states = [s for s in states if s != ts] + [ts]
-    return GoalParse(Goal(obj, states, dest), ms, notes)
-
-
-def goal_from_pddl(pddl_params: Mapping[str, Any], task_type: str, knowledge: Knowledge) -> Goal:
-    """The oracle goal of an ALFRED task: its targets, and the state named in its task type.
-
-    The task type's words ("pick_heat_then_place_in_recep") are read through the same
-    ontology labels as instructions, so "heat" means whatever state the ontology labels so.
-    """
-    lex = Lexicon.of(knowledge)
-    states = []
-    for m in lex.mentions(task_type.replace("_", " ")):
-        if m.kind == "state" and m.names[0] not in states:
-            states.append(m.names[0])
-    obj = str(pddl_params.get("object_target") or "")
-    if pddl_params.get("object_sliced"):
-        ts = transform_state(knowledge, obj)
-        if ts and ts not in states:
-            states.append(ts)
-    dest = pddl_params.get("parent_target") or None
-    return Goal(obj, states, dest)
+    try:
+        return GoalParse(Goal(obj, states, dest), ms, notes)
+    except GoalError as exc:
+        return GoalParse(None, ms, notes + [str(exc)])
 
 
 def compare_goals(parsed: Goal | None, oracle: Goal) -> list[str]:
@@ -262,6 +245,8 @@ def compare_goals(parsed: Goal | None, oracle: Goal) -> list[str]:
 def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, scene_types: Mapping[str, set[str]] | None = None) -> dict[str, Any]:
     """Goal-parse accuracy over manifest entries (``task_desc``, ``pddl_params``, ``task_type``, ``floor_plan``)."""
     from collections import Counter
+
+    from planner.goal.oracle import goal_from_pddl
 
     ok = 0
     kinds: Counter[str] = Counter()
