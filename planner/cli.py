@@ -77,8 +77,8 @@ def one_line(exc: BaseException) -> str:
     """An exception as one line: its message with newlines folded, the class named where the message alone is unclear."""
     text = str(exc.args[0]) if isinstance(exc, KeyError) and len(exc.args) == 1 else str(exc)
     text = " | ".join(line.strip() for line in text.splitlines() if line.strip())
-    if isinstance(exc, OSError) and exc.filename is not None:  # "cannot write out/x.json: Permission denied"
-        what = f"{exc.filename}" + (f" -> {exc.filename2}" if exc.filename2 else "")
+    if isinstance(exc, OSError) and exc.filename is not None:  # "out/x.json: Permission denied"
+        what = exc.filename2 if exc.filename2 is not None else exc.filename  # a rename's target is the user's path
         return f"{what}: {exc.strerror or text}"
     if isinstance(exc, (ValueError, KeyError, LookupError, OSError)) or type(exc).__module__.split(".")[0] in (
             "sdt_kg", "planner", "sim"):

@@ -31,6 +31,9 @@ from planner.evaluation import (
 )
 
 _MARK = {True: "✓", False: "✗"}
+TABLE_WIDTH = 100  # the default tables fit a 100-column terminal; --wide prints every column
+WIDE_WIDTH = 220
+SHORT_SETUP = {"planner": "triplets only", "resolver": "+ resolver", "replanner": "+ resolver + replanner"}
 
 
 def register(subparsers: Any, context: Any) -> None:
@@ -65,17 +68,51 @@ def register(subparsers: Any, context: Any) -> None:
     p.add_argument("--plot", default=None, metavar="OUT.png", help="write the ablation (and noise) figure")
     p.add_argument("--max-resolver-iterations", type=int, default=4, help="resolver iterations per failure (default 4)")
     p.add_argument("--max-replans", type=int, default=3, help="replanner iterations (default 3)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr (there is none when stderr "
+                                                                 "is not a terminal)")
     p.add_argument("--no-per-task", action="store_true", help="print only the aggregate tables")
+    p.add_argument("--wide", action="store_true",
+                   help=f"every column (gate rejections, LLM calls, tokens, wall time, ...); the default tables fit "
+                        f"{TABLE_WIDTH} columns")
     p.set_defaults(func=run)
 
 
 def config_from_args(args: argparse.Namespace) -> EvalConfig:
-    """Validate the parsed options into an EvalConfig (EvalError with a clear message otherwise)."""
+    """Validate the parsed options into an EvalConfig (EvalError with a clear message otherwise).
+
+    ``--proposer noisy:P[:NAME]`` (the spec ``sdt plan`` and ``/plan`` take) means NAME with P added to ``--noise``.
+    """
+    from planner.proposers import parse_proposer_spec
+
+    proposer, noise = args.proposer, args.noise
+    try:
+        spec = parse_proposer_spec(args.proposer)
+    except ValueError as exc:
+        raise EvalError(str(exc)) from None
+    if str(args.proposer).startswith("noisy"):
+        proposer = spec.name
+        noise = ",".join(x for x in (noise, f"{spec.noise:g}") if x)
     return make_config(suite=args.suite, types=args.types, goal=args.goal, faults=args.faults, seed=args.seed,
-                       proposer=args.proposer, setups=args.setups, noise=args.noise, workers=args.workers,
+                       proposer=proposer, setups=args.setups, noise=noise, workers=args.workers,
                        limit=args.limit, max_resolver_iterations=args.max_resolver_iterations,
                        max_replans=args.max_replans)
+
+
+def check_output_path(path: str | None, option: str) -> None:
+    """EvalError now, before any episode runs, if ``path`` cannot be written (a directory, a read-only place)."""
+    import os
+    from pathlib import Path
+
+    if not path:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise EvalError(f"{option} {path} is a directory: give a file name, e.g. {p / ('results.json' if option == '--json' else 'figure.png')}")
+    parent = next((d for d in [p.parent, *p.parent.parents] if d.exists()), Path("."))
+    if not parent.is_dir():
+        raise EvalError(f"{option} {path}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise EvalError(f"{option} {path}: permission denied (cannot write in {parent})")
 
 
 def _fail(msg: str) -> int:
@@ -96,18 +133,20 @@ def run(args: argparse.Namespace, solve_fn: Any = None) -> int:
 
     try:
         config = config_from_args(args)
+        check_output_path(args.json_out, "--json")
+        check_output_path(args.plot, "--plot")
         _check_proposer(config.proposer)
     except (EvalError, ValueError, ProposerError) as exc:  # FaultError is a ValueError too
         return _fail(str(exc))
+    out = report_console(wide=getattr(args, "wide", False))
     from rich.console import Console
 
-    out = Console(width=None if sys.stdout.isatty() else 200, highlight=False)  # pipes: no 80-column squeeze
     err = Console(stderr=True)
     try:
         results = _run_with_progress(config, solve_fn, err, enabled=not args.no_progress)
     except EvalError as exc:
         return _fail(str(exc))
-    print_report(results, out, per_task=not args.no_per_task)
+    print_report(results, out, per_task=not args.no_per_task, wide=getattr(args, "wide", False))
     if args.json_out:
         p = write_json(results, args.json_out)
         out.print(f"results written to {p}")
@@ -117,27 +156,28 @@ def run(args: argparse.Namespace, solve_fn: Any = None) -> int:
     return 0
 
 
+def report_console(wide: bool = False, file: Any = None) -> Any:
+    """The stdout console: the terminal's width (at most 100 unless --wide), 100 or 220 columns in a pipe."""
+    import shutil
+
+    from rich.console import Console
+
+    tty = (file or sys.stdout).isatty() if hasattr(file or sys.stdout, "isatty") else False
+    term = shutil.get_terminal_size((TABLE_WIDTH, 24)).columns if tty else None
+    width = max(term or 0, WIDE_WIDTH) if wide else min(term or TABLE_WIDTH, TABLE_WIDTH)
+    return Console(width=width, highlight=False, file=file)
+
+
 def _run_with_progress(config: EvalConfig, solve_fn: Any, console: Any, enabled: bool) -> dict[str, Any]:
+    """Run the evaluation under a rich progress bar on a terminal; the bar is cleared at the end, and
+    nothing is drawn when stderr is a pipe or a log file."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    if not enabled:
+    if not enabled or not console.is_terminal:
         return evaluate(config, solve_fn)
-    if not console.is_terminal:  # a pipe or a log file: plain lines every 5 %, no live bar
-        seen = {"n": 0, "ok": 0}
-
-        def line(total: int, rec: Mapping[str, Any] | None) -> None:
-            if rec is None:
-                console.print(f"sdt eval: {total} episodes ({config.suite}, {config.workers} worker(s))")
-                return
-            seen["n"] += 1
-            seen["ok"] += int(rec["metrics"]["success"])
-            if seen["n"] == total or seen["n"] % max(1, total // 20) == 0:
-                console.print(f"sdt eval: {seen['n']}/{total} done, {seen['ok']} succeeded")
-
-        return evaluate(config, solve_fn, line)
     with Progress(TextColumn("[bold]sdt eval[/] {task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("ok {task.fields[ok]}"), TimeElapsedColumn(), TimeRemainingColumn(),
-                  console=console, transient=False) as bar:
+                  console=console, transient=True) as bar:
         state: dict[str, Any] = {"id": None, "ok": 0}
 
         def tick(total: int, rec: Mapping[str, Any] | None) -> None:
@@ -169,8 +209,16 @@ def _cell(v: Any) -> str:
     return "–" if v is None else str(v)
 
 
-def per_task_table(results: Mapping[str, Any]) -> Any:
-    """Table 1: one row per instruction (primary setup, no noise); the paper's columns beside ours."""
+def _ours_paper(ours: Any, paper: Any) -> str:
+    return f"{_cell(ours)} / {_cell(paper)}"
+
+
+def per_task_table(results: Mapping[str, Any], wide: bool = False) -> Any:
+    """Table 1: one row per instruction (primary setup, no noise), the paper's columns beside ours.
+
+    The default fits 100 columns: each of the paper's columns as ``ours / paper``; ``wide`` adds
+    the state check, goal-condition rate, gate rejections, LLM calls, tokens and wall time.
+    """
     from rich.table import Table
 
     summary, cfg = results["summary"], results["config"]
@@ -182,64 +230,96 @@ def per_task_table(results: Mapping[str, Any]) -> Any:
     has_paper = any(r.get("paper") for r in rows)
     t = Table(title=f"Per task — setup {primary} ({SETUP_LABELS[primary]}), suite {cfg['suite']}, "
                     f"faults {cfg['faults']}, goal {cfg['goal']}, proposer {cfg['proposer']}",
-              title_justify="left", show_lines=False)
-    t.add_column("#", justify="right")
-    t.add_column("Instruction", max_width=40, overflow="ellipsis", no_wrap=True)
-    for name in ("No.\nFail.", "Iter./\nFail.", "Repl.\nIter.", "Succ."):  # the paper's Table 1 columns
-        t.add_column(name, justify="center", header_style="bold cyan", no_wrap=True)
-    for name in ("State\ncheck", "Goal\ncond.", "Gate\nrej.", "LLM\ncalls", "Tokens\nin/out", "Wall\ns"):
-        t.add_column(name, justify="right", no_wrap=True)
+              title_justify="left", show_lines=False, pad_edge=False)
+    t.add_column("#", justify="right", no_wrap=True, min_width=2)
+    t.add_column("Instruction", max_width=60 if wide else 38, overflow="ellipsis", no_wrap=True)
+    if has_paper and not wide:  # ours / the paper's, one column per Table 1 column
+        for name in ("No.\nFail.", "Iter./\nFail.", "Repl.\nIter.", "Succ."):
+            t.add_column(name, justify="center", header_style="bold cyan", no_wrap=True)
+    else:
+        for name in ("No.\nFail.", "Iter./\nFail.", "Repl.\nIter.", "Succ."):  # the paper's Table 1 columns
+            t.add_column(name, justify="center", header_style="bold cyan", no_wrap=True)
+    if wide:
+        for name in ("State\ncheck", "Goal\ncond.", "Gate\nrej.", "LLM\ncalls", "Tokens\nin/out", "Wall\ns"):
+            t.add_column(name, justify="right", no_wrap=True)
+    else:
+        t.add_column("Gate\nrej.", justify="right", no_wrap=True)
     if len(setups) > 1:
         t.add_column("Abl.\n" + "/".join(s[:2] for s in setups), justify="center", no_wrap=True)
-    if has_paper:  # the paper's own numbers, a separate column group
+    if has_paper and wide:  # the paper's own numbers, a separate column group
         for name in ("paper\nNo.F.", "paper\nIt./F.", "paper\nRepl.", "paper\nSucc."):
             t.add_column(name, justify="center", header_style="bold magenta", no_wrap=True)
-    else:
-        t.add_column("Failure reason", max_width=40, overflow="ellipsis", no_wrap=True)
+    elif not has_paper:
+        t.add_column("Failure reason", max_width=60 if wide else 28, overflow="ellipsis", no_wrap=True)
     for i, r in enumerate(rows, 1):
         m = r["metrics"]
-        cells = [str(r["paper_task_id"] or i), r["instruction"], str(m["no_failures"]), _ipf(m["iterations_per_failure"]),
-                 str(m["replanner_iterations"]), _MARK[m["success"]], _MARK[m["state_success"]],
-                 f"{m['goal_condition_rate']:.2f}", str(m["gate_rejections"]), str(m["llm_calls"]),
-                 f"{m['input_tokens']}/{m['output_tokens']}", f"{m['wall_time']:.2f}"]
+        pp = r.get("paper") or {}
+        ours = [str(m["no_failures"]), _ipf(m["iterations_per_failure"]), str(m["replanner_iterations"]),
+                _MARK[m["success"]]]
+        if has_paper and not wide:
+            cells = [str(r["paper_task_id"] or i), r["instruction"]]
+            cells += [_ours_paper(o, pp.get(k)) for o, k in zip(
+                ours, ("no_failure", "iteration_per_failure", "replanner_iteration", "success"))]
+        else:
+            cells = [str(r["paper_task_id"] or i), r["instruction"], *ours]
+        if wide:
+            cells += [_MARK[m["state_success"]], f"{m['goal_condition_rate']:.2f}", str(m["gate_rejections"]),
+                      str(m["llm_calls"]), f"{m['input_tokens']}/{m['output_tokens']}", f"{m['wall_time']:.2f}"]
+        else:
+            cells.append(str(m["gate_rejections"]))
         if len(setups) > 1:
             cells.append(" ".join(_MARK[by_setup[(r["key"], s)]["metrics"]["success"]] if (r["key"], s) in by_setup else "–"
                                   for s in setups))
-        if has_paper:
-            p = r.get("paper") or {}
-            cells += [_cell(p.get("no_failure")), _cell(p.get("iteration_per_failure")),
-                      _cell(p.get("replanner_iteration")), _cell(p.get("success"))]
-        else:
+        if has_paper and wide:
+            cells += [_cell(pp.get("no_failure")), _cell(pp.get("iteration_per_failure")),
+                      _cell(pp.get("replanner_iteration")), _cell(pp.get("success"))]
+        elif not has_paper:
             cells.append(r.get("failure_reason") or "")
         t.add_row(*cells)
     if has_paper:
-        t.caption = "paper columns: the paper's reported Table 1 numbers (read from paper_table1_tasks.json), not measured here"
+        t.caption = ("paper: the paper's reported Table 1 numbers (paper_table1_tasks.json), not measured here"
+                     if wide else "Table 1 columns: ours / the paper's reported number (not measured here); "
+                                  "--wide: every column")
+        t.caption_justify = "left"
     return t
 
 
-def aggregate_table(results: Mapping[str, Any]) -> Any:
-    """Success and goal-condition rates by both goal checks, per setup, with each component's contribution."""
+def aggregate_table(results: Mapping[str, Any], wide: bool = False) -> Any:
+    """Success and goal-condition rates by both goal checks, per setup, with each component's contribution.
+
+    The default fits 100 columns; ``wide`` adds the state check's goal-condition rate, LLM calls, tokens, wall time.
+    """
     from rich.table import Table
 
     summary = results["summary"]
     t = Table(title="Ablation — success and goal-condition rate per setup (ALFRED check | state check)",
-              title_justify="left")
-    for c in ("Setup", "Tasks", "Succ.", "Success", "Δ succ.", "Goal-cond.", "State succ.", "State g-c.",
-              "Fail. (resolved)", "Replans", "Gate rej.", "LLM calls", "Tokens in/out", "Median wall s"):
-        t.add_column(c, justify="left" if c == "Setup" else "right", no_wrap=c == "Setup")
+              title_justify="left", pad_edge=False)
+    cols = ["Setup", "Success", "Δ succ.", "Goal-\ncond.", "State\nsucc."]
+    cols += ["State\ng-c.", "Fail.\n(resolved)", "Replans", "Gate\nrej.", "LLM\ncalls", "Tokens\nin/out",
+             "Median\nwall s"] if wide else ["Fail.\n(res.)", "Re-\nplans", "Gate\nrej."]
+    for c in cols:
+        t.add_column(c, justify="left" if c == "Setup" else "right", no_wrap=True)
+    label = SETUP_LABELS if wide else SHORT_SETUP
     for a in summary["ablation"]:
         s = summary["setups"][a["setup"]]
         d = a["delta_success_rate"]
-        t.add_row(SETUP_LABELS[a["setup"]], str(s["tasks"]), str(s["succeeded"]), _pct(s["success_rate"]),
-                  "" if d is None else f"{100 * d:+.1f} pp", _pct(s["goal_condition_rate"]),
-                  _pct(s["state_check"]["success_rate"]), _pct(s["state_check"]["goal_condition_rate"]),
-                  f"{s['failures']} ({s['resolved_failures']})", str(s["replanner_iterations"]), str(s["gate_rejections"]),
-                  str(s["llm_calls"]), f"{s['input_tokens']}/{s['output_tokens']}", f"{s['wall_time_median']:.2f}")
+        row = [label[a["setup"]], f"{s['succeeded']}/{s['tasks']} = {_pct(s['success_rate'])}",
+               "" if d is None else f"{100 * d:+.1f} pp", _pct(s["goal_condition_rate"]),
+               _pct(s["state_check"]["success_rate"])]
+        if wide:
+            row += [_pct(s["state_check"]["goal_condition_rate"]), f"{s['failures']} ({s['resolved_failures']})",
+                    str(s["replanner_iterations"]), str(s["gate_rejections"]), str(s["llm_calls"]),
+                    f"{s['input_tokens']}/{s['output_tokens']}", f"{s['wall_time_median']:.2f}"]
+        else:
+            row += [f"{s['failures']} ({s['resolved_failures']})", str(s["replanner_iterations"]),
+                    str(s["gate_rejections"])]
+        t.add_row(*row)
     paper = summary.get("paper")
     if paper:
-        t.add_row("paper (reported)", str(paper["tasks"]), str(paper["succeeded"]), _pct(paper["success_rate"]),
-                  "", "", "", "", str(paper["failures"]), str(paper["replanner_iterations"]), "", "", "", "",
-                  style="magenta")
+        row = ["paper (reported)", f"{paper['succeeded']}/{paper['tasks']} = {_pct(paper['success_rate'])}", "", "", ""]
+        row += ["", str(paper["failures"]), str(paper["replanner_iterations"]), "", "", "", ""] if wide else \
+            [str(paper["failures"]), str(paper["replanner_iterations"]), ""]
+        t.add_row(*row, style="magenta")
     return t
 
 
@@ -252,10 +332,10 @@ def noise_table(results: Mapping[str, Any]) -> Any | None:
         return None
     setups = [a["setup"] for a in results["summary"]["ablation"]]
     t = Table(title=f"Noise study — task success vs P ({NOISE_LABEL}: seeded NoisyProposer, not an LLM result)",
-              title_justify="left")
+              title_justify="left", pad_edge=False)
     t.add_column("P")
     for s in setups:
-        t.add_column(SETUP_LABELS[s] + "\nsuccess (goal-cond.)", justify="right")
+        t.add_column(SHORT_SETUP[s] + "\nsuccess (goal-cond.)", justify="right", no_wrap=True)
     for p in study["levels"]:
         row = study["by_level"][f"{p:g}"]
         t.add_row(f"{p:g}", *[f"{_pct(row[s]['success_rate'])} ({_pct(row[s]['goal_condition_rate'])})" for s in setups])
@@ -271,8 +351,8 @@ def reasons_table(results: Mapping[str, Any]) -> Any | None:
                      key=lambda k: -sum(s["failure_reasons"].get(k, 0) for s in setups.values()))
     if not reasons:
         return None
-    t = Table(title="Failure reasons (grouped)", title_justify="left")
-    t.add_column("Reason")
+    t = Table(title="Failure reasons (grouped)", title_justify="left", pad_edge=False)
+    t.add_column("Reason", overflow="fold")
     for s in setups:
         t.add_column(s, justify="right")
     for k in reasons:
@@ -280,11 +360,11 @@ def reasons_table(results: Mapping[str, Any]) -> Any | None:
     return t
 
 
-def print_report(results: Mapping[str, Any], console: Any, per_task: bool = True) -> None:
-    """Everything ``sdt eval`` prints to stdout."""
+def print_report(results: Mapping[str, Any], console: Any, per_task: bool = True, wide: bool = False) -> None:
+    """Everything ``sdt eval`` prints to stdout (fits 100 columns unless ``wide``)."""
     if per_task:
-        console.print(per_task_table(results))
-    console.print(aggregate_table(results))
+        console.print(per_task_table(results, wide=wide))
+    console.print(aggregate_table(results, wide=wide))
     for t in (noise_table(results), reasons_table(results)):
         if t is not None:
             console.print(t)

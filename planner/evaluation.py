@@ -607,6 +607,12 @@ def write_json(results: Mapping[str, Any], path: str | Path) -> Path:
 # ---------------------------------------------------------------------------- the figure
 
 
+def figure_run_label(cfg: Mapping[str, Any], tasks: int | None = None) -> str:
+    """What every figure's title says about its run: suite, goal mode, faults and proposer."""
+    n = f", {tasks} tasks" if tasks is not None else ""
+    return f"suite {cfg['suite']}{n}, goal {cfg['goal']}, faults {cfg['faults']}, proposer {cfg['proposer']}"
+
+
 def plot_results(results: Mapping[str, Any], path: str | Path) -> Path:
     """The paper's ablation figure (task success and goal-condition rate per setup) and, with a noise
     study, success against P for each setup, labelled emulated proposer error."""
@@ -636,8 +642,8 @@ def plot_results(results: Mapping[str, Any], path: str | Path) -> Path:
     ax.set_ylim(0, 110)
     ax.set_ylabel("% of episodes (ALFRED goal check)")
     n = summary["tasks"]
-    ax.set_title(f"Task success with and without Failure Resolver and Re-planner\n"
-                 f"suite {cfg['suite']}, {n} tasks, faults {cfg['faults']}, proposer {cfg['proposer']}", fontsize=9)
+    run_label = figure_run_label(cfg, n)
+    ax.set_title(f"Task success with and without Failure Resolver and Re-planner\n{run_label}", fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
     if noise:
         ax2 = axes[0][1]
@@ -648,7 +654,8 @@ def plot_results(results: Mapping[str, Any], path: str | Path) -> Path:
         ax2.set_xlabel(f"P: probability of {NOISE_LABEL} per triplet")
         ax2.set_ylabel("task success (%)")
         ax2.set_ylim(-5, 105)
-        ax2.set_title(f"Task success vs {NOISE_LABEL}\n(NoisyProposer emulation; not an LLM result)", fontsize=9)
+        ax2.set_title(f"Task success vs {NOISE_LABEL} (NoisyProposer emulation; not an LLM result)\n{run_label}",
+                      fontsize=9)
         ax2.legend(fontsize=8)
         ax2.grid(alpha=0.3)
     fig.tight_layout()

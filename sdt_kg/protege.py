@@ -107,14 +107,21 @@ def _read_owlxml(p: Path) -> Graph:
 
     import owlready2
 
+    import sys
+
     world = owlready2.World()
+    hook, sys.excepthook = sys.excepthook, lambda *exc_info: None  # owlready2 prints the parse error's trace there
     try:
         onto = world.get_ontology(p.resolve().as_uri()).load()
         buf = io.BytesIO()
         onto.save(file=buf, format="ntriples")
     except Exception as exc:
-        raise SDTError(f"cannot read OWL/XML file {p.name}: {exc}") from exc
+        detail: object = exc.args[-1] if exc.args else exc
+        while isinstance(detail, tuple) and detail:  # owlready2 nests the message: ('error', ('... line 2 ...',))
+            detail = detail[-1]
+        raise SDTError(f"cannot read OWL/XML file {p.name}: {detail}") from exc
     finally:
+        sys.excepthook = hook
         world.close()
     g = Graph()
     g.parse(data=buf.getvalue().decode("utf-8"), format="nt")

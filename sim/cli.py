@@ -33,12 +33,14 @@ def register(subparsers: Any, context: Any = None) -> None:
     p.add_argument("--results", action="store_true", help="with --json: include every trajectory's result")
     p.add_argument("--steps", action="store_true", help="print each replayed interaction (single tasks)")
     p.add_argument("--min-rate", type=float, default=0.95, help="exit 1 below this goal rate (default 0.95)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar on stderr (there is none when stderr is not a terminal)")
     p.set_defaults(func=run_replay)
 
 
 def run_replay(args: argparse.Namespace) -> int:
     from sim.alfred.tasks import find_task, load_tasks
-    from sim.replay import format_report, replay_tasks
+    from sim.replay import format_report
 
     try:
         tasks = load_tasks(args.split, args.alfred_dir)
@@ -49,7 +51,7 @@ def run_replay(args: argparse.Namespace) -> int:
         return 2
     if args.limit is not None:
         tasks = tasks[: args.limit]
-    report = replay_tasks(tasks, split=args.split)
+    report = _replay_with_progress(tasks, args.split, enabled=not getattr(args, "no_progress", False))
     if args.json:
         print(json.dumps(report.to_dict(with_results=args.results), indent=2))
     else:
@@ -61,3 +63,26 @@ def run_replay(args: argparse.Namespace) -> int:
                     mark = "ok " if s.success else "ERR"
                     print(f"  {mark} {s.action:<16} {s.thor_id or s.alfred_id}  {s.error}")
     return 0 if report.summary["rate"] >= args.min_rate else 1
+
+
+def _replay_with_progress(tasks: list[Any], split: str, enabled: bool) -> Any:
+    """Replay under a rich progress bar on a terminal; the bar is cleared at the end, none in a pipe or log."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from sim.replay import replay_tasks
+
+    console = Console(stderr=True)
+    if not enabled or not console.is_terminal:
+        return replay_tasks(tasks, split=split)
+    with Progress(TextColumn("[bold]sdt replay[/] " + split), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("goal {task.fields[ok]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:
+        task_id = bar.add_task(split, total=len(tasks), ok=0)
+        ok = {"n": 0}
+
+        def tick(done: int, total: int, result: Any) -> None:
+            ok["n"] += int(result.goal_reached)
+            bar.update(task_id, completed=done, ok=ok["n"])
+
+        return replay_tasks(tasks, split=split, progress=tick)

@@ -59,22 +59,52 @@ def test_options_reach_the_config() -> None:
 # ---------------------------------------------------------------------------- with a fake solve
 
 
-def test_table_prints_our_columns_beside_the_papers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def _fake_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str], *extra: str) -> str:
     from planner.cli import build_parser
     from planner.eval_cli import run
     from tests.test_evaluation import fake_solve
 
     args = build_parser().parse_args(["eval", "--limit", "2", "--no-progress", "--json", str(tmp_path / "r.json"),
-                                      "--plot", str(tmp_path / "f.png"), "--noise", "0.4"])
+                                      "--plot", str(tmp_path / "f.png"), "--noise", "0.4", *extra])
     assert run(args, solve_fn=fake_solve) == 0
-    out = capsys.readouterr().out
-    for needle in ("No.", "Fail.", "Repl.", "Succ.", "paper", "Goal", "Gate", "LLM", "Tokens", "Wall",
+    return capsys.readouterr().out
+
+
+def test_default_tables_fit_100_columns_with_ours_beside_the_papers(tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    out = _fake_eval(tmp_path, capsys)
+    too_wide = [line for line in out.splitlines() if len(line.rstrip()) > 100]
+    assert too_wide == []
+    for needle in ("No.", "Fail.", "Repl.", "Succ.", "ours / the paper's", "Goal-", "Gate", "--wide",
                    "Ablation", "Failure Resolver", "emulated proposer error", "paper (reported)"):
         assert needle in out, needle
-    assert "Place a cooked potato slice in the sink" in out
+    assert "Place a cooked potato slice in" in out
+    assert "…/" not in out and "/…" not in out  # no number cut by the squeeze
     res = json.loads((tmp_path / "r.json").read_text())
     assert res["summary"]["noise_study"]["label"] == "emulated proposer error"
     assert (tmp_path / "f.png").stat().st_size > 1000
+
+
+def test_wide_shows_every_column(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = _fake_eval(tmp_path, capsys, "--wide")
+    for needle in ("State", "LLM", "Tokens", "Wall", "paper", "Place a cooked potato slice in the sink",
+                   "+ Failure Resolver + Re-planner"):
+        assert needle in out, needle
+    assert max(len(line.rstrip()) for line in out.splitlines()) > 100
+
+
+def test_an_unwritable_output_fails_before_any_episode(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from planner.eval_cli import run
+    from planner.cli import build_parser
+
+    ran: list[object] = []
+    (tmp_path / "file").write_text("x")
+    for option, path in (("--json", str(tmp_path)), ("--plot", str(tmp_path / "file" / "f.png"))):
+        args = build_parser().parse_args(["eval", "--limit", "1", option, path])
+        assert run(args, solve_fn=lambda *a, **k: ran.append(a)) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and option in err
+    assert ran == []
 
 
 # ---------------------------------------------------------------------------- the real planner
@@ -110,3 +140,44 @@ def test_real_path_suite_runs_on_an_alfred_directory(tmp_path: Path) -> None:
     res = ev.evaluate(ev.make_config(suite=str(split), setups="replanner", limit=1))
     rec: dict[str, Any] = res["tasks"][0]
     assert rec["task"].startswith("pick_") and rec["episode"]["checks"]["alfred"]["conditions_total"] > 0
+
+
+def test_every_figure_title_names_suite_goal_faults_and_proposer(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    import matplotlib.figure
+
+    titles: list[str] = []
+    real_savefig = matplotlib.figure.Figure.savefig
+
+    def spy(fig: matplotlib.figure.Figure, *a: object, **k: object) -> None:
+        titles.extend(ax.get_title() for ax in fig.axes)
+        real_savefig(fig, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    _fake_eval(tmp_path, capsys, "--goal", "oracle", "--faults", "in_closed")
+    assert len(titles) == 2  # ablation and noise panels
+    for t in titles:
+        for needle in ("suite paper-table1", "goal oracle", "faults in_closed", "proposer symbolic"):
+            assert needle in t, (needle, t)
+
+
+@pytest.mark.parametrize("terminal", [False, True], ids=["pipe", "terminal"])
+def test_progress_bars_draw_only_on_a_terminal(terminal: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    from planner.cli import build_parser
+    from planner.eval_cli import run
+    from tests.test_evaluation import fake_solve
+
+    monkeypatch.delenv("FORCE_COLOR", raising=False)
+    if terminal:
+        monkeypatch.setenv("FORCE_COLOR", "1")  # rich then treats stderr as a terminal
+    assert run(build_parser().parse_args(["eval", "--limit", "2", "--setups", "replanner"]), solve_fn=fake_solve) == 0
+    eval_err = capsys.readouterr().err
+    assert main(["replay", "--limit", "2", "--min-rate", "0"]) in (0, 1)
+    replay_err = capsys.readouterr().err
+    if terminal:
+        assert "sdt eval" in eval_err and "sdt replay" in replay_err
+        for err in (eval_err, replay_err):
+            assert err.endswith("\x1b[1A\x1b[2K")  # transient: the finished bar's line is erased
+    else:
+        assert eval_err == "" and replay_err == ""
