@@ -181,6 +181,10 @@ class EpisodeRunner:
         rec.validated, rec.explanation = v.valid, v.explanation
         if not v.valid:
             return False, f"rejected by C_a: {v.explanation}"
+        if v.no_op:  # C_a: the world would do it and change nothing (e.g. open an open fridge): skip it
+            rec.explanation, rec.success = v.note, True
+            self.grounder.commit(pair, self.scene())
+            return True, ""
         before = self.scene()  # types do not change with a step: bind from the state read before it
         with self.stage("execute"):
             out = self.executor.execute(pair)

@@ -23,9 +23,12 @@ class Verdict:
     valid: bool
     explanation: str = ""
     failed_parts: list[str] = field(default_factory=list)
+    no_op: bool = False  # valid, but the world would not change (sdt:noOpWhen): the planner skips the step
+    note: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"valid": self.valid, "explanation": self.explanation, "failed_parts": self.failed_parts}
+        return {"valid": self.valid, "explanation": self.explanation, "failed_parts": self.failed_parts,
+                "no_op": self.no_op, "note": self.note}
 
 
 class Gate:
@@ -41,7 +44,8 @@ class Gate:
         self.checks += 1
         try:
             r = self.sdt.check(pair.action, pair.object_id, pair.target_id)
-            v = Verdict(bool(r.valid), str(r.explanation or ""), list(getattr(r, "failed_parts", ()) or ()))
+            v = Verdict(bool(r.valid), str(r.explanation or ""), list(getattr(r, "failed_parts", ()) or ()),
+                        bool(getattr(r, "no_op", False)), str(getattr(r, "note", "") or ""))
         except Exception as exc:  # noqa: BLE001 - an unknown action/object is C_a = false with its message
             v = Verdict(False, f"{type(exc).__name__}: {exc}", ["unknown"])
         if not v.valid:

@@ -80,6 +80,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
     """
     from sim.emulator import Emulator
     from sim.faults import FaultContext, apply_faults
+    from sdt_kg.conditions import policies_of
 
     t0 = time.perf_counter()
     sdt = sdt if sdt is not None else default_sdt()
@@ -97,6 +98,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
 
         alfred = task
         instruction = task.instruction
+        sdt.policies = policies_of(getattr(sdt, "actions", {}), "alfred")  # ALFRED's task layer adds its rules (the knife for SliceObject)
         state = build_initial_state(task.task)
         env = ThorEnvLike(emu)
         env.reset(state.metadata)
@@ -107,6 +109,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
         oracle = goal_from_pddl(task.task.pddl_params, task.task.task_type, knowledge) if goal == "oracle" else None
     else:
         instruction = str(task)
+        sdt.policies = frozenset()  # the raw 5.x world: no task-layer policies
         if scene is None:
             raise ValueError("a natural-language task needs scene= (e.g. 'FloorPlan17' or a metadata dict)")
         env = emu

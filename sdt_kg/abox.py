@@ -1,9 +1,11 @@
 """The scene ABox: ai2thor 5.0.0 metadata → triples, and delta sync.
 
-Plain functions build the triples of one object or of the agent; :class:`SceneABox`
-remembers what it last wrote per object and, on :meth:`SceneABox.delta`, recomputes
-only the objects whose metadata fields changed and returns the triples to add and to
-remove. The ABox mirrors metadata: a state field is asserted where the object has the
+Plain functions build the triples of one object or of the agent. An object's triples come
+in field groups (:data:`OBJECT_FIELDS`: each builds the triples of a few metadata keys);
+:class:`SceneABox` remembers what each group last wrote per object and, on
+:meth:`SceneABox.delta`, rebuilds only the groups whose metadata keys changed (a navigation
+step changes ``distance`` and ``visible``, not the other 30 keys) and returns the triples to
+add and to remove. The ABox mirrors metadata: a state field is asserted where the object has the
 capability or the value differs from the default.
 
 >>> from rdflib import URIRef
@@ -23,9 +25,11 @@ True
 from __future__ import annotations
 
 import functools
-
+import itertools
 import logging
+import operator
 import re
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
 
 from rdflib import Literal, URIRef
@@ -54,13 +58,15 @@ BOOL_FIELDS: tuple[tuple[str, str | None, URIRef], ...] = (
     ("visible", None, SDT.isVisible),
     ("isInteractable", None, SDT.isInteractable),
 )
-#: the metadata keys that feed an object's triples (a change elsewhere is ignored by sync)
-OBJECT_KEYS: tuple[str, ...] = tuple(
-    sorted(
-        {k for k, c, _ in BOOL_FIELDS} | {c for _, c, _ in BOOL_FIELDS if c}
-        | {"objectId", "objectType", "temperature", "fillLiquid", "openness", "distance", "position",
-           "parentReceptacles", "receptacleObjectIds", "controlledObjects"}
-    )
+#: metadata capability flag → the defined class it licenses. An instance is typed with that class
+#: only where its own flag allows, and whenever its flag is set: the world acts on the instance
+#: flag (54 of 74 Sinks and 5 of 21 Bathtubs report ``receptacle: false``, fact sheet §1.2).
+CAPABILITY_CLASSES: tuple[tuple[str, URIRef], ...] = (
+    ("pickupable", SDT.PickupableObject), ("receptacle", SDT.ReceptacleObject), ("openable", SDT.OpenableObject),
+    ("toggleable", SDT.ToggleableObject), ("sliceable", SDT.SliceableObject), ("breakable", SDT.BreakableObject),
+    ("cookable", SDT.CookableObject), ("dirtyable", SDT.DirtyableObject),
+    ("canFillWithLiquid", SDT.CanFillWithLiquidObject), ("canBeUsedUp", SDT.CanBeUsedUpObject),
+    ("moveable", SDT.MoveableObject),
 )
 _PIECE = re.compile(r"^(?P<src>.+)\|(?P<type>[A-Za-z]+)_(?P<n>\d+)$")
 _ROUND = 4  # metres/degrees: drop physics jitter below 0.1 mm so sync does not churn
@@ -97,41 +103,119 @@ def objects_of(metadata: Mapping[str, Any]) -> list[dict[str, Any]]:
     return objs
 
 
-def object_triples(obj: Mapping[str, Any], graph_name: str, types_of: TypesOf) -> set[Triple]:
-    """The triples describing one metadata object (its subject is always its instance IRI)."""
+@functools.lru_cache(maxsize=4096)
+def _instance_types(types: frozenset[URIRef], flags: tuple[tuple[URIRef, bool], ...]) -> frozenset[URIRef]:
+    out = set(types)
+    for c, has in flags:
+        (out.add if has else out.discard)(c)
+    return frozenset(out)
+
+
+def instance_types(obj: Mapping[str, Any], types_of: TypesOf) -> frozenset[URIRef]:
+    """``rdf:type`` values of one instance: its class's types, corrected by the instance's capability flags."""
+    types = frozenset(types_of(obj["objectType"]))
+    flags = tuple((c, bool(obj[f])) for f, c in CAPABILITY_CLASSES if obj.get(f) is not None)
+    return _instance_types(types, flags) if flags else types
+
+
+# -- an object's triples, group by group ---------------------------------------------------
+# A new kind of object triple is one more FieldGroup in OBJECT_FIELDS; sync then rebuilds it
+# exactly when one of its keys changes. Groups must not produce the same triple.
+
+IriOf = Callable[[str], URIRef]
+Build = Callable[[Mapping[str, Any], URIRef, IriOf, TypesOf], Iterable[Triple]]
+
+
+@dataclass(frozen=True)
+class FieldGroup:
+    """Some of an object's triples and the metadata keys they are computed from."""
+
+    name: str
+    keys: tuple[str, ...]
+    build: Build  # (object metadata, its IRI, objectId → IRI, types_of) → triples
+
+
+def _identity(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> list[Triple]:
     oid = obj["objectId"]
-    s = inst_iri(oid, graph_name)
-    out: set[Triple] = {(s, SDT.objectId, _str_lit(oid)), (s, SDT.objectType, _str_lit(obj["objectType"]))}
-    for c in types_of(obj["objectType"]):
-        out.add((s, RDF.type, c))
-    for key, cap, prop in BOOL_FIELDS:
-        if key not in obj:
-            continue
-        val = bool(obj[key])
-        if cap is None or obj.get(cap) or val:
-            out.add((s, prop, _TRUE if val else _FALSE))
-    if obj.get("temperature") is not None:
-        out.add((s, SDT.temperature, _str_lit(str(obj["temperature"]))))
-    if obj.get("fillLiquid") is not None:
-        out.add((s, SDT.fillLiquid, _str_lit(str(obj["fillLiquid"]))))
-    if obj.get("openable") and obj.get("openness") is not None:
-        out.add((s, SDT.openness, _num(obj["openness"])))
-    if obj.get("distance") is not None:
-        out.add((s, SDT.distance, _num(obj["distance"])))
-    pos = obj.get("position")
-    if type(pos) is dict or isinstance(pos, Mapping):
-        for axis, prop in (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ)):
-            if pos.get(axis) is not None:
-                out.add((s, prop, _num(pos[axis])))
-    for rid in obj.get("parentReceptacles") or ():
-        out.add((s, SDT.inReceptacle, inst_iri(rid, graph_name)))
-    for cid in obj.get("receptacleObjectIds") or ():
-        out.add((s, SDT.contains, inst_iri(cid, graph_name)))
-    for cid in obj.get("controlledObjects") or ():
-        out.add((s, SDT.controls, inst_iri(cid, graph_name)))
+    out = [(s, SDT.objectId, _str_lit(oid)), (s, SDT.objectType, _str_lit(obj["objectType"]))]
+    out += [(s, RDF.type, c) for c in instance_types(obj, types_of)]
     m = _PIECE.match(oid)
     if m and m.group("type") == obj["objectType"]:  # `<src>|AppleSliced_0` is a piece of <src>
-        out.add((s, SDT.sliceOf, inst_iri(m.group("src"), graph_name)))
+        out.append((s, SDT.sliceOf, iri(m.group("src"))))
+    return out
+
+
+def _bool_group(key: str, cap: str | None, prop: URIRef) -> FieldGroup:
+    def build(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> tuple[Triple, ...]:
+        if key not in obj:
+            return ()
+        val = bool(obj[key])
+        return ((s, prop, _TRUE if val else _FALSE),) if cap is None or obj.get(cap) or val else ()
+
+    return FieldGroup(key, (key,) if cap is None else (key, cap), build)
+
+
+def _str_group(key: str, prop: URIRef) -> FieldGroup:
+    def build(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> tuple[Triple, ...]:
+        v = obj.get(key)
+        return () if v is None else ((s, prop, _str_lit(str(v))),)
+
+    return FieldGroup(key, (key,), build)
+
+
+def _link_group(key: str, prop: URIRef) -> FieldGroup:
+    def build(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> list[Triple]:
+        return [(s, prop, iri(x)) for x in obj.get(key) or ()]
+
+    return FieldGroup(key, (key,), build)
+
+
+def _openness(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> tuple[Triple, ...]:
+    return ((s, SDT.openness, _num(obj["openness"])),) if obj.get("openable") and obj.get("openness") is not None else ()
+
+
+def _distance(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> tuple[Triple, ...]:
+    return ((s, SDT.distance, _num(obj["distance"])),) if obj.get("distance") is not None else ()
+
+
+def _position(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> list[Triple]:
+    pos = obj.get("position")
+    if not (type(pos) is dict or isinstance(pos, Mapping)):
+        return []
+    return [(s, prop, _num(pos[axis])) for axis, prop in (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ))
+            if pos.get(axis) is not None]
+
+
+OBJECT_FIELDS: tuple[FieldGroup, ...] = (
+    FieldGroup("identity", ("objectId", "objectType", *(f for f, _ in CAPABILITY_CLASSES)), _identity),
+    *(_bool_group(k, c, p) for k, c, p in BOOL_FIELDS),
+    _str_group("temperature", SDT.temperature),
+    _str_group("fillLiquid", SDT.fillLiquid),
+    FieldGroup("openness", ("openable", "openness"), _openness),
+    FieldGroup("distance", ("distance",), _distance),
+    FieldGroup("position", ("position",), _position),
+    _link_group("parentReceptacles", SDT.inReceptacle),
+    _link_group("receptacleObjectIds", SDT.contains),
+    _link_group("controlledObjects", SDT.controls),
+)
+#: the metadata keys that feed an object's triples (a change elsewhere is ignored by sync)
+OBJECT_KEYS: tuple[str, ...] = tuple(sorted({k for f in OBJECT_FIELDS for k in f.keys}))
+#: key index → indexes of the groups built from that key
+_GROUPS_OF_KEY: tuple[tuple[int, ...], ...] = tuple(
+    tuple(g for g, f in enumerate(OBJECT_FIELDS) if k in f.keys) for k in OBJECT_KEYS)
+_ABSENT = object()  # a key missing from metadata (distinct from a None value)
+
+
+def object_triples(obj: Mapping[str, Any], graph_name: str, types_of: TypesOf) -> set[Triple]:
+    """The triples describing one metadata object (its subject is always its instance IRI)."""
+    s = inst_iri(obj["objectId"], graph_name)
+
+    def iri(oid: str) -> URIRef:
+        return inst_iri(oid, graph_name)
+
+    out: set[Triple] = set()
+    for f in OBJECT_FIELDS:
+        out.update(f.build(obj, s, iri, types_of))
     return out
 
 
@@ -166,23 +250,23 @@ def agent_triples(metadata: Mapping[str, Any], graph_name: str) -> set[Triple]:
     return out
 
 
-_PLAIN = frozenset({str, bool, int, float, list, type(None)})
+#: indexes of the keys whose values are lists or dicts in ai2thor metadata (copied into snapshots)
+_CONTAINERS = tuple(i for i, k in enumerate(OBJECT_KEYS)
+                    if k in ("position", "parentReceptacles", "receptacleObjectIds", "controlledObjects"))
+_INDEXES = range(len(OBJECT_KEYS))
+_MISSING = itertools.repeat(_ABSENT)
 
 
-def _snapshot(obj: Mapping[str, Any]) -> tuple[Any, ...]:
-    """The fields an object's triples depend on, in a comparable form."""
-    out = []
-    for k in OBJECT_KEYS:
-        v = obj.get(k)
-        t = type(v)  # exact type checks: typing.Mapping isinstance calls dominated sync time
-        if t is dict or (t not in _PLAIN and isinstance(v, Mapping)):
-            v = tuple(sorted((kk, round(vv, _ROUND) if type(vv) is float else vv) for kk, vv in v.items()))
-        elif t is list:
-            v = tuple(sorted(v))  # receptacleObjectIds order is not stable in ai2thor
-        elif t is float:
-            v = round(v, _ROUND)
-        out.append(v)
-    return tuple(out)
+def _snapshot(obj: Mapping[str, Any]) -> list[Any]:
+    """The values of :data:`OBJECT_KEYS`, containers copied (a caller may edit lists in place)."""
+    out = list(map(obj.get, OBJECT_KEYS, _MISSING))  # C-level: this runs for every object at every step
+    for i in _CONTAINERS:
+        v = out[i]
+        if type(v) is list:
+            out[i] = tuple(v)
+        elif v is not _ABSENT and v is not None and isinstance(v, Mapping):
+            out[i] = tuple(v.items())
+    return out
 
 
 class SceneABox:
@@ -192,7 +276,8 @@ class SceneABox:
         self.graph_name = graph_name
         self.types_of = types_of
         self.object_triples: dict[str, set[Triple]] = {}
-        self.snapshots: dict[str, tuple[Any, ...]] = {}
+        self.snapshots: dict[str, list[Any]] = {}  # objectId → its OBJECT_KEYS values when last synced
+        self._parts: dict[str, list[frozenset[Triple]]] = {}  # objectId → triples per OBJECT_FIELDS group
         self.types: dict[str, str] = {}  # objectId → objectType
         self.agent: set[Triple] = set()
         self.agent_uri = agent_iri(graph_name)
@@ -208,29 +293,55 @@ class SceneABox:
         return u
 
     def delta(self, metadata: Mapping[str, Any]) -> tuple[set[Triple], set[Triple]]:
-        """Update the remembered state to ``metadata``; return (triples to add, triples to remove)."""
+        """Update the remembered state to ``metadata``; return (triples to add, triples to remove).
+
+        Work is proportional to the changed fields: an unchanged object costs one comparison of
+        its snapshot, a changed one rebuilds only the field groups of its changed keys.
+        """
         objs = objects_of(metadata)
         added: set[Triple] = set()
         removed: set[Triple] = set()
         seen: set[str] = set()
+        groups = OBJECT_FIELDS
         for o in objs:
             oid = o["objectId"]
             if oid in seen:
                 raise SDTError(f"duplicate objectId {oid!r} in metadata")
             seen.add(oid)
             snap = _snapshot(o)
-            if self.snapshots.get(oid) == snap:
+            prev = self.snapshots.get(oid)
+            if prev == snap:
                 continue  # unchanged object: nothing to touch
-            new = object_triples(o, self.graph_name, self.types_of)
-            old = self.object_triples.get(oid, set())
-            added |= new - old
-            removed |= old - new
-            self.object_triples[oid] = new
+            s = self.iri(oid)
+            parts = self._parts.get(oid)
+            if prev is None or parts is None:  # a new object: every group
+                parts = self._parts[oid] = [frozenset(f.build(o, s, self.iri, self.types_of)) for f in groups]
+                new = set().union(*parts)
+                old = self.object_triples.get(oid, set())
+                added |= new - old
+                removed |= old - new
+                self.object_triples[oid] = new
+            else:
+                ts = self.object_triples[oid]
+                todo: set[int] = set()
+                for i in itertools.compress(_INDEXES, map(operator.ne, snap, prev)):
+                    todo.update(_GROUPS_OF_KEY[i])
+                for g in todo:
+                    new_part = frozenset(groups[g].build(o, s, self.iri, self.types_of))
+                    old_part = parts[g]
+                    if new_part != old_part:
+                        plus, minus = new_part - old_part, old_part - new_part
+                        added |= plus
+                        removed |= minus
+                        ts -= minus
+                        ts |= plus
+                        parts[g] = new_part
             self.snapshots[oid] = snap
             self.types[oid] = o["objectType"]
         for gone in set(self.object_triples) - seen:  # e.g. a sliced source replaced by pieces
             removed |= self.object_triples.pop(gone)
             self.snapshots.pop(gone, None)
+            self._parts.pop(gone, None)
             self.types.pop(gone, None)
         new_agent = agent_triples(metadata, self.graph_name)
         added |= new_agent - self.agent
@@ -240,16 +351,19 @@ class SceneABox:
         return added, removed
 
     def retype(self) -> tuple[set[Triple], set[Triple]]:
-        """Recompute every object's triples (after the closure changed, e.g. an ontology edit)."""
+        """Rebuild every object's identity group (after the closure changed, e.g. an ontology edit)."""
         added: set[Triple] = set()
         removed: set[Triple] = set()
-        for oid, old in self.object_triples.items():
-            new = {t for t in old if t[1] != RDF.type}
-            s = self.iri(oid)
-            new |= {(s, RDF.type, c) for c in self.types_of(self.types[oid])}
-            added |= new - old
-            removed |= old - new
-            self.object_triples[oid] = new
+        for oid, parts in self._parts.items():
+            fields = {k: v for k, v in zip(OBJECT_KEYS, self.snapshots[oid]) if v is not _ABSENT}
+            new = frozenset(OBJECT_FIELDS[0].build(fields, self.iri(oid), self.iri, self.types_of))
+            old = parts[0]
+            plus, minus = new - old, old - new
+            added |= plus
+            removed |= minus
+            self.object_triples[oid] -= minus
+            self.object_triples[oid] |= plus
+            parts[0] = new
         return added, removed
 
     def all_triples(self) -> set[Triple]:

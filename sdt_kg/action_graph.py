@@ -147,6 +147,8 @@ def _relation_edges(box, g: nx.MultiDiGraph, nodes: list[str]) -> None:  # type:
 
 
 def _add_step(g: nx.MultiDiGraph, spec, r, oid, tid, include_invalid: bool) -> None:  # type: ignore[no-untyped-def]
+    if getattr(r, "no_op", False):  # valid but changes nothing (sdt:noOpWhen): never a recovery step
+        return
     if not r.valid and not include_invalid:
         return
     node = ("step", spec.name, oid, tid)

@@ -8,7 +8,13 @@ compiles them once per TBox:
   variables ``?agent ?object ?target`` bound (prepared-query style, no string
   substitution);
 * only when it fails are the parts evaluated one by one, to name every failing part
-  and fill the explanation of the first one (optionally with its ``sdt:detailQuery``).
+  and fill the explanation of the first one (optionally with its ``sdt:detailQuery``);
+* when it holds, the action's ``sdt:noOpWhen`` conditions are asked: the world would do the
+  step but nothing would change (OpenObject on an open object), so the result stays valid and
+  carries ``no_op=True`` with a note the planner uses to skip the step;
+* ``sdt:ActionPolicy`` individuals add parts to an action's C_a only while they are switched
+  on (``policies``): e.g. ALFRED's knife rule for SliceObject, enforced by ALFRED's task layer
+  and not by the raw 5.x world.
 
 Nothing about a particular action lives in code: editing a template in the Turtle
 changes the condition.
@@ -66,6 +72,31 @@ class ActionSpec:
     parts: tuple[Part, ...]
     effects: tuple[Effect, ...]
     combined: str  # the conjunction of all parts, as one ASK
+    no_ops: tuple[Part, ...] = ()  # sdt:noOpWhen: valid, but the world would not change
+    policy_parts: tuple[tuple[str, Part], ...] = ()  # (policy local name, part) of sdt:ActionPolicy individuals
+    policy_contexts: tuple[tuple[str, str], ...] = ()  # (policy local name, sdt:policyContext)
+    _combined_by_policies: dict[frozenset[str], str] = field(default_factory=dict, compare=False, repr=False)
+
+    def policies(self) -> frozenset[str]:
+        """Local names of the policies that extend this action."""
+        return frozenset(n for n, _ in self.policy_parts)
+
+    def parts_with(self, policies: frozenset[str]) -> tuple[Part, ...]:
+        """The parts of C_a with the given policies switched on, by order."""
+        extra = [p for n, p in self.policy_parts if n in policies]
+        if not extra:
+            return self.parts
+        return tuple(sorted(self.parts + tuple(extra), key=lambda p: (p.order, p.label)))
+
+    def combined_with(self, policies: frozenset[str]) -> str:
+        """The one-ASK conjunction of :meth:`parts_with` (cached per policy set)."""
+        active = policies & self.policies()
+        if not active:
+            return self.combined
+        q = self._combined_by_policies.get(active)
+        if q is None:
+            q = self._combined_by_policies[active] = _conjunction(self.parts_with(active), self.name)
+        return q
 
 
 @dataclass(frozen=True)
@@ -80,6 +111,8 @@ class CheckResult:
     target_id: str | None = None
     candidates_tried: int = 1
     extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    no_op: bool = False  # valid, but the world would not change (an sdt:noOpWhen condition holds)
+    note: str = ""  # the no-op condition's explanation
 
     def __bool__(self) -> bool:
         return self.valid
@@ -101,6 +134,8 @@ class CheckResult:
             "action": self.action,
             "object": self.object_id,
             "target": self.target_id,
+            "no_op": self.no_op,
+            "note": self.note,
         }
 
 
@@ -134,11 +169,50 @@ SELECT ?a ?order ?label ?ask ?expl ?detail WHERE {
   OPTIONAL { ?p sdt:explanation ?expl }
   OPTIONAL { ?p sdt:detailQuery ?detail }
 }"""
+_NOOPS_Q = """
+SELECT ?a ?label ?ask ?expl WHERE {
+  ?a sdt:thorAction ?name ; sdt:noOpWhen ?n .
+  ?n sdt:askTemplate ?ask .
+  OPTIONAL { ?n rdfs:label ?label }
+  OPTIONAL { ?n sdt:explanation ?expl }
+}"""
+_POLICY_Q = """
+SELECT ?pol ?a ?order ?label ?ask ?expl ?detail WHERE {
+  ?pol a sdt:ActionPolicy ; sdt:policyFor ?a ; sdt:hasPrecondition ?p .
+  ?p sdt:askTemplate ?ask .
+  OPTIONAL { ?p sdt:order ?order }
+  OPTIONAL { ?p rdfs:label ?label }
+  OPTIONAL { ?p sdt:explanation ?expl }
+  OPTIONAL { ?p sdt:detailQuery ?detail }
+}"""
 _EFFECTS_Q = """
 SELECT ?a ?on ?prop ?val WHERE {
   ?a sdt:thorAction ?name ; sdt:hasEffect ?e .
   ?e sdt:effectOn ?on ; sdt:stateProperty ?prop ; sdt:stateValue ?val .
 }"""
+
+
+def _part(where: str, order: Any, label: Any, ask: Any, expl: Any, detail: Any) -> Part:
+    body = _body(str(ask), where)
+    n = int(order.toPython()) if order is not None else 999
+    return Part(
+        order=n,
+        label=str(label) if label is not None else f"part {n}",
+        ask=str(ask),
+        explanation=str(expl) if expl is not None else f"{{action}}: precondition {n} does not hold",
+        detail=str(detail) if detail is not None else None,
+        query="ASK { " + _VALUES + body + " }",
+        detail_query=_in_scope(str(detail)) if detail is not None else None,
+    )
+
+
+def _conjunction(parts: tuple[Part, ...], name: str) -> str:
+    return "ASK { " + _VALUES + " ".join("{ " + _body(p.ask, name) + " }" for p in parts) + " }"
+
+
+def policies_of(actions: Mapping[str, ActionSpec], context: str | None = None) -> frozenset[str]:
+    """Local names of the policies of ``actions`` (only those of ``context``, e.g. "alfred", when given)."""
+    return frozenset(n for spec in actions.values() for n, c in spec.policy_contexts if context is None or c == context)
 
 
 def load_actions(store: Store) -> dict[str, ActionSpec]:
@@ -157,20 +231,23 @@ def load_actions(store: Store) -> dict[str, ActionSpec]:
     for a, order, label, ask, expl, detail in prow:
         if a not in heads:
             continue
-        where = f"{heads[a]['name']} precondition {order}"
-        body = _body(str(ask), where)
-        n = int(order.toPython()) if order is not None else 999
-        parts[a].append(
-            Part(
-                order=n,
-                label=str(label) if label is not None else f"part {n}",
-                ask=str(ask),
-                explanation=str(expl) if expl is not None else f"{{action}}: precondition {n} does not hold",
-                detail=str(detail) if detail is not None else None,
-                query="ASK { " + _VALUES + body + " }",
-                detail_query=_in_scope(str(detail)) if detail is not None else None,
-            )
-        )
+        parts[a].append(_part(f"{heads[a]['name']} precondition {order}", order, label, ask, expl, detail))
+    no_ops: dict[URIRef, list[Part]] = {a: [] for a in heads}
+    _, nrow = store.select(_NOOPS_Q)
+    for a, label, ask, expl in nrow:
+        if a in heads:
+            no_ops[a].append(_part(f"{heads[a]['name']} no-op condition", None, label, ask, expl, None))
+    policy: dict[URIRef, list[tuple[str, Part]]] = {a: [] for a in heads}
+    _, polrow = store.select(_POLICY_Q)
+    for pol, a, order, label, ask, expl, detail in polrow:
+        if a in heads:
+            where = f"policy {local_name(pol)} on {heads[a]['name']}, precondition {order}"
+            policy[a].append((local_name(pol), _part(where, order, label, ask, expl, detail)))
+    contexts: dict[URIRef, set[tuple[str, str]]] = {a: set() for a in heads}
+    _, crow = store.select("SELECT ?pol ?a ?ctx WHERE { ?pol a sdt:ActionPolicy ; sdt:policyFor ?a ; sdt:policyContext ?ctx }")
+    for pol, a, ctx in crow:
+        if a in heads:
+            contexts[a].add((local_name(pol), str(ctx)))
     effects: dict[URIRef, list[Effect]] = {a: [] for a in heads}
     _, erow = store.select(_EFFECTS_Q)
     for a, on, prop, val in erow:
@@ -179,13 +256,18 @@ def load_actions(store: Store) -> dict[str, ActionSpec]:
     out: dict[str, ActionSpec] = {}
     for a, h in heads.items():
         ps = tuple(sorted(parts[a], key=lambda p: (p.order, p.label)))
-        combined = "ASK { " + _VALUES + " ".join("{ " + _body(p.ask, h["name"]) + " }" for p in ps) + " }"
+        combined = _conjunction(ps, h["name"])
         arity = h["arity"] if h["arity"] is not None else 1
         spec = ActionSpec(
             name=h["name"], iri=URIRef(a), arity=arity, kind=local_name(h["kind"]), parts=ps,
             effects=tuple(sorted(effects[a], key=lambda e: (e.on, str(e.property)))), combined=combined,
+            no_ops=tuple(sorted(no_ops[a], key=lambda p: p.label)),
+            policy_parts=tuple(sorted(policy[a], key=lambda np: (np[0], np[1].order, np[1].label))),
+            policy_contexts=tuple(sorted(contexts[a])),
         )
-        for q in [spec.combined] + [p.query for p in ps] + [p.detail_query for p in ps if p.detail_query]:
+        extra = list(spec.no_ops) + [p for _, p in spec.policy_parts]
+        checks = [spec.combined, spec.combined_with(spec.policies())] + [p.query for p in ps + tuple(extra)]
+        for q in checks + [p.detail_query for p in ps + tuple(extra) if p.detail_query]:
             try:  # parse now, so a broken template fails at load with its action named
                 store.ask(q) if q.lstrip().upper().startswith("ASK") else store.select(q)
             except SDTQueryError as exc:
@@ -240,11 +322,20 @@ def evaluate(
     context: Mapping[str, str],
     object_id: str | None,
     target_id: str | None,
+    policies: frozenset[str] = frozenset(),
 ) -> CheckResult:
-    """C_a for bound arguments: fast conjunction first, parts one by one only on failure."""
-    if store.ask(spec.combined, bindings):
+    """C_a for bound arguments: fast conjunction first, parts one by one only on failure.
+
+    ``policies``: local names of the sdt:ActionPolicy individuals switched on (none: the raw world).
+    A valid result is marked ``no_op`` when one of the action's sdt:noOpWhen conditions holds.
+    """
+    if store.ask(spec.combined_with(policies), bindings):
+        for n in spec.no_ops:
+            if store.ask(n.query, bindings):
+                return CheckResult(True, "", (), spec.name, object_id, target_id, no_op=True,
+                                   note=explain(store, n, bindings, context))
         return CheckResult(True, "", (), spec.name, object_id, target_id)
-    failed = [p for p in spec.parts if not store.ask(p.query, bindings)]
+    failed = [p for p in spec.parts_with(policies) if not store.ask(p.query, bindings)]
     if not failed:  # cannot happen for a well-formed conjunction; say so rather than guess
         return CheckResult(False, f"{spec.name}: the preconditions do not hold together", (), spec.name, object_id, target_id)
     text = explain(store, failed[0], bindings, context)

@@ -19,6 +19,8 @@ rdflib.term.URIRef('https://w3id.org/sdt-planner/ontology#Cleanable')
 """
 from __future__ import annotations
 
+import dataclasses
+
 import itertools
 import logging
 import math
@@ -37,6 +39,7 @@ from .errors import SDTError, UnknownNameError
 from .namespaces import INFERRED_GRAPH, SDT as SDT_NS, TBOX_GRAPH, local_name, scene_graph
 from .reasoning import Closure, cache_dir, cached_closure, compute_closure, effective_reasoner, prune_cache, tbox_hash, touch, write_atomic
 from .store import Store, open_store
+from .transaction import settle
 
 log = logging.getLogger("sdt_kg")
 
@@ -83,6 +86,8 @@ class SDT:
         self._scenes: dict[str, SceneABox] = {}
         self.default_graph: str | None = None
         self._warned_types: set[str] = set()
+        #: sdt:ActionPolicy individuals (local names) included in C_a; none = the raw ai2thor 5.x world
+        self.policies: frozenset[str] = frozenset()
         self._install_tbox(snapshot)
 
     @property
@@ -114,6 +119,7 @@ class SDT:
         ``extra_turtle``: further Turtle files or texts added to the TBox (e.g. a test fixture).
         """
         directory = Path(ontology_dir) if ontology_dir is not None else default_ontology_dir()
+        settle(directory)  # an interrupted ontology edit is rolled forward or back before reading
         files = tbox_files(directory)
         extra = [_extra_text(e) for e in extra_turtle]
         content = _tbox_content(files, extra)
@@ -155,6 +161,7 @@ class SDT:
         """Re-read the ontology directory (after an edit), re-reason, and re-type every scene."""
         if self.ontology_dir is None:
             raise SDTError("this SDT was not loaded from an ontology directory")
+        settle(self.ontology_dir)  # an interrupted ontology edit is rolled forward or back before reading
         files = tbox_files(self.ontology_dir)
         content = _tbox_content(files, [])
         self.tbox = _parse_tbox(files, [])
@@ -389,7 +396,7 @@ class SDT:
             "object_type": box.types.get(o, "") if o else "",
             "target_type": box.types.get(t, "") if t else "",
         }
-        return evaluate(self.store, spec, bindings, context, o, t)
+        return evaluate(self.store, spec, bindings, context, o, t, self.policies)
 
     def action_search_graph(self, objects: Sequence[str], actions: Sequence[str] | None = None,
                             graph: str | None = None, **options: Any):  # type: ignore[no-untyped-def]
@@ -563,7 +570,7 @@ def _args(o: str | None, t: str | None) -> str:
 
 
 def _with_tried(r: CheckResult, tried: int, suffix: str = "") -> CheckResult:
-    return CheckResult(r.valid, r.explanation + suffix, r.failed_parts, r.action, r.object_id, r.target_id, tried)
+    return dataclasses.replace(r, explanation=r.explanation + suffix, candidates_tried=tried)
 
 
 __all__ = ["SDT", "SyncStats", "CheckResult", "display"]

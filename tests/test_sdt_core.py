@@ -70,12 +70,17 @@ def test_slicing_a_mug_says_it_is_not_sliceable(sdt: SDT, kitchen: dict) -> None
     assert r.explanation.startswith(f"{mug} is a Mug, which cannot be sliced")
 
 
-def test_slicing_an_apple_needs_a_held_knife(sdt: SDT, kitchen: dict) -> None:
+def test_slicing_an_apple_needs_a_held_knife_under_alfreds_policy(sdt: SDT, kitchen: dict) -> None:
     apple, knife = ids(kitchen, "Apple"), ids(kitchen, "Knife")
-    r = sdt.check("SliceObject", apple, graph="FloorPlan1")
-    assert not r.valid and "Knife" in r.explanation and "holds nothing" in r.explanation
-    sdt.load_scene(hold(kitchen, knife), graph="knife")
-    assert sdt.check("SliceObject", apple, graph="knife").valid
+    assert sdt.check("SliceObject", apple, graph="FloorPlan1").valid  # raw 5.x checks no tool (fact sheet §3.6)
+    sdt.policies = frozenset({"AlfredKnifePolicy"})
+    try:
+        r = sdt.check("SliceObject", apple, graph="FloorPlan1")
+        assert not r.valid and "Knife" in r.explanation and "holds nothing" in r.explanation
+        sdt.load_scene(hold(kitchen, knife), graph="knife")
+        assert sdt.check("SliceObject", apple, graph="knife").valid
+    finally:
+        sdt.policies = frozenset()
 
 
 def test_toggle_on_open_microwave_says_close_it_first(sdt: SDT, kitchen: dict) -> None:
@@ -277,3 +282,125 @@ def test_backends_give_equal_answers(kitchen: dict) -> None:
         answers.append(res)
     assert all(len(r) > 0 for r in answers[0][:5])
     assert answers[0] == answers[1]
+
+
+# -- sync over random action sequences -----------------------------------------------------
+
+_WALK_ACTIONS = ("GoToObject", "PickupObject", "PutObject", "OpenObject", "CloseObject",
+                 "ToggleObjectOn", "ToggleObjectOff", "SliceObject", "Crouch", "Stand")
+
+
+def _random_walk(scene: str, seed: int, steps: int):  # type: ignore[no-untyped-def]
+    """Metadata after each of ``steps`` random emulator actions (failed actions included)."""
+    import random
+
+    from sim.emulator import Emulator
+
+    rng = random.Random(seed)
+    emu = Emulator()
+    ev = emu.reset(scene)
+    yield ev.metadata
+    for _ in range(steps):
+        objs = ev.metadata["objects"]
+        action = rng.choice(_WALK_ACTIONS)
+        kwargs = {} if action in ("Crouch", "Stand") else {"objectId": rng.choice(objs)["objectId"]}
+        if action != "GoToObject" and kwargs and rng.random() < 0.5:
+            kwargs["forceAction"] = True
+        try:
+            ev = emu.step(dict(action=action, **kwargs))
+        except ValueError:  # an argument the emulator refuses: no step
+            continue
+        yield ev.metadata
+
+
+@pytest.mark.parametrize("scene,seed", [("FloorPlan1", 1), ("FloorPlan1", 2), ("FloorPlan30", 3),
+                                        ("FloorPlan201", 4), ("FloorPlan301", 5), ("FloorPlan401", 6)])
+def test_field_level_delta_equals_rebuild_over_random_action_sequences(scene: str, seed: int) -> None:
+    from sdt_kg.abox import SceneABox
+
+    s = SDT.load(reasoner="hermit")
+    live = None
+    for md in _random_walk(scene, seed, 40):
+        if live is None:
+            s.load_scene(md, graph="walk")
+            live = s.scene("walk")
+            continue
+        added, removed = set(s.store.triples(scene_graph("walk"))), None
+        before = added
+        stats = s.sync(md, graph="walk")
+        fresh = SceneABox("walk", s.types_of)
+        fresh.delta(md)
+        assert live.all_triples() - live.derived == fresh.all_triples()
+        for oid, ts in live.object_triples.items():  # every remembered group still sums to the object's triples
+            assert ts == fresh.object_triples[oid], oid
+        after = set(s.store.triples(scene_graph("walk")))
+        assert after == live.all_triples()
+        assert (stats.added, stats.removed) == (len(after - before), len(before - after))
+
+
+def test_delta_sees_a_list_edited_in_place(sdt: SDT, kitchen: dict) -> None:
+    md = copy.deepcopy(kitchen)
+    sdt.load_scene(md, graph="inplace")
+    fridge = find(md, "Fridge")
+    apple = ids(md, "Apple")
+    fridge.setdefault("receptacleObjectIds", [])
+    if fridge["receptacleObjectIds"] is None:
+        fridge["receptacleObjectIds"] = []
+    sdt.sync(md, graph="inplace")
+    fridge["receptacleObjectIds"].append(apple)  # the same list object, mutated
+    stats = sdt.sync(md, graph="inplace")
+    assert stats.added == 1
+    assert sdt.ask("ASK { ?f sdt:contains ?a . ?a sdt:objectId ?id }", {"id": __import__("rdflib").Literal(apple)})
+
+
+def test_navigation_sync_rebuilds_only_distance_and_visibility(sdt: SDT, kitchen: dict) -> None:
+    md = copy.deepcopy(kitchen)
+    sdt.load_scene(md, graph="nav")
+    for o in md["objects"]:
+        o["distance"] = float(o.get("distance") or 0.0) + 1.0
+    stats = sdt.sync(md, graph="nav")
+    with_distance = sum(1 for o in kitchen["objects"] if o.get("distance") is not None)
+    assert (stats.added, stats.removed) == (len(md["objects"]), with_distance)
+
+
+# -- loading -------------------------------------------------------------------------------
+
+def test_warm_load_from_the_snapshot_equals_a_turtle_load(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from sdt_kg.canonical import same_graph
+    from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
+
+    monkeypatch.setenv("SDT_CACHE_DIR", str(tmp_path))
+    cold = SDT.load(reasoner="none")  # parses the Turtle and writes the snapshot
+    assert len(list(tmp_path.glob("tbox-*.nq"))) == 1
+    warm = SDT.load(reasoner="none")
+    assert warm._tbox is None, "the warm load parsed Turtle"
+    for g in (TBOX_GRAPH, INFERRED_GRAPH):
+        assert same_graph(warm.store.graph(g), cold.store.graph(g))
+    assert same_graph(warm.tbox, cold.tbox)
+    assert warm.actions == cold.actions and warm.label_index() == cold.label_index()
+    assert warm.types_of("Fridge") == cold.types_of("Fridge")
+
+
+def test_a_damaged_snapshot_is_rebuilt_from_the_turtle(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SDT_CACHE_DIR", str(tmp_path))
+    SDT.load(reasoner="none")
+    snap = next(tmp_path.glob("tbox-*.nq"))
+    snap.write_bytes(b"<not n-quads")
+    s = SDT.load(reasoner="none")
+    assert s._tbox is not None and "PutObject" in s.actions
+    assert snap.read_bytes().startswith(b"<https://")  # rewritten
+
+
+def test_cache_keeps_only_the_newest_entries(tmp_path: Path) -> None:
+    import os
+
+    from sdt_kg.reasoning import prune_cache
+
+    for i in range(12):
+        f = tmp_path / f"closure-{i:02d}.json"
+        f.write_text("{}")
+        os.utime(f, (1000 + i, 1000 + i))
+    (tmp_path / "tbox-x.nq").write_text("")
+    gone = prune_cache(tmp_path, "closure-*.json", keep=8)
+    assert sorted(p.name for p in gone) == [f"closure-{i:02d}.json" for i in range(4)]
+    assert len(list(tmp_path.glob("closure-*.json"))) == 8 and (tmp_path / "tbox-x.nq").exists()

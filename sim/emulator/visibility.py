@@ -3,6 +3,10 @@
 An object is *visible* when all of these hold:
 
 1. it is not inside a closed must-be-open receptacle (Fridge, Cabinet, Drawer, …; §1.3);
+   and it is not a sliced source: ``SliceObject.Slice()`` deactivates every child transform of
+   the source, its colliders and visibility points included, "so we can continue to report
+   back isSliced meta info without the object being active" (§2.5; ai2thor
+   ``unity/Assets/Scripts/SliceObject.cs``), so nothing can see it any more;
 2. it is not flagged ``occluded_when_standing`` while the agent stands (a bottle low in
    a fridge: only Crouch reveals it; LookDown alone does not, since the flag models a
    shelf in the line of sight, not a point outside the view);
@@ -90,6 +94,8 @@ class VisibilityModel:
             dist[oid] = math.sqrt((p["x"] - ap["x"]) ** 2 + (p["y"] - ap["y"]) ** 2 + (p["z"] - ap["z"]) ** 2)
             if oid == world.held:
                 visible[oid] = True
+            elif o["isSliced"]:  # §2.5: the deactivated source of its pieces
+                visible[oid] = False
             elif not seen[i] or (standing and world.is_occluded_when_standing(oid)):
                 visible[oid] = False
             else:
