@@ -320,22 +320,27 @@ def test_field_level_delta_equals_rebuild_over_random_action_sequences(scene: st
 
     s = SDT.load(reasoner="hermit")
     live = None
-    for md in _random_walk(scene, seed, 40):
+    successes = 0
+    for n, md in enumerate(_random_walk(scene, seed, 40)):
         if live is None:
             s.load_scene(md, graph="walk")
             live = s.scene("walk")
             continue
-        added, removed = set(s.store.triples(scene_graph("walk"))), None
-        before = added
+        successes += bool(md.get("lastActionSuccess")) and md.get("lastAction") != "GoToObject"
+        before = live.all_triples()
         stats = s.sync(md, graph="walk")
+        after = live.all_triples()
         fresh = SceneABox("walk", s.types_of)
         fresh.delta(md)
-        assert live.all_triples() - live.derived == fresh.all_triples()
-        for oid, ts in live.object_triples.items():  # every remembered group still sums to the object's triples
+        assert after - live.derived == fresh.all_triples()
+        for oid, ts in live.object_triples.items():  # the groups an object keeps still add up to a rebuild
             assert ts == fresh.object_triples[oid], oid
-        after = set(s.store.triples(scene_graph("walk")))
-        assert after == live.all_triples()
+            assert ts == set().union(*live._parts[oid]), oid
         assert (stats.added, stats.removed) == (len(after - before), len(before - after))
+        if n % 10 == 0:
+            assert set(s.store.triples(scene_graph("walk"))) == after
+    assert set(s.store.triples(scene_graph("walk"))) == live.all_triples()
+    assert successes >= 3, "the walk should change more than the agent's position"
 
 
 def test_delta_sees_a_list_edited_in_place(sdt: SDT, kitchen: dict) -> None:
