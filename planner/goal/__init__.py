@@ -12,7 +12,7 @@ from typing import Any
 from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, ObjectVar, State
 
 _READER = {"parse_goal", "stem", "words", "Lexicon", "Mention", "GoalParse", "transform_state", "compare_goals",
-           "accuracy_report"}
+           "accuracy_report", "read_goal", "ReadFailure", "UnreadableGoal", "goal_frame", "miss_class"}
 _ORACLE = {"goal_from_pddl"}
 
 __all__ = ["Condition", "Goal", "GoalError", "Held", "InReceptacle", "ObjectVar", "State", *sorted(_READER | _ORACLE)]

@@ -15,16 +15,15 @@ required state.
 """
 from __future__ import annotations
 
-import difflib
-
+import enum
 import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from planner.knowledge import Knowledge, Label
-from planner.goal.language import Goal, GoalError
+from planner.goal.language import Goal, GoalError, Held, InReceptacle
 
-_WORD = re.compile(r"[a-z]+")
+_WORD = re.compile(r"[a-z]+|[0-9]+")
 _SUFFIXES = ("ing", "ed", "es", "s", "e")  # English inflection only; vocabulary comes from the ontology
 
 
@@ -53,13 +52,37 @@ class Mention:
     names: tuple[str, ...]  # candidate class/state names, best first
 
 
+class ReadFailure(enum.Enum):
+    """Why an instruction gave no goal (control flow acts on these, never on the notes' text)."""
+
+    NO_OBJECT = "no object named"
+    NO_CONDITION = "no condition read"
+    REFUSED = "the SDT cannot state or reach the reading"
+
+
 @dataclass
 class GoalParse:
-    """A parsed goal plus what led to it (for the trace and the accuracy report)."""
+    """A parsed goal plus what led to it (for the trace and the accuracy report).
+
+    With no goal, ``failure`` says why and ``notes`` name the words not understood and the nearest
+    readings; ``reading`` keeps a refused reading, ``refused`` the validation error.
+    """
 
     goal: Goal | None
     mentions: list[Mention] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    failure: ReadFailure | None = None
+    refused: Any = None
+    reading: Goal | None = None
+
+
+class UnreadableGoal(GoalError):
+    """An instruction no goal could be read from; ``parse`` is the :class:`GoalParse` with the reasons."""
+
+    def __init__(self, parse: GoalParse) -> None:
+        super().__init__("; ".join(parse.notes) or "no goal could be read")
+        self.parse = parse
+        self.failure = parse.failure
 
 
 class Lexicon:
@@ -125,125 +148,98 @@ def transform_state(knowledge: Knowledge, cls: str) -> str | None:
     return None
 
 
-def _resolve_class(m: Mention, lex: Lexicon, knowledge: Knowledge, scene_types: set[str] | None) -> str:
-    if scene_types is None:
-        return m.names[0]
-    # a piece class is there when its source is (pieces appear only after slicing)
-    present = [n for n in m.names if n in scene_types or knowledge.piece_source(n) in scene_types]
-    if present:
-        return present[0]
-    heads = lex.head_matches(m.phrase, scene_types, knowledge)
-    return heads[0] if heads else m.names[0]
+def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str] | None = None, *,
+               steps: Sequence[str] = (), reader: Any = None) -> GoalParse:
+    """Read an instruction into a validated :class:`Goal` with a goal reader (the offline one by default).
 
-
-def _present_first(cands: list[tuple[Mention, str]], types: set[str] | None) -> list[tuple[Mention, str]]:
-    """Mentions of classes the scene has, before those it lacks (a word can name nothing that is there)."""
-    if types is None:
-        return cands
-    return [mc for mc in cands if mc[1] in types] + [mc for mc in cands if mc[1] not in types]
-
-
-def _no_object_note(instruction: str, lex: "Lexicon", knowledge: Knowledge, types: set[str] | None) -> str:
-    """Say which words the ontology did not know, their closest labels, and what the scene offers."""
-    known = {w for key in lex.index for w in key}
-    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known]
-    label_words = sorted({lab.phrase for labs in lex.index.values() for lab in labs if lab.kind == "class"})
-    hints = []
-    for w in unknown:  # only misspellings are worth naming; most unknown words are verbs and articles
-        close = difflib.get_close_matches(w, label_words, n=3, cutoff=0.75)
-        if close:
-            hints.append(f"{w!r} (did you mean {', '.join(close)}?)")
-    msg = "no pickupable object class is named in the instruction"
-    if hints:
-        msg += "; unknown words: " + ", ".join(hints)
-    if types:
-        here = sorted(t for t in types if "Pickupable" in knowledge.affords(t))
-        if here:
-            more = f" and {len(here) - 12} more" if len(here) > 12 else ""  # say the list is cut
-            msg += "; pickupable types in this scene: " + ", ".join(here[:12]) + more
-    return msg
-
-
-def parse_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str] | None = None) -> GoalParse:
-    """Parse an instruction into a Goal from the ontology's labels and rules.
-
-    ``scene_types`` (the object types of the scene) lets a generic word pick the class that
-    is actually there ("knife" → ButterKnife when the scene has no Knife).
+    ``scene_types`` (the object types of the scene) lets a generic word pick the class that is
+    actually there ("knife" → ButterKnife when the scene has no Knife). ``steps`` are step-by-step
+    instructions (ALFRED's ``high_descs``) read beside the summary. ``reader`` is a registered
+    reader name or an object with ``read(instruction, knowledge, scene_types, steps)``
+    (:mod:`planner.goal.readers`). The result's ``goal`` is None, with ``failure`` and ``notes``
+    saying why, when nothing could be read or the reading names what the SDT cannot do.
     """
-    lex = Lexicon.of(knowledge)
-    types = set(scene_types) if scene_types is not None else None
-    ms = lex.mentions(instruction)
-    notes: list[str] = []
-    states: list[str] = []
-    for m in ms:
-        if m.kind == "state":
-            for s in m.names[:1]:
-                if s not in states:
-                    states.append(s)
-    classes = [(m, _resolve_class(m, lex, knowledge, types)) for m in ms if m.kind == "class"]
-    # a piece class ("apple slice") means its source class plus the transforming state
-    norm: list[tuple[Mention, str]] = []
-    for m, c in classes:
-        src = knowledge.piece_source(c)
-        if src is not None:
-            st = transform_state(knowledge, src)
-            if st and st not in states:
-                states.append(st)
-            c = src
-        norm.append((m, c))
-    tools = {t for s in states for r in knowledge.rules_producing(s) for t in r.tools}
-    containers = {c for s in states for r in knowledge.rules_producing(s) for c in (*r.placed_in, *r.activated_by)}
-    pickupable = [(m, c) for m, c in norm if "Pickupable" in knowledge.affords(c)]
-    obj_cands = [(m, c) for m, c in pickupable if c not in tools] or pickupable
-    obj_cands = _present_first(obj_cands, types)
-    if not obj_cands:
-        return GoalParse(None, ms, [_no_object_note(instruction, lex, knowledge, types)])
-    obj_m, obj = obj_cands[0]
-    # drop states that the object cannot take (e.g. a state word that described the destination)
-    kept = []
-    for s in states:
-        rules = knowledge.rules_producing(s)
-        piece = knowledge.slices_into(obj)
-        if any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in rules):
-            kept.append(s)
-        else:  # a word like "on" or "open" describes no state a rule could give this object
-            notes.append(f"state {s} dropped: no rule produces it for {obj}")
-    states = kept
-    recs = [(m, c) for m, c in norm if m is not obj_m and c != obj and "Receptacle" in knowledge.affords(c)]
-    dest_cands = _present_first([(m, c) for m, c in recs if c not in containers and c not in tools], types)
-    dest = dest_cands[0][1] if dest_cands else (recs[-1][1] if recs else None)
-    if dest is None:
-        notes.append("no destination receptacle named")
-    ts = transform_state(knowledge, obj)
-    if ts in states:  # the transforming state goes last, as ALFRED lists it (object + "Sliced")
-        states = [s for s in states if s != ts] + [ts]
-    try:
-        return GoalParse(Goal(obj, states, dest), ms, notes)
-    except GoalError as exc:
-        return GoalParse(None, ms, notes + [str(exc)])
+    from planner.goal.readers import get_reader
+    from planner.goal.validate import GoalRefused, validate_goal
+
+    r = get_reader(reader)
+    parsed = r.read(instruction, knowledge, scene_types, list(steps))
+    if parsed.goal is not None:
+        try:
+            validate_goal(parsed.goal, knowledge)
+        except GoalRefused as exc:
+            return GoalParse(None, parsed.mentions, parsed.notes + [str(exc)], failure=ReadFailure.REFUSED, refused=exc,
+                             reading=parsed.goal)
+    return parsed
+
+
+def read_goal(instruction: str, knowledge: Knowledge, scene_types: Iterable[str] | None = None, *,
+              steps: Sequence[str] = (), reader: Any = None) -> Goal:
+    """:func:`parse_goal`, raising :class:`UnreadableGoal` instead of returning no goal."""
+    p = parse_goal(instruction, knowledge, scene_types, steps=steps, reader=reader)
+    if p.goal is None:
+        raise UnreadableGoal(p)
+    return p.goal
+
+
+def goal_frame(goal: Goal) -> dict[str, Any]:
+    """The parts of a goal an accuracy report compares: object, count, states, light, container, destination.
+
+    >>> goal_frame(Goal.build({"o": "Pen", "m": "Mug", "r": "Desk"}, [InReceptacle("o", "m"), InReceptacle("m", "r")]))["container"]
+    'Mug'
+    """
+    main = goal.main
+    same = [v for v in goal.variables if v.type == main.type and not any(isinstance(c, InReceptacle) and c.receptacle == v.name
+                                                                          for c in goal.conditions)]
+    recs = goal.receptacles_of(main.name)
+    container = dest = None
+    if recs:
+        outer = goal.receptacles_of(recs[0])
+        if outer:
+            container, dest = goal.var(recs[0]).type, goal.var(outer[0]).type
+        else:
+            dest = goal.var(recs[0]).type
+    others = [v for v in goal.variables if v.type != main.type and not any(isinstance(c, InReceptacle) and c.receptacle == v.name
+                                                                          for c in goal.conditions) and goal.var(v.name) is not None]
+    light = next((f"{v.type}:{','.join(goal.states_of(v.name))}" for v in others if goal.states_of(v.name)), None)
+    return {"object": main.type, "count": len(same), "states": sorted(goal.states_of(main.name)),
+            "held": any(isinstance(c, Held) and c.var == main.name for c in goal.conditions),
+            "light": light, "container": container, "destination": dest}
 
 
 def compare_goals(parsed: Goal | None, oracle: Goal) -> list[str]:
-    """The kinds of difference between a parsed goal and the oracle (empty when they agree)."""
+    """The kinds of difference between a parsed goal and the oracle (empty when they agree).
+
+    Each starts with its kind: ``object``, ``missing state``, ``extra state``, ``destination``,
+    ``count``, ``held``, ``light``, ``container``, or ``no goal``.
+    """
     if parsed is None:
         return ["no goal"]
+    a, b = goal_frame(parsed), goal_frame(oracle)
     kinds = []
-    if parsed.object_type != oracle.object_type:
-        kinds.append(f"object {parsed.object_type}≠{oracle.object_type}")
-    if set(parsed.states) != set(oracle.states):
-        missing = sorted(set(oracle.states) - set(parsed.states))
-        extra = sorted(set(parsed.states) - set(oracle.states))
-        if missing:
-            kinds.append("missing state " + ",".join(missing))
-        if extra:
-            kinds.append("extra state " + ",".join(extra))
-    if (parsed.destination_type or None) != (oracle.destination_type or None):
-        kinds.append(f"destination {parsed.destination_type}≠{oracle.destination_type}")
+    if a["object"] != b["object"]:
+        kinds.append(f"object {a['object']}≠{b['object']}")
+    missing = sorted(set(b["states"]) - set(a["states"]))
+    extra = sorted(set(a["states"]) - set(b["states"]))
+    if missing:
+        kinds.append("missing state " + ",".join(missing))
+    if extra:
+        kinds.append("extra state " + ",".join(extra))
+    for key in ("count", "held", "light", "container", "destination"):
+        if a[key] != b[key]:
+            kinds.append(f"{key} {a[key]}≠{b[key]}")
     return kinds
 
 
-def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, scene_types: Mapping[str, set[str]] | None = None) -> dict[str, Any]:
-    """Goal-parse accuracy over manifest entries (``task_desc``, ``pddl_params``, ``task_type``, ``floor_plan``)."""
+def miss_class(diff: str) -> str:
+    """The class of one difference ("object Knife≠ButterKnife" → "object")."""
+    return " ".join(diff.split(" ")[:2]) if diff.startswith(("missing", "extra", "no goal")) else diff.split(" ")[0]
+
+
+def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, scene_types: Mapping[str, set[str]] | None = None,
+                    *, steps: bool = False, reader: Any = None, by_type: bool = False) -> dict[str, Any]:
+    """Goal-parse accuracy over items (``task_desc``, ``pddl_params``, ``task_type``, ``floor_plan``, and
+    ``high_descs`` when ``steps``) against :func:`planner.goal.oracle.goal_from_pddl`."""
     from collections import Counter
 
     from planner.goal.oracle import goal_from_pddl
@@ -251,21 +247,27 @@ def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, sc
     ok = 0
     kinds: Counter[str] = Counter()
     examples: dict[str, list[str]] = {}
-    fields = Counter()
+    fields: Counter[str] = Counter()
+    per_type: dict[str, list[int]] = {}
     for it in items:
         oracle = goal_from_pddl(it["pddl_params"], it["task_type"], knowledge)
         types = scene_types.get(it.get("floor_plan", "")) if scene_types else None
-        parsed = parse_goal(it["task_desc"], knowledge, types).goal
+        parsed = parse_goal(it["task_desc"], knowledge, types, steps=it.get("high_descs", ()) if steps else (), reader=reader).goal
         diff = compare_goals(parsed, oracle)
+        row = per_type.setdefault(it["task_type"], [0, 0])
+        row[1] += 1
         if not diff:
             ok += 1
+            row[0] += 1
         for d in diff:
-            kind = d.split(" ")[0] + (" " + d.split(" ")[1] if d.startswith(("missing", "extra")) else "")
-            fields[kind.split(" ")[0]] += 1
+            fields[miss_class(d)] += 1
             kinds[d] += 1
             examples.setdefault(d, [])
             if len(examples[d]) < 3:
                 examples[d].append(it["task_desc"])
     n = len(items)
-    return {"n": n, "exact": ok, "accuracy": ok / n if n else 0.0, "by_field": dict(fields),
-            "miss_kinds": kinds.most_common(), "examples": examples}
+    out = {"n": n, "exact": ok, "accuracy": ok / n if n else 0.0, "by_field": dict(fields),
+           "miss_kinds": kinds.most_common(), "examples": examples}
+    if by_type:
+        out["by_type"] = {t: {"exact": r[0], "n": r[1]} for t, r in sorted(per_type.items())}
+    return out

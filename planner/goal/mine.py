@@ -1,0 +1,215 @@
+"""Vocabulary and statistics mined from ALFRED's train annotations, never from the splits we report.
+
+The train split is vendored (``planner/data/alfred_train_annotations.json.gz``, ALFRED, MIT).
+Its trajectories are cut into :data:`FOLDS` folds by a hash of the task name (all trials of one
+task share a fold); fold :data:`HELD_OUT` is never mined, so accuracy on it is out of sample.
+
+Two products:
+
+* candidate ``skos:altLabel`` phrases (:func:`mine_labels`): word sequences the ontology's labels do
+  not cover that name one class of the task's ``pddl_params`` almost every time they occur. They are
+  written into ``ontology/sdt-objects.ttl`` with a provenance note (:func:`apply_labels`), so they are
+  ontology content like every other label.
+* ambiguity statistics (:func:`mine_statistics`): for a phrase that names several classes, how often
+  ALFRED meant each when both were in the scene ("knife" → Knife or ButterKnife). Vendored as
+  ``planner/data/alfred_train_goal_stats.json`` and read by the offline goal reader.
+
+``python -m planner.goal.mine`` regenerates the statistics file and prints the label candidates.
+"""
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import zlib
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Mapping
+
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+TRAIN_ANNOTATIONS = DATA_DIR / "alfred_train_annotations.json.gz"
+STATS_FILE = DATA_DIR / "alfred_train_goal_stats.json"
+FOLDS = 5
+HELD_OUT = 0
+SOURCE = "ALFRED (askforalfred/alfred, MIT), data/json_2.1.0/train annotations"
+
+
+def fold_of(task: str) -> int:
+    """The fold of a trajectory key (``<task>/<trial>``): a stable hash of the task name."""
+    return zlib.crc32(task.split("/")[0].encode("utf-8")) % FOLDS
+
+
+def load_train() -> list[dict[str, Any]]:
+    """The 6,529 train trajectories (``task``, ``task_type``, ``scene``, ``pddl_params``, ``anns``)."""
+    with gzip.open(TRAIN_ANNOTATIONS, "rt", encoding="utf-8") as fh:
+        return json.load(fh)["trajectories"]
+
+
+def iter_annotations(trajs: Iterable[Mapping[str, Any]], *, folds: Iterable[int] | None = None) -> Iterator[dict[str, Any]]:
+    """One item per annotation: ``task_desc``, ``high_descs``, ``pddl_params``, ``task_type``, ``floor_plan``, ``fold``."""
+    wanted = set(folds) if folds is not None else None
+    for t in trajs:
+        f = fold_of(t["task"])
+        if wanted is not None and f not in wanted:
+            continue
+        for i, a in enumerate(t["anns"]):
+            yield {"task": t["task"], "repeat_idx": i, "task_desc": a["task_desc"], "high_descs": list(a.get("high_descs") or []),
+                   "pddl_params": t["pddl_params"], "task_type": t["task_type"], "floor_plan": t["scene"], "fold": f}
+
+
+def targets(pddl_params: Mapping[str, Any]) -> set[str]:
+    """The classes a task's ``pddl_params`` name (object, movable receptacle, parent, lamp)."""
+    keys = ("object_target", "mrecep_target", "parent_target", "toggle_target")
+    return {str(pddl_params[k]) for k in keys if pddl_params.get(k)}
+
+
+def _unmatched_ngrams(text: str, lex: Any, n_max: int = 2) -> tuple[set[tuple[str, ...]], set[str]]:
+    """Stemmed n-grams of the words no ontology label covers, and the classes the labels named."""
+    from planner.goal.reader import stem, words
+
+    toks = words(text)
+    covered = [False] * len(toks)
+    named: set[str] = set()
+    for m in lex.mentions(text):
+        for i in range(m.start, m.end):
+            covered[i] = True
+        if m.kind == "class":
+            named.update(m.names)
+    grams: set[tuple[str, ...]] = set()
+    run: list[str] = []
+    for tok, cov in [*zip(toks, covered), ("", True)]:
+        if not cov and len(tok) > 2:
+            run.append(stem(tok))
+            continue
+        for n in range(1, n_max + 1):
+            for i in range(len(run) - n + 1):
+                grams.add(tuple(run[i: i + n]))
+        run = []
+    return grams, named
+
+
+def mine_labels(items: Iterable[Mapping[str, Any]], knowledge: Any, *, min_support: int = 6, min_precision: float = 0.9,
+                min_unnamed: float = 0.6) -> list[dict[str, Any]]:
+    """Phrases that stand for one class: ``P(class in pddl_params | phrase) >= min_precision`` and, when the
+    phrase occurs with that class, the class's own labels are absent at least ``min_unnamed`` of the time."""
+    from planner.goal.reader import Lexicon
+
+    lex = Lexicon.of(knowledge)
+    seen: Counter[tuple[str, ...]] = Counter()
+    with_cls: dict[tuple[str, ...], Counter[str]] = defaultdict(Counter)
+    unnamed: dict[tuple[str, ...], Counter[str]] = defaultdict(Counter)
+    surface: dict[tuple[str, ...], Counter[str]] = defaultdict(Counter)
+    from planner.goal.reader import stem, words
+
+    for it in items:
+        text = " . ".join([it["task_desc"], *it["high_descs"]])
+        grams, named = _unmatched_ngrams(text, lex)
+        tg = targets(it["pddl_params"])
+        toks = words(text)
+        stems = [stem(t) for t in toks]
+        for g in grams:
+            seen[g] += 1
+            for c in tg:
+                with_cls[g][c] += 1
+                if c not in named:
+                    unnamed[g][c] += 1
+            for i in range(len(stems) - len(g) + 1):  # the commonest spelling becomes the label
+                if tuple(stems[i: i + len(g)]) == g:
+                    surface[g][" ".join(toks[i: i + len(g)])] += 1
+                    break
+    classes = set(knowledge.classes())
+    out = []
+    for g, n in seen.items():
+        if n < min_support or not with_cls[g]:
+            continue
+        cls, k = with_cls[g].most_common(1)[0]
+        if cls not in classes or k / n < min_precision or unnamed[g][cls] / k < min_unnamed:
+            continue
+        out.append({"phrase": surface[g].most_common(1)[0][0], "class": cls, "support": n, "precision": round(k / n, 3),
+                    "unnamed": round(unnamed[g][cls] / k, 3)})
+    # a two-word phrase is kept only when neither of its words is a label on its own
+    singles = {(o["phrase"], o["class"]) for o in out if " " not in o["phrase"]}
+    out = [o for o in out if " " not in o["phrase"] or not any((w, o["class"]) in singles for w in o["phrase"].split())]
+    return sorted(out, key=lambda o: (o["class"], -o["support"], o["phrase"]))
+
+
+def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]]) -> dict[str, Any]:
+    """For each class phrase, which class of the scene ALFRED meant by it, where that is clear.
+
+    A mention counts for a class of the task's ``pddl_params`` that it names, or, when it names none,
+    for the one such class present in the scene that no other mention of the text names ("chair" in
+    a scene with only an ArmChair, "tv stand" for ALFRED's Dresser). Phrases seen fewer than three
+    times, or always meaning their own label's class, are left out.
+    """
+    from planner.goal.reader import Lexicon
+
+    lex = Lexicon.of(knowledge)
+    amb: dict[str, Counter[str]] = defaultdict(Counter)
+    for it in items:
+        tg = targets(it["pddl_params"])
+        present = scene_types.get(it["floor_plan"], set())
+        texts = [[m for m in lex.mentions(text) if m.kind == "class"] for text in [it["task_desc"], *it["high_descs"]]]
+        def own(m: Any) -> set[str]:  # a piece label ("tomato slice") names its source class too
+            return set(m.names) | {s for n in m.names if (s := knowledge.piece_source(n))}
+
+        named = {n for ms in texts for m in ms for n in own(m)}
+        for ms in texts:
+            for m in ms:
+                hit = own(m) & tg
+                if hit:
+                    for n in hit:
+                        amb[m.phrase][n] += 1
+                    continue
+                open_ = {c for c in tg - named if c in present}
+                if len(open_) == 1:
+                    amb[m.phrase][open_.pop()] += 1
+    out = {}
+    for p, c in sorted(amb.items()):
+        own = set(next((m.names for m in lex.mentions(p) if m.kind == "class"), ()))
+        if sum(c.values()) >= 3 and set(c) - own:
+            out[p] = dict(sorted((k, v) for k, v in c.items() if v >= max(2, 0.05 * sum(c.values())) or k in own))
+    return {"source": SOURCE, "folds": FOLDS, "held_out_fold": HELD_OUT,
+            "fold_rule": "zlib.crc32(task name) % folds; the held-out fold is never mined",
+            "ambiguous_phrases": out}
+
+
+def load_statistics() -> dict[str, Any]:
+    """The vendored statistics (empty when the file is absent)."""
+    if not STATS_FILE.exists():
+        return {"ambiguous_phrases": {}}
+    return json.loads(STATS_FILE.read_text(encoding="utf-8"))
+
+
+def scene_types_of(floor_plans: Iterable[str]) -> dict[str, set[str]]:
+    from sim.scenes import load_scene_metadata
+
+    out = {}
+    for fp in set(floor_plans):
+        try:
+            out[fp] = {o["objectType"] for o in load_scene_metadata(fp)["objects"]}
+        except (KeyError, FileNotFoundError, ValueError):
+            out[fp] = set()
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    from planner.knowledge import Knowledge
+    from planner.solver import default_sdt
+
+    ap = argparse.ArgumentParser(prog="python -m planner.goal.mine", description=__doc__.split("\n")[0])
+    ap.add_argument("--labels", action="store_true", help="print the label candidates as JSON")
+    ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
+    args = ap.parse_args(argv)
+    k = Knowledge.of(default_sdt())
+    items = list(iter_annotations(load_train(), folds=[f for f in range(FOLDS) if f != HELD_OUT]))
+    if args.labels:
+        print(json.dumps(mine_labels(items, k), indent=1))
+    if args.write_stats:
+        stats = mine_statistics(items, k, scene_types_of(i["floor_plan"] for i in items))
+        STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases) from {len(items)} annotations")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

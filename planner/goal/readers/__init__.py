@@ -1,0 +1,73 @@
+"""Goal readers by name, behind one interface: ``read(instruction, knowledge, scene_types, steps) -> GoalParse``.
+
+* ``offline`` (default): :class:`planner.goal.readers.offline.OfflineReader`, the SDT's labels and rules.
+* ``claude``: :class:`planner.goal.readers.claude.ClaudeGoalReader`, Claude through forced tool use.
+* your own: ``register_reader("mine", "my.module", "MyReader")`` or pass an instance.
+
+Whatever a reader returns is validated by :func:`planner.goal.validate.validate_goal` in
+:func:`planner.goal.reader.parse_goal` before any planner sees it.
+
+>>> sorted(reader_names())
+['claude', 'offline']
+>>> get_reader().name
+'offline'
+"""
+from __future__ import annotations
+
+import difflib
+import importlib
+from typing import Any, Iterable, Protocol, Sequence, runtime_checkable
+
+DEFAULT_READER = "offline"
+READERS: dict[str, tuple[str, str]] = {
+    "offline": ("planner.goal.readers.offline", "OfflineReader"),
+    "claude": ("planner.goal.readers.claude", "ClaudeGoalReader"),
+}
+_INSTANCES: dict[str, Any] = {}
+
+
+@runtime_checkable
+class GoalReader(Protocol):
+    """What a goal reader provides."""
+
+    name: str
+
+    def read(self, instruction: str, knowledge: Any, scene_types: Iterable[str] | None = None,
+             steps: Sequence[str] = ()) -> Any: ...
+
+
+def register_reader(name: str, module: str, cls: str) -> None:
+    """Make a user reader available by name (imported on first use)."""
+    READERS[name] = (module, cls)
+    _INSTANCES.pop(name, None)
+
+
+def reader_names() -> list[str]:
+    return list(READERS)
+
+
+def get_reader(spec: "str | GoalReader | None" = None, **kwargs: Any) -> GoalReader:
+    """A reader from a registered name (the offline one for None) or the instance itself.
+
+    Readers without constructor arguments are shared (the offline reader keeps no state).
+    """
+    if spec is None:
+        spec = DEFAULT_READER
+    if not isinstance(spec, str):
+        if not callable(getattr(spec, "read", None)):
+            raise TypeError(f"a goal reader needs a read(instruction, knowledge, scene_types, steps) method; got {spec!r}")
+        return spec
+    if spec not in READERS:
+        close = difflib.get_close_matches(spec, list(READERS), n=3)
+        raise ValueError(f"unknown goal reader {spec!r}: use one of {', '.join(READERS)}"
+                         + (f" (did you mean {', '.join(close)}?)" if close else ""))
+    if not kwargs and spec in _INSTANCES:
+        return _INSTANCES[spec]
+    module, cls = READERS[spec]
+    inst = getattr(importlib.import_module(module), cls)(**kwargs)
+    if not kwargs:
+        _INSTANCES[spec] = inst
+    return inst
+
+
+__all__ = ["DEFAULT_READER", "GoalReader", "READERS", "get_reader", "reader_names", "register_reader"]

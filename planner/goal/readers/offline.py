@@ -1,0 +1,427 @@
+"""The offline goal reader: an instruction (and optional step instructions) → a :class:`Goal`.
+
+Every content word comes from the SDT (class and state labels, the rules' places, activators and
+tools, the classes' dispositions and descriptions); what is English here is grammar only: a few
+determiners, prepositions that mark a source or a container, and number words.
+
+How a reading is built:
+
+1. *Mentions*: label phrases in the instruction and in each step (:class:`planner.goal.reader.Lexicon`).
+2. *States*: state labels, and a rule's place or activator named as a verb ("microwave the potato"
+   → the state of the rule placed in the Microwave). A state is kept only if a rule produces it for
+   the object (or for its pieces). With steps, a state word of a step counts as well.
+3. *Roles*: the object is the first pickupable class that is not a tool of a wanted state; a
+   toggleable class that is neither a receptacle nor any rule's activator is a light to switch on
+   while holding the object; a second pickupable receptacle that is not a source ("from the bowl")
+   holds the object on the destination; the destination is the receptacle named after a put, else
+   the first one that is not a source, the object, a container or a tool.
+4. *Counts*: a number word before the object, or the object picked up more than once in the steps.
+5. *Scene*: a word that names several classes picks one the scene has; where several are there,
+   the step instructions' words, then ALFRED train statistics, then the overlap of the step
+   words with each class's ``rdfs:comment`` decide.
+
+An instruction with no readable object gives no goal and a typed reason (:class:`ReadFailure`).
+"""
+from __future__ import annotations
+
+import difflib
+import functools
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, ObjectVar, State
+from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
+
+# English grammar, not vocabulary: these words carry no object or state meaning.
+DETERMINERS = frozenset("a an the this that these those some its it his her their your my one".split())
+PREPOSITIONS = frozenset("in into inside on onto to from off of by with under near at next beside behind under in onto".split())
+SOURCE_MARKERS = frozenset("from off out".split())  # "the apple from the plate": plate is where it was
+CONTAINER_MARKERS = frozenset("with containing holding holds contains".split())  # "a bowl with a spoon"
+PUT_MARKERS = frozenset("put place set leave drop move bring carry return take toss throw insert".split())
+PLACING = frozenset("in into inside on onto".split())  # "a spoon in a bowl": the bowl holds it
+NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
+REPEAT_MARKERS = frozenset("another second".split())  # "pick up the other pencil" in a step
+
+
+@dataclass(frozen=True)
+class _Cls:
+    """A class mention resolved in context."""
+
+    mention: Mention
+    cls: str
+    source_of: str | None  # the piece class it was named by, e.g. AppleSliced
+
+
+@dataclass
+class _Text:
+    toks: list[str]
+    mentions: list[Mention]
+
+
+def _text(lex: Lexicon, s: str) -> _Text:
+    return _Text(words(s), lex.mentions(s))
+
+
+@functools.lru_cache(maxsize=8)
+def _stats() -> dict[str, dict[str, int]]:
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("ambiguous_phrases", {})
+
+
+class OfflineReader:
+    """The default reader; ``steps=True`` reads ALFRED's high_descs when a caller passes them."""
+
+    name = "offline"
+
+    def __init__(self, use_statistics: bool = True) -> None:
+        self.use_statistics = use_statistics
+
+    # -- public -----------------------------------------------------------------------------
+    def read(self, instruction: str, knowledge: Any, scene_types: Iterable[str] | None = None,
+             steps: Sequence[str] = ()) -> GoalParse:
+        lex = Lexicon.of(knowledge)
+        types = set(scene_types) if scene_types is not None else None
+        main = _text(lex, instruction)
+        st = [_text(lex, s) for s in steps]
+        notes: list[str] = []
+        step_words = {stem(w) for t in st for w in t.toks}
+        resolve = functools.partial(self._resolve, lex=lex, knowledge=knowledge, types=types, steps=st, step_words=step_words)
+
+        states = self._states(main, knowledge)
+        classes = [resolve(m) for m in main.mentions if m.kind == "class"]
+        # a piece class ("apple slice") is its source plus the transforming state
+        for c in classes:
+            if c.source_of is not None:
+                ts = transform_state(knowledge, c.cls)
+                if ts and ts not in states:
+                    states.append(ts)
+        tools = {t for s in states for r in knowledge.rules_producing(s) for t in r.tools}
+        pick = [c for c in classes if "Pickupable" in knowledge.affords(c.cls)]
+        obj_cands = [c for c in pick if c.cls not in tools] or pick
+        obj_cands = _present_first(obj_cands, types)
+        if not obj_cands and st:  # "turn on the desk lamp": the steps say what was picked up
+            step_classes = [resolve(m) for t in st for m in t.mentions if m.kind == "class"]
+            obj_cands = _present_first([c for c in step_classes if "Pickupable" in knowledge.affords(c.cls)
+                                        and c.cls not in tools], types)
+            if obj_cands:
+                notes.append(f"object {obj_cands[0].cls} read from the step instructions")
+        if not obj_cands:
+            return self._toggle_only(main, classes, states, knowledge, lex, instruction, types, notes)
+        obj = obj_cands[0]
+        container = _container_of(obj_cands, main.toks, knowledge)
+        if container is not None:  # "a bowl with a spoon": the spoon is the object, the bowl holds it
+            container, obj = container
+        if obj.source_of is not None:
+            ts = transform_state(knowledge, obj.cls)
+            if ts and ts not in states:
+                states.append(ts)
+        if st:  # step words name states the summary leaves out ("rinse the apple in the sink")
+            for s in self._states_in_steps(st, knowledge, obj.cls):
+                if s not in states:
+                    states.append(s)
+                    notes.append(f"state {s} read from the step instructions")
+        states = self._affordable(states, obj.cls, knowledge, notes)
+        places = {p for s in states for r in knowledge.rules_producing(s, obj.cls) for p in (*r.placed_in, *r.activated_by)}
+        activators = {a for r in knowledge.rules() for a in r.activated_by}
+
+        # light: a toggleable class that is no receptacle and no rule's activator
+        light = next((c for c in classes if c is not obj and _is_light(c.cls, knowledge, activators)), None)
+        if light is None and st:
+            light = next((resolve(m) for t in st for m in t.mentions if m.kind == "class"
+                          and _is_light(resolve(m).cls, knowledge, activators)), None)
+            if light is not None and not any(_is_light(c.cls, knowledge, activators) for c in classes):
+                # a lamp in the steps counts only if the summary names no destination
+                if any(self._is_destination_word(c, main, knowledge) for c in classes if c is not obj):
+                    light = None
+        toks = main.toks
+        recs = [c for c in classes if c is not obj and c.cls != obj.cls and "Receptacle" in knowledge.affords(c.cls)
+                and c.cls not in tools and c is not light]
+        sources = [c for c in recs if _marked(toks, c.mention, SOURCE_MARKERS)]
+        # movable receptacle: a pickupable receptacle that is no source and is not where a rule acts
+        mrecep = container if container is not None and container in recs else None
+        dest_pool = [c for c in recs if c not in sources and c is not mrecep and c.cls not in places]
+        if mrecep is not None and not [c for c in dest_pool if "Pickupable" not in knowledge.affords(c.cls)]:
+            if st:  # the steps may name where the container went
+                dest_pool = []
+            else:
+                dest_pool, mrecep = [mrecep], None  # no second receptacle: the container is the destination
+        dest = self._destination(dest_pool, toks, types)
+        if dest is None:
+            dest_fallback = [c for c in recs if c not in sources and c is not mrecep]
+            dest = dest_fallback[-1] if dest_fallback else None
+        if dest is None and st and light is None:
+            dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
+            if dest is not None:
+                notes.append(f"destination {dest.cls} read from the step instructions")
+        count = self._count(main, st, obj, knowledge)
+
+        try:
+            goal = self._build(obj.cls, states, count, light.cls if light else None,
+                               mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge)
+        except GoalError as exc:
+            return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION)
+        if dest is None and light is None:
+            notes.append("no destination receptacle named")
+        return GoalParse(goal, main.mentions, notes)
+
+    # -- pieces -------------------------------------------------------------------------------
+    def _states(self, t: _Text, knowledge: Any) -> list[str]:
+        out: list[str] = []
+        for m in t.mentions:
+            if m.kind == "state":
+                s = m.names[0]
+            elif m.kind == "class":
+                s = self._verb_state(m, t.toks, knowledge)
+            else:
+                s = None
+            if s and s not in out:
+                out.append(s)
+        return out
+
+    @staticmethod
+    def _verb_state(m: Mention, toks: list[str], knowledge: Any) -> str | None:
+        """The state of the rule whose place or activator ``m`` names, when ``m`` is used as a verb."""
+        rules = [r for r in knowledge.rules() if r.produces and any(c in (*r.placed_in, *r.activated_by) for c in m.names)]
+        if not rules:
+            return None
+        prev = toks[m.start - 1] if m.start > 0 else ""
+        nxt = toks[m.end] if m.end < len(toks) else ""
+        raw = " ".join(toks[m.start:m.end])
+        inflected = raw.endswith(("ed", "ing")) and not any(raw == " ".join(words(lab.phrase)) for lab in _labels_of(knowledge, m.names[0]))
+        verb = prev not in DETERMINERS and prev not in PREPOSITIONS and (nxt in DETERMINERS or inflected)
+        if not verb:
+            return None
+        best = sorted(rules, key=lambda r: (-r.priority, r.name))[0]
+        return best.produces[0]
+
+    def _states_in_steps(self, st: list[_Text], knowledge: Any, obj: str) -> list[str]:
+        out: list[str] = []
+        for t in st:
+            for s in self._states(t, knowledge):
+                if s not in out:
+                    out.append(s)
+        piece = knowledge.slices_into(obj)
+        return [s for s in out if any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece))
+                                      for r in knowledge.rules_producing(s))
+                and not any(r.activated_by and not r.placed_in for r in knowledge.rules_producing(s))]
+
+    @staticmethod
+    def _affordable(states: list[str], obj: str, knowledge: Any, notes: list[str]) -> list[str]:
+        kept = []
+        piece = knowledge.slices_into(obj)
+        for s in states:
+            rules = knowledge.rules_producing(s)
+            if any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in rules):
+                kept.append(s)
+            else:
+                notes.append(f"state {s} dropped: no rule produces it for {obj}")
+        ts = transform_state(knowledge, obj)
+        if ts in kept:  # the transforming state goes last, as ALFRED lists it
+            kept = [s for s in kept if s != ts] + [ts]
+        return kept
+
+    def _resolve(self, m: Mention, *, lex: Lexicon, knowledge: Any, types: set[str] | None, steps: list[_Text],
+                 step_words: set[str]) -> _Cls:
+        names = list(m.names)
+        if types is not None:
+            def here(n: str) -> bool:
+                return n in types or knowledge.piece_source(n) in types
+
+            exact_present = [n for n in names if here(n)]
+            heads = [n for n in lex.head_matches(m.phrase, types, knowledge) if here(n)]
+            pick = "Pickupable" in knowledge.affords(names[0])
+            stats = _stats().get(m.phrase, {}) if self.use_statistics else {}
+            total = sum(stats.values()) or 1
+            # a class ALFRED meant by this phrase, of the same kind (pickupable or not) as the label's own class
+            meant = [n for n, c in stats.items() if here(n) and c / total >= 0.1 and ("Pickupable" in knowledge.affords(n)) == pick]
+            pieces_src = {knowledge.piece_source(n) for n in exact_present}
+            cands = [c for c in dict.fromkeys([*exact_present, *heads, *meant]) if c not in pieces_src]
+            if len(cands) > 1:
+                cands = self._rank(m.phrase, cands, knowledge, steps, step_words, exact_present)
+            cls = cands[0] if cands else names[0]
+        else:
+            cls = names[0]
+        src = knowledge.piece_source(cls)
+        return _Cls(m, src if src else cls, cls if src else None)
+
+    def _rank(self, phrase: str, cands: list[str], knowledge: Any, steps: list[_Text], step_words: set[str],
+              exact: list[str]) -> list[str]:
+        """Order classes a phrase may name: named by a step, then train statistics, then description overlap."""
+        in_steps = {n for t in steps for m in t.mentions if m.kind == "class" and m.phrase != phrase for n in m.names}  # a step saying it otherwise
+        stats = _stats().get(phrase, {}) if self.use_statistics else {}
+        comments = knowledge.classes()
+
+        def overlap(c: str) -> int:
+            return len({stem(w) for w in words(comments.get(c, "")) if len(w) > 3} & step_words)
+
+        return sorted(cands, key=lambda c: (c not in in_steps, -stats.get(c, 0), c not in exact, -overlap(c), cands.index(c)))
+
+    @staticmethod
+    def _is_destination_word(c: _Cls, t: _Text, knowledge: Any) -> bool:
+        return "Receptacle" in knowledge.affords(c.cls) and not _marked(t.toks, c.mention, SOURCE_MARKERS)
+
+    @staticmethod
+    def _destination(pool: list[_Cls], toks: list[str], types: set[str] | None) -> _Cls | None:
+        if not pool:
+            return None
+        last_put = max((i for i, w in enumerate(toks) if w in PUT_MARKERS), default=-1)
+        after = [c for c in pool if c.mention.start > last_put]
+        order = _present_first(after or pool, types)
+        return order[0]
+
+    def _destination_from_steps(self, st: list[_Text], obj: _Cls, mrecep: _Cls | None, resolve: Any, knowledge: Any,
+                                tools: set[str], places: set[str]) -> _Cls | None:
+        """The receptacle named after the last put in the last step that names one."""
+        for t in reversed(st):
+            last_put = max((i for i, w in enumerate(t.toks) if w in PUT_MARKERS), default=None)
+            if last_put is None:
+                continue
+            for m in t.mentions:
+                if m.kind != "class" or m.start < last_put:
+                    continue
+                c = resolve(m)
+                if c.cls in (obj.cls, mrecep.cls if mrecep else None) or c.cls in tools or c.cls in places:
+                    continue
+                if "Receptacle" in knowledge.affords(c.cls) and not _marked(t.toks, m, SOURCE_MARKERS):
+                    return c
+        return None
+
+    @staticmethod
+    def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any) -> int:
+        """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step."""
+        toks = main.toks
+        nums = [NUMBERS[w] for w in toks if w in NUMBERS]
+        if nums:
+            return max(nums)
+        m = obj.mention
+        if m in main.mentions:
+            raw = toks[m.end - 1]
+            own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
+            if raw not in own and raw.endswith("s") and (raw[:-1] in own or raw[:-2] in own or raw[:-3] + "f" in own):
+                return 2  # "put the books on the desk": a plural names more than one
+        for t in st:
+            if any(w in REPEAT_MARKERS for w in t.toks) and any(x.kind == "class" and (obj.source_of or obj.cls) in x.names
+                                                                 for x in t.mentions):
+                return 2
+        return 1
+
+    @staticmethod
+    def _build(obj: str, states: list[str], count: int, light: str | None, mrecep: str | None, dest: str | None,
+               knowledge: Any) -> Goal:
+        objects: dict[str, str] = {}
+        conds: list[Condition] = []
+        names = [f"o{i + 1}" for i in range(count)] if count > 1 else ["o"]
+        for n in names:
+            objects[n] = obj
+            conds += [State(n, s) for s in states]
+        if light is not None:
+            on = knowledge.state_named("isToggled", True)
+            objects["l"] = light
+            conds += [Held(names[0]), State("l", on)]
+            return Goal.build(objects, conds)
+        if mrecep is not None:
+            objects["m"] = mrecep
+            conds += [InReceptacle(n, "m") for n in names]
+            if dest is not None:
+                objects["r"] = dest
+                conds.append(InReceptacle("m", "r"))
+            return Goal.build(objects, conds)
+        if dest is not None:
+            objects["r"] = dest
+            conds += [InReceptacle(n, "r") for n in names]
+        return Goal.build(objects, conds)
+
+    def _toggle_only(self, main: _Text, classes: list[_Cls], states: list[str], knowledge: Any, lex: Lexicon,
+                     instruction: str, types: set[str] | None, notes: list[str]) -> GoalParse:
+        """No pickupable object: a goal on a toggleable or openable thing ("turn on the desk lamp"), else a refusal."""
+        for c in classes:
+            ok = [s for s in states if _state_fits(s, c.cls, knowledge)]
+            if ok:
+                return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
+        return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
+                         failure=ReadFailure.NO_OBJECT)
+
+
+def _state_fits(state: str, cls: str, knowledge: Any) -> bool:
+    """A state a class can be put in by an action's effect (e.g. On for a Toggleable lamp)."""
+    from planner.goal.validate import affordable_states
+
+    return state in affordable_states(cls, knowledge)
+
+
+def _labels_of(knowledge: Any, name: str) -> list[Any]:
+    idx = getattr(knowledge, "_labels_by_name", None)
+    if idx is None:
+        idx = {}
+        for lab in knowledge.labels():
+            idx.setdefault(lab.name, []).append(lab)
+        knowledge._labels_by_name = idx
+    return idx.get(name, [])
+
+
+def _is_light(cls: str, knowledge: Any, activators: set[str]) -> bool:
+    aff = knowledge.affords(cls)
+    return "Toggleable" in aff and "Receptacle" not in aff and "Pickupable" not in aff and cls not in activators \
+        and "Openable" not in aff
+
+
+def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_Cls, _Cls] | None:
+    """(container, object) when one pickupable receptacle is said to hold another named object.
+
+    "a bowl with a spoon" / "a mug containing a pen" (a container marker after the receptacle), or
+    "a spoon in a bowl" / "a slice of apple on a plate" (a placing preposition before it).
+    """
+    for p in cands:
+        if "Receptacle" not in knowledge.affords(p.cls):
+            continue
+        for x in cands:
+            if x.cls == p.cls or not knowledge.accepts(p.cls, x.cls):
+                continue
+            nxt = p.mention.end
+            if x.mention.start > p.mention.start and nxt < len(toks) and toks[nxt] in CONTAINER_MARKERS \
+                    and x.mention.start - nxt <= 3:
+                return p, x
+            if x.mention.end <= p.mention.start and p.mention.start - x.mention.end <= 3 and \
+                    any(toks[i] in PLACING for i in range(x.mention.end, p.mention.start)):
+                return p, x
+    return None
+
+
+def _marked(toks: list[str], m: Mention, markers: frozenset[str]) -> bool:
+    """Whether one of ``markers`` stands right before the mention (skipping determiners)."""
+    i = m.start - 1
+    while i >= 0 and toks[i] in DETERMINERS:
+        i -= 1
+    if i >= 0 and toks[i] == "of" and i >= 1 and toks[i - 1] in markers:  # "out of the fridge"
+        return True
+    return i >= 0 and toks[i] in markers
+
+
+def _present_first(cands: list[_Cls], types: set[str] | None) -> list[_Cls]:
+    if types is None:
+        return cands
+    def here(c: _Cls) -> bool:
+        return c.cls in types or (c.source_of is not None and c.cls in types)
+    return [c for c in cands if here(c)] + [c for c in cands if not here(c)]
+
+
+def _no_object_note(instruction: str, lex: Lexicon, knowledge: Any, types: set[str] | None) -> str:
+    """Which words the ontology did not know, their closest labels, and what the scene offers."""
+    known = {w for key in lex.index for w in key}
+    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known]
+    label_words = sorted({lab.phrase for labs in lex.index.values() for lab in labs if lab.kind == "class"})
+    hints = []
+    for w in unknown:  # only misspellings are worth naming; most unknown words are verbs and articles
+        close = difflib.get_close_matches(w, label_words, n=3, cutoff=0.75)
+        if close:
+            hints.append(f"{w!r} (did you mean {', '.join(close)}?)")
+    msg = "no pickupable object class is named in the instruction"
+    if hints:
+        msg += "; unknown words: " + ", ".join(hints)
+    if types:
+        here = sorted(t for t in types if "Pickupable" in knowledge.affords(t))
+        if here:
+            more = f" and {len(here) - 12} more" if len(here) > 12 else ""  # say the list is cut
+            msg += "; pickupable types in this scene: " + ", ".join(here[:12]) + more
+    return msg
