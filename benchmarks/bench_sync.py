@@ -1,11 +1,19 @@
-"""SDT sync time per emulator step (delta update) against a full ABox rebuild of the same metadata.
+"""SDT sync time per emulator step: the field-level delta against today's object-level delta and a rebuild.
 
 Each step of a fixed kitchen cycle (go to the fridge, open, close, go to an apple, pick it up, go to
-the counter, put it back) is applied in the emulator; the new metadata is then synced into the SDT
-(``sdt.sync``: only changed triples) and, as the baseline in the same run, rebuilt from scratch into
-another graph (``sdt.load_scene``).
+the counter, put it back) is applied in the emulator, and the new metadata is synced three ways,
+all in the same run:
 
-    python benchmarks/bench_sync.py [--scene FloorPlan1] [--cycles 20] [--json OUT]
+* ``SceneABox.delta`` (field level: rebuilds only the field groups whose metadata keys changed);
+* the baseline *object-level delta* (the algorithm before field groups: any changed key of an
+  object recomputes all of that object's triples), on the same metadata, checked to give the
+  same triples to add and remove at every step;
+* ``sdt.sync`` end to end (delta + store update) against a full ABox rebuild (``sdt.load_scene``).
+
+Navigation steps (``GoToObject``: every object's ``distance`` and many ``visible`` flags change)
+are reported apart from the interaction steps.
+
+    python benchmarks/bench_sync.py [--scene FloorPlan30] [--cycles 20] [--json OUT]
 """
 from __future__ import annotations
 
@@ -14,7 +22,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -27,8 +35,55 @@ def _ms(xs: list[float]) -> dict[str, float]:
     return {"median_ms": statistics.median(s) * 1e3, "p95_ms": s[int(0.95 * (len(s) - 1))] * 1e3, "n": len(s)}
 
 
-def run(scene: str = "FloorPlan1", cycles: int = 20) -> dict[str, Any]:
+def object_level_box(graph: str, types_of):  # type: ignore[no-untyped-def]
+    """The baseline: a SceneABox whose delta recomputes every triple of each object with any changed key."""
+    from sdt_kg.abox import OBJECT_KEYS, SceneABox, agent_triples, object_triples, objects_of
+
+    def snapshot(obj: Mapping[str, Any]) -> tuple[Any, ...]:
+        out = []
+        for k in OBJECT_KEYS:
+            v = obj.get(k)
+            if isinstance(v, Mapping):
+                v = tuple(sorted((kk, round(vv, 4) if type(vv) is float else vv) for kk, vv in v.items()))
+            elif type(v) is list:
+                v = tuple(sorted(v))
+            elif type(v) is float:
+                v = round(v, 4)
+            out.append(v)
+        return tuple(out)
+
+    class ObjectLevelABox(SceneABox):
+        def delta(self, metadata):  # type: ignore[no-untyped-def]
+            added, removed, seen = set(), set(), set()
+            for o in objects_of(metadata):
+                oid = o["objectId"]
+                seen.add(oid)
+                snap = snapshot(o)
+                if self.snapshots.get(oid) == snap:
+                    continue
+                new = object_triples(o, self.graph_name, self.types_of)
+                old = self.object_triples.get(oid, set())
+                added |= new - old
+                removed |= old - new
+                self.object_triples[oid] = new
+                self.snapshots[oid] = snap  # type: ignore[assignment]
+                self.types[oid] = o["objectType"]
+            for gone in set(self.object_triples) - seen:
+                removed |= self.object_triples.pop(gone)
+                self.snapshots.pop(gone, None)
+                self.types.pop(gone, None)
+            new_agent = agent_triples(metadata, self.graph_name)
+            added |= new_agent - self.agent
+            removed |= self.agent - new_agent
+            self.agent = new_agent
+            return added, removed
+
+    return ObjectLevelABox(graph, types_of)
+
+
+def run(scene: str = "FloorPlan30", cycles: int = 20) -> dict[str, Any]:
     from sdt_kg import SDT
+    from sdt_kg.abox import SceneABox
     from sim.emulator import Emulator
 
     sdt = SDT.load()
@@ -43,39 +98,65 @@ def run(scene: str = "FloorPlan1", cycles: int = 20) -> dict[str, Any]:
              dict(action="PickupObject", objectId=apple, forceAction=True), dict(action="GoToObject", objectId=counter),
              dict(action="PutObject", objectId=counter, forceAction=True)]
     sdt.load_scene(ev.metadata, graph="bench")
-    delta: list[float] = []
+    field, objlevel = SceneABox("f", sdt.types_of), object_level_box("f", sdt.types_of)
+    field.delta(ev.metadata)
+    objlevel.delta(ev.metadata)
+    t_field: dict[str, list[float]] = {"nav": [], "other": []}
+    t_obj: dict[str, list[float]] = {"nav": [], "other": []}
+    t_sync: dict[str, list[float]] = {"nav": [], "other": []}
     full: list[float] = []
     changed: list[int] = []
     for _ in range(cycles):
         for a in cycle:
-            ev = emu.step(a)
-            md = ev.metadata
+            kind = "nav" if a["action"] == "GoToObject" else "other"
+            md = emu.step(a).metadata
+            t0 = time.perf_counter()
+            d_field = field.delta(md)
+            t_field[kind].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            d_obj = objlevel.delta(md)
+            t_obj[kind].append(time.perf_counter() - t0)
+            if d_field != d_obj:
+                raise AssertionError(f"field-level and object-level deltas differ after {a}")
             t0 = time.perf_counter()
             st = sdt.sync(md, graph="bench")
-            delta.append(time.perf_counter() - t0)
-            changed.append(int(getattr(st, "added", 0)) + int(getattr(st, "removed", 0)))
+            t_sync[kind].append(time.perf_counter() - t0)
+            changed.append(st.added + st.removed)
             t0 = time.perf_counter()
             sdt.load_scene(md, graph="bench-full")  # the baseline: rebuild the whole ABox
             full.append(time.perf_counter() - t0)
             sdt.default_graph = "bench"
-    d, f = _ms(delta), _ms(full)
-    return {"scene": scene, "objects": len(objs), "steps": len(delta), "sync_delta": d, "full_rebuild": f,
-            "median_triples_changed": statistics.median(changed), "speedup_median": f["median_ms"] / d["median_ms"]}
+    out: dict[str, Any] = {"scene": scene, "objects": len(objs), "steps": len(full),
+                           "median_triples_changed": statistics.median(changed), "full_rebuild": _ms(full)}
+    for kind in ("nav", "other"):
+        f, o, s = _ms(t_field[kind]), _ms(t_obj[kind]), _ms(t_sync[kind])
+        out[kind] = {"field_delta": f, "object_delta": o, "sync": s, "speedup_vs_object_delta": o["median_ms"] / f["median_ms"]}
+    allf, allo = _ms(t_field["nav"] + t_field["other"]), _ms(t_obj["nav"] + t_obj["other"])
+    out["all"] = {"field_delta": allf, "object_delta": allo, "sync": _ms(t_sync["nav"] + t_sync["other"]),
+                  "speedup_vs_object_delta": allo["median_ms"] / allf["median_ms"]}
+    out["sync_delta"] = out["all"]["sync"]  # the end-to-end figure run_all reports
+    out["speedup_median"] = full and _ms(full)["median_ms"] / out["all"]["sync"]["median_ms"]
+    return out
 
 
 def report(r: dict[str, Any]) -> str:
-    return "\n".join([
-        f"SDT sync per step on {r['scene']} ({r['objects']} objects, {r['steps']} steps, "
-        f"median {r['median_triples_changed']:g} triples changed per step)",
-        f"  {'delta sync (sdt.sync)':34s} median {r['sync_delta']['median_ms']:8.2f} ms   p95 {r['sync_delta']['p95_ms']:8.2f} ms",
-        f"  {'baseline: full rebuild (load_scene)':34s} median {r['full_rebuild']['median_ms']:8.2f} ms   p95 {r['full_rebuild']['p95_ms']:8.2f} ms",
-        f"  delta is {r['speedup_median']:.1f}x faster than a rebuild (medians)",
-    ])
+    lines = [f"SDT sync per step on {r['scene']} ({r['objects']} objects, {r['steps']} steps, "
+             f"median {r['median_triples_changed']:g} triples changed per step)"]
+    for kind, title in (("nav", "navigation steps (GoToObject)"), ("other", "interaction steps"), ("all", "all steps")):
+        k = r[kind]
+        lines += [f"  {title}:",
+                  f"    {'field-level delta (SceneABox.delta)':42s} median {k['field_delta']['median_ms']:7.3f} ms   p95 {k['field_delta']['p95_ms']:7.3f} ms",
+                  f"    {'baseline: object-level delta (same run)':42s} median {k['object_delta']['median_ms']:7.3f} ms   p95 {k['object_delta']['p95_ms']:7.3f} ms",
+                  f"    {'sdt.sync end to end (delta + store)':42s} median {k['sync']['median_ms']:7.3f} ms   p95 {k['sync']['p95_ms']:7.3f} ms",
+                  f"    field-level delta is {k['speedup_vs_object_delta']:.1f}x faster than the object-level delta"]
+    lines += [f"  {'baseline: full rebuild (load_scene)':44s} median {r['full_rebuild']['median_ms']:7.3f} ms",
+              f"  sync is {r['speedup_median']:.1f}x faster than a rebuild (medians)"]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", default="FloorPlan1")
+    ap.add_argument("--scene", default="FloorPlan30")
     ap.add_argument("--cycles", type=int, default=20, help="repetitions of the 7-step cycle")
     ap.add_argument("--json", default=None, help="write the figures as JSON")
     a = ap.parse_args(argv)

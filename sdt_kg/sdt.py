@@ -155,6 +155,10 @@ class SDT:
         self.actions: dict[str, ActionSpec] = load_actions(self.store)
         _, rows = self.store.select(f"SELECT ?c ?t WHERE {{ GRAPH <{TBOX_GRAPH}> {{ ?c sdt:thorType ?t }} }}")
         self._class_by_type = {str(t): URIRef(c) for c, t in rows}
+        subs = self.closure.subclasses()
+        self._object_classes = frozenset(subs.get(SDT_NS.ThorObject, set())
+                                         | (subs.get(SDT_NS.ObjectCategory, set()) - {SDT_NS.ObjectCategory}))
+        self._types: dict[str, frozenset[URIRef]] = {}
         self._labels: dict[str, URIRef] | None = None
 
     def reload_tbox(self, use_cache: bool = True) -> None:
@@ -174,6 +178,9 @@ class SDT:
 
     def types_of(self, object_type: str) -> frozenset[URIRef]:
         """``rdf:type`` values of an instance of ``object_type``: its class and every named superclass."""
+        hit = self._types.get(object_type)
+        if hit is not None:
+            return hit
         c = self._class_by_type.get(object_type) or SDT_NS[object_type]
         sups = self.closure.superclasses.get(c)
         if sups is None:
@@ -182,7 +189,10 @@ class SDT:
                 log.warning("object type %r is not in the ontology; its instances are typed sdt:ThorObject only",
                             object_type)
             return frozenset({c, SDT_NS.ThorObject})
-        return sups
+        # object classes only: the ThorObject hierarchy and the categories the C_a templates test
+        # (`?target a sdt:MustBeOpenToPlaceReceptacle`), never the grouping class sdt:ObjectCategory itself
+        out = self._types[object_type] = frozenset(x for x in sups if x in self._object_classes)
+        return out
 
     # ------------------------------------------------------------------ scenes
     def load_scene(self, metadata: Mapping[str, Any], graph: str | None = None) -> None:
@@ -452,12 +462,13 @@ class SDT:
         """Lower-case word → class or state IRI, from ``rdfs:label`` and ``skos:altLabel``."""
         if self._labels is None:
             idx: dict[str, URIRef] = {}
-            _, rows = self.store.select(f"SELECT ?s ?p ?o WHERE {{ GRAPH <{TBOX_GRAPH}> {{ ?s ?p ?o "
-                                        "VALUES ?p { rdfs:label skos:altLabel } FILTER(isIRI(?s) && isLiteral(?o)) } }")
-            for p in (SKOS.altLabel, RDFS.label):  # labels win over synonyms
-                for s, pp, o in rows:
-                    if pp == p:
-                        idx[str(o).lower()] = URIRef(s)
+            _, rows = self.store.select(
+                f"SELECT DISTINCT ?s ?p ?o ?k WHERE {{ GRAPH <{TBOX_GRAPH}> {{ ?s ?p ?o VALUES ?p {{ rdfs:label skos:altLabel }} "
+                "FILTER(isIRI(?s) && isLiteral(?o)) OPTIONAL { ?s a ?k FILTER(?k IN (owl:Class, sdt:ObjectState)) } } }")
+            # later wins: labels over synonyms, then classes and states over other labelled things (a property)
+            rows = sorted(rows, key=lambda r: (r[1] == RDFS.label, r[3] is not None, str(r[0]), str(r[2])))
+            for s, _p, o, _k in rows:
+                idx[str(o).lower()] = URIRef(s)
             for t, c in self._class_by_type.items():
                 idx.setdefault(t.lower(), c)
             self._labels = idx

@@ -245,6 +245,7 @@ class OxigraphStore(Store):
         self.store = ox.Store(path) if path else ox.Store()
         self._var_cache: dict[str, object] = {}
         self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)
+        self._term_cache: dict[int, tuple[Node, object]] = {}  # id(term) → (term, pyoxigraph term) for writes
         self._xsd_string = str(XSD.string)
         self._lang_string = str(RDF.langString)
 
@@ -282,7 +283,20 @@ class OxigraphStore(Store):
     def _quads(self, graph: URIRef, triples: Iterable[Triple]):  # type: ignore[no-untyped-def]
         g = self._ox.NamedNode(str(graph))
         Q = self._ox.Quad
-        return [Q(self._to_ox(s), self._to_ox(p), self._to_ox(o), g) for s, p, o in triples]
+        conv = self._to_ox_cached
+        return [Q(conv(s), conv(p), conv(o), g) for s, p, o in triples]
+
+    def _to_ox_cached(self, t: Node):  # type: ignore[no-untyped-def]
+        # sync writes the same term objects again and again (the ABox caches its IRIs and literals);
+        # keyed by id (rdflib's Literal.__hash__ is slow), the entry keeps the term alive so ids stay unique
+        hit = self._term_cache.get(id(t))
+        if hit is not None and hit[0] is t:
+            return hit[1]
+        if len(self._term_cache) > 200_000:
+            self._term_cache.clear()
+        node = self._to_ox(t)
+        self._term_cache[id(t)] = (t, node)
+        return node
 
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         self.store.extend(self._quads(graph, triples))

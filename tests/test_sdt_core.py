@@ -409,3 +409,12 @@ def test_cache_keeps_only_the_newest_entries(tmp_path: Path) -> None:
     gone = prune_cache(tmp_path, "closure-*.json", keep=8)
     assert sorted(p.name for p in gone) == [f"closure-{i:02d}.json" for i in range(4)]
     assert len(list(tmp_path.glob("closure-*.json"))) == 8 and (tmp_path / "tbox-x.nq").exists()
+
+
+def test_instances_are_typed_with_object_classes_not_the_category_root(sdt: SDT, kitchen: dict) -> None:
+    sdt.load_scene(kitchen, graph="types")
+    g = f"<{scene_graph('types')}>"
+    assert not sdt.ask(f"ASK {{ GRAPH {g} {{ ?x a sdt:ObjectCategory }} }}")
+    # the categories the C_a templates test stay (a Fridge must be open to place into)
+    assert sdt.ask(f"ASK {{ GRAPH {g} {{ ?x a sdt:Fridge , sdt:MustBeOpenToPlaceReceptacle , sdt:ColdSource , sdt:ThorObject }} }}")
+    assert not sdt.ask(f"ASK {{ GRAPH {g} {{ ?x a ?c . ?c rdfs:subClassOf* sdt:Disposition }} }}")
