@@ -19,6 +19,11 @@ as its own class and left out of the agreement, and reported beside it.
 
 Deterministic per seed: the generator is seeded with ``f"{seed}:{scene}"`` and every choice
 is made over sorted id lists.
+
+``--replay SPLIT`` instead replays ALFRED's expert plans (``sim.replay``) with the gate on and
+ALFRED's policies switched on (``sdt:policyContext "alfred"``): every interaction is checked
+by C_a right before it reaches the world; the report counts the expert steps C_a refuses that
+succeed in the world, and the replay rate when a refusal stops the plan.
 """
 from __future__ import annotations
 
@@ -186,6 +191,91 @@ def run_fidelity(scenes: Sequence[str], steps: int, seed: int, sdt: Any = None, 
     return rep
 
 
+GATED = frozenset(ACTIONS)
+
+
+class GatedBackend:
+    """A backend wrapper that asks C_a before every gated action and syncs the SDT after every step."""
+
+    def __init__(self, backend: Any, sdt: Any, graph: str = "replay") -> None:
+        self.backend, self.sdt, self.graph = backend, sdt, graph
+        self.verdicts: list[tuple[str, str | None, str | None, Any, bool, str]] = []
+
+    def __getattr__(self, name: str) -> Any:  # the emulator's other API (used by ALFRED's bookkeeping)
+        return getattr(self.backend, name)
+
+    @property
+    def last_event(self) -> Any:
+        return self.backend.last_event
+
+    def reset(self, scene: Any) -> Any:
+        ev = self.backend.reset(scene)
+        self.sdt.load_scene(ev.metadata, graph=self.graph)
+        return ev
+
+    def step(self, action: Any, **kwargs: Any) -> Any:
+        name = action.get("action") if isinstance(action, dict) else action
+        verdict = None
+        obj = tgt = None
+        if name in GATED:
+            md = self.backend.last_event.metadata
+            held = [x["objectId"] for x in md.get("inventoryObjects") or []]
+            obj, tgt = (held[0] if held else None, kwargs.get("objectId")) if name == "PutObject" else (kwargs.get("objectId"), None)
+            if obj is not None:
+                verdict = self.sdt.check(name, obj, tgt, graph=self.graph)
+        ev = self.backend.step(action, **kwargs)
+        self.sdt.sync(ev.metadata, graph=self.graph)
+        if verdict is not None:
+            self.verdicts.append((name, obj, tgt, verdict, bool(ev.metadata["lastActionSuccess"]),
+                                  str(ev.metadata.get("errorMessage") or "").split(". trace:")[0]))
+        return ev
+
+    def stop(self) -> None:
+        self.backend.stop()
+
+
+def gated_replay(split: str = "valid_seen", alfred_dir: str | None = None, limit: int | None = None,
+                 sdt: Any = None) -> dict[str, Any]:
+    """ALFRED's expert plans with the gate on (see the module docstring)."""
+    from sdt_kg import SDT
+    from sdt_kg.conditions import policies_of
+    from sim.alfred.tasks import load_tasks
+    from sim.emulator import Emulator
+    from sim.replay import replay_task
+
+    t0 = time.perf_counter()
+    sdt = sdt if sdt is not None else SDT.load()
+    sdt.policies = policies_of(sdt.actions, "alfred")
+    tasks = load_tasks(split, alfred_dir)[:limit]
+    steps = refused_ok = refused_fail = valid_fail = reached = reached_gated = 0
+    refusals: list[dict[str, Any]] = []
+    for t in tasks:
+        gb = GatedBackend(Emulator(), sdt)
+        r = replay_task(t, backend=gb)
+        blocked = False
+        for name, obj, tgt, v, ok, err in gb.verdicts:
+            steps += 1
+            if not v.valid:
+                blocked = True
+                refused_ok += ok
+                refused_fail += not ok
+                if ok and len(refusals) < 20:
+                    refusals.append({"task": t.key, "action": name, "object": obj, "target": tgt,
+                                     "explanation": v.explanation})
+            elif not ok:
+                valid_fail += 1
+        reached += r.goal_reached
+        reached_gated += r.goal_reached and not blocked
+        sdt.drop_scene(gb.graph)
+    n = len(tasks)
+    return {"split": split, "trajectories": n, "checked_steps": steps,
+            "refused_steps_that_succeed": refused_ok, "refused_steps_that_fail": refused_fail,
+            "valid_steps_that_fail": valid_fail, "goal_reached": reached,
+            "goal_reached_with_gate": reached_gated,
+            "rate_with_gate": round(reached_gated / n, 4) if n else None,
+            "refusals": refusals, "seconds": round(time.perf_counter() - t0, 2)}
+
+
 def _pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.1f}%"
 
@@ -222,10 +312,30 @@ def register(subparsers: Any, context: Any = None) -> None:
     p.add_argument("--steps", type=int, default=300, help="random actions per scene (default 300)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object {summary, per_action, examples}")
+    p.add_argument("--replay", metavar="SPLIT", default=None,
+                   help="instead: replay ALFRED's expert plans of SPLIT (e.g. valid_seen) with the gate on")
+    p.add_argument("--limit", type=int, default=None, help="with --replay: only the first N trajectories")
     p.set_defaults(func=run_cli)
 
 
 def run_cli(args: argparse.Namespace) -> int:
+    if args.replay:
+        try:
+            out = gated_replay(args.replay, limit=args.limit)
+        except (ValueError, KeyError, FileNotFoundError) as exc:
+            print(f"sdt fidelity: {exc}", file=sys.stderr)
+            return 2
+        if args.json:
+            print(json.dumps(out, indent=2))
+        else:
+            print(f"expert replay on {out['split']} with the gate on: {out['goal_reached_with_gate']}/{out['trajectories']} "
+                  f"reach the goal ({_pct(out['rate_with_gate'])}; {out['goal_reached']} without the gate); "
+                  f"{out['checked_steps']} steps checked: {out['refused_steps_that_succeed']} refused that succeed in the "
+                  f"world, {out['refused_steps_that_fail']} refused that fail, {out['valid_steps_that_fail']} valid that "
+                  f"fail ({out['seconds']} s)")
+            for r in out["refusals"]:
+                print(f"  {r['task']}: {r['action']} {r['object']} {r['target'] or ''}: {r['explanation'][:140]}")
+        return 0
     scenes = [s.strip() for s in str(args.scenes).split(",") if s.strip()]
     if not scenes or args.steps < 1:
         print("sdt fidelity: give at least one scene (--scenes FloorPlan1,...) and --steps >= 1", file=sys.stderr)
