@@ -2,9 +2,17 @@
 
 Every edit is checked, in order, by (1) name checks with close matches, (2) the SHACL
 shapes of ``<ontology dir>/shapes/*.ttl`` (pyshacl) and (3) the reasoner's
-consistency and satisfiability check. Only then is the one affected Turtle module
-rewritten, atomically, with the stable sorted serializer; a refused edit raises
+consistency and satisfiability check (with ``reasoner="none"`` the structural check of
+:func:`sdt_kg.validate.structural_inconsistencies` still runs). Only then is the affected
+Turtle module rewritten in the stable sorted form and ``sdt.owl`` regenerated, both in one
+transaction (:mod:`sdt_kg.transaction`); a refused edit raises
 :class:`~sdt_kg.errors.EditRefused` and leaves every file byte-identical.
+
+Each edit holds the ontology's edit lock from reading the files to writing them, so two
+editors take turns: the second reads what the first wrote and applies on top of it, or is
+refused (e.g. "class sdt:Thermos already exists"). An installed (site-packages) copy is
+refused with :class:`~sdt_kg.transaction.InstalledCopyError`: edit a checkout (``pip
+install -e .``) or a folder of your own.
 
 Edit a *copy* of the ontology (``shutil.copytree(ONTOLOGY_DIR, mydir)``), then load
 the SDT from it, so the packaged data is never modified:
@@ -23,11 +31,12 @@ sdt_kg.errors.EditRefused: unknown disposition 'Flyable'. Did you mean: ...? Val
 """
 from __future__ import annotations
 
+import functools
 import logging
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence, TypeVar
 
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.namespace import OWL, RDF, RDFS, SKOS
@@ -36,7 +45,8 @@ from rdflib.term import Node
 from .errors import EditRefused, InconsistentOntologyError, close_matches
 from .namespaces import SDT, local_name
 from .reasoning import compute_closure
-from .turtle import read_header, serialize_sorted, write_atomic
+from .transaction import commit, edit_dir, edit_lock
+from .turtle import read_header, serialize_sorted
 
 if TYPE_CHECKING:  # pragma: no cover
     from .sdt import SDT as SDTType
@@ -49,22 +59,35 @@ MODULE_FOR = {"class": "sdt-objects.ttl", "affordance": "sdt-objects.ttl",
               "receptacle": "sdt-receptacles.ttl", "rule": "sdt-rules.ttl"}
 
 Triple = tuple[Node, Node, Node]
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _locked(method: _F) -> _F:
+    """Run an edit under the edit lock: it reads the files as the previous editor left them."""
+
+    @functools.wraps(method)
+    def run(self: "OntologyEditor", *args: Any, **kwargs: Any) -> Any:
+        with edit_lock(self.directory):
+            return method(self, *args, **kwargs)
+
+    return run  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
 class EditResult:
-    """A saved edit: the file written and the triples added."""
+    """A saved edit: the module written, the triples added, and every absolute path the transaction wrote."""
 
     file: str
     added: int
     reasoner: str
+    paths: tuple[Path, ...] = ()
 
 
 class OntologyEditor:
     """Validated, atomic edits of the Turtle modules in ``directory``."""
 
-    def __init__(self, directory: str | Path, sdt: "SDTType | None" = None, reasoner: str | None = None) -> None:
-        self.directory = Path(directory)
+    def __init__(self, directory: str | Path | None, sdt: "SDTType | None" = None, reasoner: str | None = None) -> None:
+        self.directory = edit_dir(directory)  # None: the checkout's ontology/; an installed copy is refused
         self.sdt = sdt
         self.reasoner = reasoner or (sdt.reasoner if sdt is not None else "hermit")
 
@@ -106,6 +129,7 @@ class OntologyEditor:
         return SDT[name]
 
     # ------------------------------------------------------------------ edits
+    @_locked
     def add_class(
         self,
         name: str,
@@ -141,6 +165,7 @@ class OntologyEditor:
             new.append((c, OWL.disjointWith, self._need_class(g, other, "class")))
         return self._apply(new, MODULE_FOR["class"], f"add class {name}")
 
+    @_locked
     def add_affordance(self, type_name: str, disposition: str) -> EditResult:
         """State that instances of ``type_name`` have ``disposition`` (``C ⊑ ∃hasDisposition.D``)."""
         g = self.merged()
@@ -149,6 +174,7 @@ class OntologyEditor:
         return self._apply(_restriction(c, SDT.hasDisposition, OWL.someValuesFrom, d), MODULE_FOR["affordance"],
                            f"add affordance {disposition} to {type_name}")
 
+    @_locked
     def add_receptacle(self, receptacle: str, object_type: str, *, must_be_open: bool = False) -> EditResult:
         """State that ``receptacle`` can contain ``object_type`` (``R ⊑ ∃canContain.T``)."""
         g = self.merged()
@@ -159,6 +185,7 @@ class OntologyEditor:
             new.append((r, RDFS.subClassOf, SDT.MustBeOpenToPlaceReceptacle))
         return self._apply(new, MODULE_FOR["receptacle"], f"add receptacle {receptacle} ⊇ {object_type}")
 
+    @_locked
     def add_rule(
         self,
         name: str,
@@ -230,11 +257,17 @@ class OntologyEditor:
             closure = compute_closure(candidate, self.reasoner, content=content)  # also primes the cache
         except InconsistentOntologyError as exc:
             raise EditRefused(f"edit refused ({what}): the reasoner finds it inconsistent: {exc}") from exc
-        write_atomic(path, new_text)
-        log.info("saved edit (%s) to %s", what, path)
+        from .validate import structural_inconsistencies
+
+        problems = structural_inconsistencies(candidate, closure.superclasses)
+        if problems:
+            raise EditRefused(f"edit refused ({what}): it is inconsistent (structural check)",
+                              "\n".join(f"  - {p}" for p in problems))
+        result = commit(self.directory, {module: new_text}, what=what)
+        log.info("saved edit (%s): %s", what, ", ".join(str(p) for p in result.paths()))
         if self.sdt is not None:
             self.sdt.reload_tbox()
-        return EditResult(module, len(new), closure.reasoner)
+        return EditResult(module, len(new), closure.reasoner, tuple(result.paths()))
 
 
 def validate_shacl(data: Graph, shapes_dir: Path) -> str | None:

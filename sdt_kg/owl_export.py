@@ -6,7 +6,11 @@ Protégé without the catalog). The export is the union of every module with the
 per-module ``owl:Ontology`` headers and their ``owl:imports`` folded into one
 ontology header (``https://w3id.org/sdt-planner/ontology``), so it loads offline.
 
-Regenerate after editing any Turtle file::
+``sdt.owl`` is derived state: its ontology header carries ``sdt:sourceTurtleDigest``, the
+SHA-256 of the Turtle modules it was made from (:func:`sdt_kg.transaction.turtle_digest`),
+so a stale file is recognised (``sdt onto validate``) and an import of it can be merged
+three-way against exactly that Turtle. Edits regenerate it in the same transaction.
+Regenerate by hand after editing a Turtle file::
 
     python -m sdt_kg.owl_export            # writes ontology/sdt.owl
     python -m sdt_kg.owl_export --check    # exit 1 if sdt.owl is out of date
@@ -16,20 +20,23 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Mapping
 from xml.sax.saxutils import escape, quoteattr
 
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.compare import isomorphic
 from rdflib.namespace import OWL, RDF, XSD
 
-from sdt_kg.turtle import DEFAULT_PREFIXES, serialize_sorted, write_atomic
+from sdt_kg.turtle import DEFAULT_PREFIXES, serialize_sorted
 
-__all__ = ["ONTOLOGY_DIR", "TOP_IRI", "tbox_files", "load_tbox", "export_graph", "to_rdfxml",
-           "write_owl", "owl_is_up_to_date", "same_graph"]
+__all__ = ["ONTOLOGY_DIR", "TOP_IRI", "SOURCE_DIGEST", "tbox_files", "load_tbox", "export_graph", "to_rdfxml",
+           "owl_document", "source_digest_of", "strip_provenance", "write_owl", "owl_is_up_to_date", "same_graph"]
 
 ONTOLOGY_DIR = Path(__file__).resolve().parents[1] / "ontology"
 TOP_IRI = URIRef("https://w3id.org/sdt-planner/ontology")
 OWL_FILE = "sdt.owl"
+#: annotation on the export's ontology header: the digest of the Turtle it was made from
+SOURCE_DIGEST = URIRef("https://w3id.org/sdt-planner/ontology#sourceTurtleDigest")
 
 
 def tbox_files(directory: Path | str = ONTOLOGY_DIR) -> list[Path]:
@@ -187,34 +194,88 @@ def to_rdfxml(graph: Graph) -> str:
     return _XmlWriter(graph).write()
 
 
+def owl_document(texts: "Mapping[str, str]") -> str:
+    """The RDF/XML ``sdt.owl`` of the Turtle modules ``texts`` (``{name: text}``), carrying their digest."""
+    from rdflib.namespace import RDFS
+
+    from sdt_kg.transaction import texts_digest
+
+    merged = Graph()
+    for name in sorted(texts):
+        try:
+            merged.parse(data=texts[name], format="turtle")
+        except Exception as exc:  # name the file: rdflib's messages omit it
+            raise ValueError(f"{name}: not valid Turtle: {exc}") from exc
+    g = export_graph(merged)
+    g.add((TOP_IRI, SOURCE_DIGEST, Literal(texts_digest(texts))))
+    g.add((SOURCE_DIGEST, RDF.type, OWL.AnnotationProperty))
+    g.add((SOURCE_DIGEST, RDFS.comment, Literal("SHA-256 of the Turtle modules this file was generated from "
+                                                "(keep it: the importer merges against that Turtle)", lang="en")))
+    return to_rdfxml(g)
+
+
+def strip_provenance(g: Graph) -> Graph:
+    """``g`` without the source-digest annotation (provenance of the file, not ontology content)."""
+    for t in list(g.triples((None, SOURCE_DIGEST, None))) + list(g.triples((SOURCE_DIGEST, None, None))):
+        g.remove(t)
+    return g
+
+
+def source_digest_of(source: "Graph | Path | str") -> str | None:
+    """The Turtle digest an exported file (or its graph) says it was made from; None if it says none."""
+    if not isinstance(source, Graph):
+        source = Graph().parse(Path(source), format="xml")
+    values = {str(o) for o in source.objects(None, SOURCE_DIGEST)}
+    return values.pop() if len(values) == 1 else None
+
+
 def write_owl(directory: Path | str = ONTOLOGY_DIR) -> Path:
-    """Regenerate ``<directory>/sdt.owl`` from the Turtle modules (atomic write)."""
-    path = Path(directory) / OWL_FILE
-    write_atomic(path, to_rdfxml(export_graph(load_tbox(directory))))
-    return path
+    """Regenerate ``<directory>/sdt.owl`` from the Turtle modules, as a transaction under the edit lock."""
+    from sdt_kg.transaction import commit, edit_lock
+
+    with edit_lock(directory):
+        commit(directory, {}, what="regenerate sdt.owl")
+    return Path(directory) / OWL_FILE
 
 
 def owl_is_up_to_date(directory: Path | str = ONTOLOGY_DIR) -> bool:
-    """True when ``sdt.owl`` encodes exactly the export of the current Turtle."""
+    """True when ``sdt.owl`` was made from the current Turtle (its recorded digest; else by content)."""
+    from sdt_kg.transaction import turtle_digest
+
     path = Path(directory) / OWL_FILE
     if not path.exists():
         return False
     on_disk = Graph().parse(path, format="xml")
+    recorded = source_digest_of(on_disk)
+    if recorded is not None:
+        return recorded == turtle_digest(directory)
     return same_graph(on_disk, export_graph(load_tbox(directory)))
 
 
 def same_graph(a: Graph, b: Graph) -> bool:
-    """Graph equality up to blank-node names, fast for the TBox's tree-shaped blank nodes.
+    """Graph equality up to blank-node names and the source-digest annotation.
 
-    The sorted Turtle text is a canonical form when every blank node is inlined (used once),
-    which holds for OWL restrictions and lists; otherwise fall back to rdflib's isomorphism test.
+    Fast for the TBox's tree-shaped blank nodes: the sorted Turtle text is a canonical form
+    when every blank node is inlined (used once), which holds for OWL restrictions and lists;
+    otherwise fall back to rdflib's isomorphism test.
     """
+    if any(True for _ in a.triples((None, SOURCE_DIGEST, None))):
+        a = strip_provenance(_copy(a))
+    if any(True for _ in b.triples((None, SOURCE_DIGEST, None))):
+        b = strip_provenance(_copy(b))
     if len(a) != len(b):
         return False
     ta, tb = serialize_sorted(a), serialize_sorted(b)
     if "_:" not in ta and "_:" not in tb:
         return ta == tb
     return isomorphic(a, b)
+
+
+def _copy(g: Graph) -> Graph:
+    out = Graph()
+    for t in g:
+        out.add(t)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

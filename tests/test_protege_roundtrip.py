@@ -13,16 +13,19 @@ from rdflib.namespace import OWL, RDF, RDFS
 from ontology import ONTOLOGY_DIR
 from sdt_kg.errors import EditRefused, SDTError
 from sdt_kg.namespaces import SDT
-from sdt_kg.owl_export import export_graph, load_tbox, to_rdfxml
+from sdt_kg.owl_export import export_graph, load_tbox, owl_document, strip_provenance, to_rdfxml, write_owl
 from sdt_kg.protege import import_ontology_file, read_ontology_file, statements
+from sdt_kg.transaction import EDIT_DIR, module_texts
 
 THERMOS = SDT.Thermos
 
 
 @pytest.fixture()
 def onto(tmp_path: Path) -> Path:
-    """A scratch copy of the ontology (the package data is never edited)."""
-    return Path(shutil.copytree(ONTOLOGY_DIR, tmp_path / "ontology", ignore=shutil.ignore_patterns("__pycache__")))
+    """A scratch copy of the ontology (the package data is never edited), its sdt.owl in step with its Turtle."""
+    d = Path(shutil.copytree(ONTOLOGY_DIR, tmp_path / "ontology", ignore=shutil.ignore_patterns("__pycache__", EDIT_DIR)))
+    write_owl(d)
+    return d
 
 
 def _thermos_edit(g: Graph) -> list[tuple]:
@@ -41,7 +44,7 @@ def _thermos_edit(g: Graph) -> list[tuple]:
 
 def _protege_save(onto: Path, path: Path, edit, how: str) -> Graph:  # type: ignore[no-untyped-def]
     """Write what Protégé would save after opening sdt.owl (as exported now) and making ``edit``."""
-    g = Graph().parse(data=to_rdfxml(export_graph(load_tbox(onto))), format="xml")
+    g = Graph().parse(data=owl_document(module_texts(onto)), format="xml")
     edit(g)
     if how == "rdflib":
         g.serialize(path, format="xml")  # plain RDF/XML (pretty-xml drops typed list cells)
@@ -100,12 +103,13 @@ def test_a_protege_edit_round_trips_as_exactly_that_edit(onto: Path, tmp_path: P
     changes = [d for d in diff if d[:1] in "+-" and not d.startswith(("+++", "---"))]
     assert changes and all(c.startswith("+") for c in changes), changes  # only additions
     assert any("sdt:Thermos" in c for c in changes) and any("vacuum flask" in c for c in changes)
-    assert set(statements(Graph().parse(onto / "sdt.owl", format="xml"))) == set(statements(after))  # regenerated
+    regenerated = strip_provenance(Graph().parse(onto / "sdt.owl", format="xml"))
+    assert set(statements(regenerated)) == set(statements(after))
 
 
 def test_importing_the_unchanged_export_changes_nothing(onto: Path, tmp_path: Path) -> None:
     saved = tmp_path / "same.owl"
-    saved.write_text(to_rdfxml(export_graph(load_tbox(onto))), encoding="utf-8")
+    saved.write_text(to_rdfxml(export_graph(load_tbox(onto))), encoding="utf-8")  # without the digest: two-way
     report = import_ontology_file(saved, onto, reasoner="none")
     assert report.changed == [] and not report.written
 
