@@ -8,9 +8,10 @@ another's caches or memory):
 =====================  =========================================  =====================================
 script                 figure                                     baseline in the same run
 =====================  =========================================  =====================================
+bench_load.py          warm SDT.load() (TBox snapshot)            rdflib Turtle parse + add (today's path)
 bench_ca.py            C_a latency median/p95, rdflib & oxigraph  a dict lookup of the same fact
 bench_graph.py         ActionSearch Graph build time per scene    copying the same graph into networkx
-bench_sync.py          SDT sync time per step (delta)             a full ABox rebuild (load_scene)
+bench_sync.py          SDT sync time per step (field-level delta) object-level delta; full rebuild
 bench_emulator.py      emulator step time                         a dict copy of one object
 bench_episode.py       episode wall time and per-stage split      the ALFRED expert replay of the task
 bench_throughput.py    episodes/s over the 345 instructions       1 worker (vs 2 workers)
@@ -35,6 +36,7 @@ ROOT = HERE.parent
 
 # (name, script, full-run args, --quick args, writes --json)
 BENCHES: tuple[tuple[str, str, list[str], list[str], bool], ...] = (
+    ("load", "bench_load.py", ["--n", "15"], ["--n", "3"], True),
     ("ca", "bench_ca.py", ["--n", "3000"], ["--n", "300"], False),
     ("graph", "bench_graph.py", [], ["--per-object", "3", "--scenes", "FloorPlan1,FloorPlan201"], True),
     ("sync", "bench_sync.py", ["--cycles", "20"], ["--cycles", "3"], True),
