@@ -114,7 +114,7 @@ class EpisodeRunner:
     def __init__(self, sdt: Any, backend: Any, proposer: Proposer, instruction: str, *, setup: str = "replanner",
                  oracle_goal: Goal | None = None, max_resolver_iterations: int = 4, max_replans: int = 3,
                  max_repairs: int = 3, max_steps: int = 120, examples: list[dict[str, Any]] | None = None,
-                 episode: Episode | None = None) -> None:
+                 episode: Episode | None = None, produced_states: Any = None, engine: str = "gbfs") -> None:
         if setup not in SETUPS:
             raise ValueError(f"unknown setup {setup!r}: choose one of {', '.join(SETUPS)}")
         self.sdt = sdt
@@ -128,6 +128,10 @@ class EpisodeRunner:
         self.max_steps = max_steps
         self.examples = examples
         self.gate = Gate(sdt)
+        from planner.model.planner import SearchPlanner
+
+        self.produced_states = produced_states  # None: the goal's own states must be brought about (see run)
+        self.planner = SearchPlanner(sdt, engine=engine)
         self.executor = Executor(backend, sdt, self.knowledge)
         self.grounder = Grounder(self.knowledge)
         self.resolver = FailureResolver(sdt, proposer, self._act, self.scene, max_resolver_iterations, self.knowledge)
@@ -157,8 +161,10 @@ class EpisodeRunner:
 
     def context(self) -> PlanningContext:
         with self.stage("context"):
-            return build_context(self.sdt, self.instruction, self.scene(), self.oracle_goal,
-                                 self.ep_parsed, examples=self.examples)
+            ctx = build_context(self.sdt, self.instruction, self.scene(), self.oracle_goal,
+                                self.ep_parsed, examples=self.examples)
+        ctx.planner = self.planner
+        return ctx
 
     def _record(self, phase: str, proposed: Triplet | None, pair: ActionPair | None) -> StepRecord:
         rec = StepRecord(len(self.ep.steps), phase, proposed.to_list() if proposed else None, pair.to_list() if pair else None)
@@ -186,11 +192,13 @@ class EpisodeRunner:
             self.grounder.commit(pair, self.scene())
             return True, ""
         before = self.scene()  # types do not change with a step: bind from the state read before it
+        atoms = self.planner.current_atoms()
         with self.stage("execute"):
             out = self.executor.execute(pair)
         rec.executed, rec.success, rec.error = True, out.success, out.error
         if out.success:
             self.grounder.commit(pair, before)
+            self.planner.observe_step(pair, atoms)  # what the world's rules produced, as the model predicts
             self._observe()
         return out.success, out.error
 
@@ -206,15 +214,19 @@ class EpisodeRunner:
             self.ep_parsed = parsed.goal
             ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None
             ep.oracle_goal = self.oracle_goal.to_dict() if self.oracle_goal else None
+            goal0 = self.oracle_goal or self.ep_parsed
+            self._set_produced(goal0)
             ctx = self.context()
             with self.stage("propose"):
                 proposal = self.proposer.propose(ctx)
             self.goal = proposal.goal
+            self._set_produced(self.goal)
             self._observe()
             ep.goal = proposal.goal.to_dict()
             ep.proposed = [t.to_list() for t in proposal.triplets]
             self.run_triplets(proposal.triplets, "plan")
             if self.setup == "replanner":
+                seen: set[tuple[Any, ...]] = set()
                 for it in range(1, self.max_replans + 1):
                     status = self.goal_status()
                     if status.satisfied or len(self.ep.steps) >= self.max_steps:
@@ -222,6 +234,14 @@ class EpisodeRunner:
                     ctx = self.context()
                     with self.stage("replan"):
                         extra = self.proposer.replan(ctx, self.goal, status.unmet, list(self.done))
+                        if not extra:  # the search completes any proposer's plan from the current state
+                            extra = self._search_plan()
+                    key = (tuple(t.to_list().__repr__() for t in extra), self.planner.current_atoms())
+                    if key in seen:  # the same plan from the same state would fail the same way
+                        ep.replans.append(ReplanRecord(it, status.unmet + ["stopped: the replanner would repeat an identical plan"
+                                                                           " from an identical state"], []))
+                        break
+                    seen.add(key)
                     ep.replans.append(ReplanRecord(it, status.unmet, [t.to_list() for t in extra]))
                     if not extra:
                         break
@@ -248,7 +268,40 @@ class EpisodeRunner:
             if now:
                 self.reached.setdefault(o.object_id, set()).update(now)
 
+    def _set_produced(self, goal: Goal | None) -> None:
+        if goal is None:
+            return
+        if self.produced_states is None:
+            self.planner.produced = frozenset()
+        elif self.produced_states == "goal":  # ALFRED's reading: the task's states are brought about in the episode
+            self.planner.produced = frozenset(s for s in goal.states if not self.knowledge.transforms(s))
+        else:
+            self.planner.produced = frozenset(self.produced_states)
+
+    def _search_plan(self) -> list[Triplet]:
+        from planner.model.search import SearchFailed
+        from planner.goal.language import GoalError
+
+        try:
+            return self.planner.plan(self.goal).triplets  # type: ignore[arg-type]
+        except (SearchFailed, GoalError) as exc:
+            self.ep.error = self.ep.error or f"planner: {exc}"
+            return []
+
     def goal_status(self) -> GoalStatus:
+        assert self.goal is not None
+        from planner.goal.language import GoalError
+
+        try:
+            ok = self.planner.satisfied(self.goal)
+        except GoalError as exc:
+            return GoalStatus(False, [], [f"goal: {exc}"])
+        if not self.goal.is_simple():
+            return GoalStatus(ok, [str(self.goal)] if ok else [], [] if ok else [f"goal {self.goal}: not yet true"])
+        st = self._simple_status()  # the words of each condition; the verdict is the model's
+        return GoalStatus(ok, st.met, [] if ok else (st.unmet or [f"goal {self.goal}: not yet true"]), st.object_id)
+
+    def _simple_status(self) -> GoalStatus:
         assert self.goal is not None
         prefer = self.grounder.bindings.get(self.knowledge.slices_into(self.goal.object_type) or "") or self.grounder.bindings.get(self.goal.object_type)
         return check_goal(self.goal, self.scene(), self.knowledge, prefer, self.reached)
@@ -294,5 +347,8 @@ class EpisodeRunner:
         with self.stage("repair"):
             fix = self.proposer.repair(ctx, rejected, explanation, list(self.done))
         self.ep.repairs += 1
+        inner = getattr(self.proposer, "inner", None)
+        if fix and (getattr(self.proposer, "plans_from_state", False) or getattr(inner, "plans_from_state", False)):
+            queue.clear()  # a whole new plan from the current state replaces the rest of the old one
         for t in reversed(fix):
             queue.appendleft((t, depth + 1, "repair"))

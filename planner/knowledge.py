@@ -115,6 +115,7 @@ class Rule:
     priority: float = 0.0
     comment: str = ""
     container_placed_in: tuple[str, ...] = ()  # where the container itself must stand (a Pot on a StoveBurner)
+    performed_by: str | None = None  # the action through which a tool rule acts (sdt:performedBy)
 
     def text(self) -> str:
         """A one-line description for a proposer's context."""
@@ -269,7 +270,7 @@ class Knowledge:
     def rules(self) -> list[Rule]:
         """Every individual with ``sdt:producesState``: interaction and slicing rules."""
         if self._rules is None:
-            q = """SELECT ?r ?k ?state ?applies ?placed ?act ?rel ?closed ?tool ?prio ?comment ?cpi WHERE {
+            q = """SELECT ?r ?k ?state ?applies ?placed ?act ?rel ?closed ?tool ?prio ?comment ?cpi ?perf WHERE {
                 ?r sdt:producesState ?state .
                 OPTIONAL { ?r a ?k . FILTER(?k IN (sdt:InteractionRule, sdt:SlicingRule)) }
                 OPTIONAL { ?r sdt:appliesTo ?applies }
@@ -281,12 +282,13 @@ class Knowledge:
                 OPTIONAL { ?r sdt:priority ?prio }
                 OPTIONAL { ?r rdfs:comment ?comment }
                 OPTIONAL { ?r sdt:containerPlacedIn ?cpi }
+                OPTIONAL { ?r sdt:performedBy ?perf }
             }"""
             acc: dict[str, dict[str, Any]] = {}
             for r in rows(self.sdt, q):
                 name = local(r["r"])
                 a = acc.setdefault(name, {"kind": "", "produces": [], "applies": [], "placed": [], "act": [], "tool": [], "cpi": [],
-                                          "rel": None, "closed": False, "prio": 0.0, "comment": ""})
+                                          "rel": None, "closed": False, "prio": 0.0, "comment": "", "perf": None})
                 if r.get("k") is not None:
                     a["kind"] = local(r["k"])
                 for key in ("produces", "applies", "placed", "act", "tool", "cpi"):
@@ -295,6 +297,8 @@ class Knowledge:
                         a[key].append(local(r[var]))
                 if r.get("rel") is not None:
                     a["rel"] = local(r["rel"])
+                if r.get("perf") is not None:
+                    a["perf"] = local(r["perf"])
                 if r.get("closed") is not None:
                     a["closed"] = a["closed"] or _truthy(r["closed"])
                 if r.get("prio") is not None:
@@ -309,7 +313,7 @@ class Knowledge:
                 Rule(name=n, kind=a["kind"] or "InteractionRule", produces=tuple(a["produces"]), applies_to=tuple(sorted(a["applies"])),
                      placed_in=tuple(sorted(a["placed"])), activated_by=tuple(sorted(a["act"])), activator_relation=a["rel"],
                      requires_closed=a["closed"], tools=tuple(sorted(a["tool"])), priority=a["prio"], comment=a["comment"],
-                     container_placed_in=tuple(sorted(a["cpi"])))
+                     container_placed_in=tuple(sorted(a["cpi"])), performed_by=a["perf"])
                 for n, a in sorted(acc.items())
             ]
         return self._rules

@@ -145,7 +145,8 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
         sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
     runner = EpisodeRunner(sdt, env, prop, instruction, setup=setup, oracle_goal=oracle,
                            max_resolver_iterations=max_resolver_iterations, max_replans=max_replans,
-                           examples=examples, max_steps=max_steps, episode=ep)
+                           examples=examples, max_steps=max_steps, episode=ep,
+                           produced_states="goal" if alfred is not None else None)
     runner.run()
     md = env.last_event.metadata
     if alfred is not None:

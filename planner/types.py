@@ -134,6 +134,7 @@ class PlanningContext:
     parsed_goal: Goal | None = None  # the SDT's reading of the instruction (ontology labels)
     rule_views: list[RuleView] = field(default_factory=list)  # ``rules`` in structured form
     classes: dict[str, ClassView] = field(default_factory=dict)  # TBox facts of the relevant classes
+    planner: Any = None  # a planner.model.planner.SearchPlanner over the SDT's current state (offline search)
 
     def objects_of(self, object_type: str) -> list[ObjectView]:
         """The relevant objects of one type."""

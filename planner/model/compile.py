@@ -1,0 +1,508 @@
+"""Compile the goal-relevant part of the SDT into a ground planning task.
+
+``compile_task(sdt, goal)`` reads, for the scene the SDT holds now:
+
+* the actions that have an ``sdt:effectTemplate``: their C_a parts (``sdt:askTemplate``) become
+  preconditions and their effect templates become effects, both by partial evaluation
+  (:mod:`planner.model.sparql`);
+* the contextual rules (``sdt:InteractionRule`` individuals and tool rules with
+  ``sdt:performedBy``) as world effects: a rule with an activator acts when its activator is
+  switched on with the object in place (ALFRED's bookkeeping, and what Unity does at that
+  moment); a rule without one acts when its condition becomes true (closing the Fridge). Of the
+  rules producing one state for one object, only those of the highest ``sdt:priority`` that the
+  scene can use are kept, as the ontology prescribes;
+* the live ABox: the dynamic atoms of the relevant objects are the initial state;
+* the goal (:mod:`planner.goal.language`) as a disjunction over assignments of distinct
+  objects to its variables.
+
+Pieces that slicing would create are placeholder objects (``sdt:pieceOf`` their source) that
+exist once an effect has asserted their ``sdt:sliceOf``.
+
+No action or object type is named here: adding an action with an effect template, or a rule,
+to the ``.ttl`` changes the task.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+from rdflib import Literal, URIRef
+from rdflib.namespace import RDF
+
+from planner.goal.language import Goal, GoalError, Held, InReceptacle, ObjectVar, State
+from planner.knowledge import Knowledge, local
+from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, substitute
+from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
+                                  norm, written_properties)
+
+SDT = lambda n: URIRef(SDT_NS + n)  # noqa: E731  (one namespace, read like a prefix)
+PRODUCED = SDT("producedState")  # planning history: (object, producedState, State) once a rule produced it
+PIECE_OF = SDT("pieceOf")
+SLICE_OF = SDT("sliceOf")
+IN = SDT("inReceptacle")
+HOLDS = SDT("holds")
+TOGGLED = SDT("isToggled")
+OPEN = SDT("isOpen")
+
+
+class UnstateableGoal(GoalError):
+    """The goal names something the SDT cannot state or the scene cannot provide."""
+
+
+@dataclass(frozen=True)
+class GroundAction:
+    """One action on concrete objects: ``pre`` over dynamic atoms, conditional effects."""
+
+    name: str
+    args: tuple[Any, ...]
+    pre: Formula
+    effects: tuple[CondEffect, ...]
+
+
+@dataclass(frozen=True)
+class GroundRule:
+    """A world effect: after any action, when ``cond`` holds (and ``trigger`` was false before, if given)."""
+
+    name: str
+    cond: Formula
+    trigger: Formula  # the activation that must switch on in this step; TRUE when the rule has no activator
+    add: frozenset
+    delete: frozenset
+
+
+@dataclass
+class Task:
+    """A ground planning task over the relevant objects of one scene."""
+
+    init: frozenset
+    goal: Formula
+    actions: list[GroundAction]
+    rules: list[GroundRule]
+    ids: dict[Any, str]  # instance IRI → objectId (placeholder pieces get '<source>|<PieceType>_p<n>')
+    types: dict[Any, str]
+    agent: Any
+    placeholders: dict[Any, Any] = field(default_factory=dict)  # placeholder IRI → source IRI
+    dynamic: frozenset = frozenset()
+    notes: list[str] = field(default_factory=list)
+
+    def apply(self, action: GroundAction, state: frozenset) -> frozenset:
+        """The state after ``action`` (applicable in ``state``), with the world's rules applied."""
+        adds: set = set()
+        dels: set = set()
+        for ce in action.effects:
+            if holds(ce.cond, state):
+                dels |= ce.delete
+                adds |= ce.add
+        after = (state - dels) | adds
+        return self.settle(state, after)
+
+    def settle(self, before: frozenset, after: frozenset) -> frozenset:
+        for _ in range(3):  # rules do not feed each other in the SDT; a bound keeps a bad edit finite
+            changed = False
+            for r in self.rules:
+                if holds(r.cond, after) and (r.trigger is True or not holds(r.trigger, before)):
+                    nxt = (after - r.delete) | r.add
+                    if nxt != after:
+                        after, changed = frozenset(nxt), True
+            if not changed:
+                break
+        return frozenset(after)
+
+    def applicable(self, state: frozenset) -> list[GroundAction]:
+        return [a for a in self.actions if holds(a.pre, state)]
+
+    def name(self, term: Any) -> str:
+        return self.ids.get(term) or (local(term) if isinstance(term, URIRef) else str(term))
+
+
+# ------------------------------------------------------------------------------------ model reading
+@dataclass(frozen=True)
+class ActionModel:
+    name: str
+    arity: int
+    templates: tuple[str, ...]  # C_a parts, by order
+    effect: str
+
+
+def action_models(sdt: Any, policies: frozenset[str] = frozenset()) -> list[ActionModel]:
+    """The actions of the ontology that have an effect template, with their C_a parts."""
+    rows = sdt.select("SELECT ?a ?e WHERE { ?a sdt:effectTemplate ?e }")
+    effect_of = {local(r["a"]): str(r["e"]) for r in rows}
+    out = []
+    for name, spec in sorted(sdt.actions.items()):
+        iri_name = local(spec.iri)
+        if iri_name not in effect_of:
+            continue
+        parts = spec.parts_with(policies) if hasattr(spec, "parts_with") else spec.parts
+        out.append(ActionModel(name, spec.arity, tuple(p.ask for p in parts), effect_of[iri_name]))
+    return out
+
+
+_TBOX_CACHE: dict[int, tuple[Any, StaticFacts]] = {}
+
+
+def _tbox_facts(sdt: Any) -> StaticFacts:
+    key = id(sdt)
+    hit = _TBOX_CACHE.get(key)
+    if hit is not None and hit[0] is sdt.tbox:
+        return hit[1]
+    f = StaticFacts()
+    f.extend(sdt.tbox)
+    f.extend(sdt.closure.triples())
+    _TBOX_CACHE[key] = (sdt.tbox, f)
+    return f
+
+
+# ------------------------------------------------------------------------------------ relevance
+def _is_a(knowledge: Knowledge, cls: str, of: str) -> bool:
+    return cls == of or of in knowledge.supers(cls)
+
+
+def relevant_objects(goal: Goal, box: Any, knowledge: Knowledge, extra: Iterable[str] = ()) -> set[str]:
+    """objectIds the task needs: goal candidates, the places, activators and tools of the rules that
+    produce the goal's states, slicing tools, and every receptacle holding one of them."""
+    types = {oid: box.types.get(oid, oid.split("|", 1)[0]) for oid in box.object_triples}
+    want: set[str] = set(extra)
+    held = [oid for oid in box.held()] if hasattr(box, "held") else []
+    want |= set(held)
+    classes: set[str] = set()
+    for v in goal.variables:
+        classes.add(v.type)
+        src = knowledge.piece_source(v.type)
+        if src:
+            classes.add(src)
+    state_needs: list[tuple[str, str]] = []  # (class, state)
+    for v in goal.variables:
+        for s in goal.states_of(v.name):
+            state_needs.append((v.type, s))
+            src = knowledge.piece_source(v.type)
+            if src:
+                state_needs.append((src, s))
+    rule_classes: set[str] = set()
+    present = set(types.values())
+    for cls, s in state_needs:
+        for r in usable_rules(knowledge, s, cls, present):
+            rule_classes |= set(r.placed_in) | set(r.activated_by) | set(r.tools) | set(r.container_placed_in)
+    if any(knowledge.piece_source(v.type) or "Sliced" in goal.states_of(v.name) for v in goal.variables):
+        for r in knowledge.rules():
+            if r.kind == "SlicingRule":
+                rule_classes |= set(r.tools)
+    for oid, t in types.items():
+        if any(_is_a(knowledge, t, c) for c in classes | rule_classes):
+            want.add(oid)
+    # activators linked to a wanted place (a knob for a burner, a faucet over a basin)
+    for oid, triples in box.object_triples.items():
+        for _, p, o in triples:
+            if local(p) == "controls" and _oid(box, o) in want and any(_is_a(knowledge, types[oid], c) for c in rule_classes):
+                want.add(oid)
+    for s, p, o in getattr(box, "derived", ()):
+        if local(p) == "flowsInto" and _oid(box, o) in want:
+            want.add(_oid(box, s))
+    # containers of what is wanted (transitively): the model must see a closed drawer around an object
+    frontier = list(want)
+    while frontier:
+        oid = frontier.pop()
+        for _, p, o in box.object_triples.get(oid, ()):
+            if local(p) == "inReceptacle":
+                c = _oid(box, o)
+                if c and c not in want:
+                    want.add(c)
+                    frontier.append(c)
+    return {w for w in want if w in box.object_triples}
+
+
+def _oid(box: Any, iri: Any) -> str | None:
+    from sdt_kg.namespaces import object_id_of
+
+    try:
+        return object_id_of(iri)
+    except Exception:  # not an instance IRI
+        return None
+
+
+def usable_rules(knowledge: Knowledge, state: str, cls: str, present: set[str]) -> list[Any]:
+    """The rules of the highest priority producing ``state`` for ``cls`` whose classes the scene has."""
+    def ok(r: Any) -> bool:
+        need = [r.placed_in, r.activated_by, r.tools, r.container_placed_in]
+        return all(not cs or any(any(_is_a(knowledge, p, c) for p in present) for c in cs) for cs in need)
+
+    rules = [r for r in knowledge.rules_producing(state, cls) if ok(r) and (r.placed_in or r.performed_by)]
+    if not rules:
+        return []
+    top = max(r.priority for r in rules)
+    return [r for r in rules if r.priority == top]
+
+
+# ------------------------------------------------------------------------------------ compile
+def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset(), history: Iterable[Atom] = (),
+                 extra_objects: Iterable[str] = (), pieces_per_source: int | None = None,
+                 produced: Iterable[str] = ()) -> Task:
+    """The ground task of reaching ``goal`` from the SDT's current scene."""
+    knowledge = Knowledge.of(sdt)
+    box = sdt.scene()
+    goal = pieces_form(goal, knowledge)
+    models = action_models(sdt, policies)
+    dynamic = set()
+    for m in models:
+        dynamic |= written_properties(m.effect)
+    sem = knowledge.state_semantics()
+    for r in knowledge.rules():
+        for s in r.produces:
+            if s in sem:
+                dynamic.add(SDT(sem[s].prop))
+    dynamic.add(PRODUCED)
+    want = relevant_objects(goal, box, knowledge, extra_objects)
+    ids: dict[Any, str] = {box.iri(o): o for o in sorted(want)}
+    types: dict[Any, str] = {box.iri(o): box.types.get(o, o.split("|", 1)[0]) for o in want}
+    agent = box.agent_uri
+    static = _tbox_facts(sdt).copy()
+    init: set[Atom] = set()
+    for oid in want:
+        for s, p, o in box.object_triples[oid]:
+            (init.add((s, p, norm(o))) if p in dynamic else static.add(s, p, o))
+    for s, p, o in box.agent:
+        (init.add((s, p, norm(o))) if p in dynamic else static.add(s, p, o))
+    for s, p, o in getattr(box, "derived", ()):
+        static.add(s, p, o)
+    for s, p, o in box.all_triples():  # static facts of the other instances stay visible (their types), never bound
+        if p not in dynamic and s not in ids:
+            static.add(s, p, o)
+    # keep only dynamic atoms among task objects (a link to an excluded object is invisible to the task)
+    inst = set(ids) | {agent}
+    init = {a for a in init if a[0] in inst and (not isinstance(a[2], URIRef) or a[2] in inst or not str(a[2]).startswith(str(agent).rsplit("/", 1)[0]))}
+    placeholders: dict[Any, Any] = {}
+    per = pieces_per_source or max(1, max((goal.count(v.type) for v in goal.variables if knowledge.piece_source(v.type)), default=1))
+    for iri, t in list(types.items()):
+        piece = knowledge.slices_into(t)
+        if piece is None or not any(v.type == piece or _is_a(knowledge, piece, v.type) for v in goal.variables):
+            continue
+        if any(a == (iri, SDT("isSliced"), Literal(True)) for a in init):
+            continue  # already in pieces: the world's pieces are in the task
+        for k in range(per):
+            pid = f"{ids[iri]}|{piece}_p{k}"
+            p_iri = URIRef(str(iri) + f"%7C{piece}_p{k}")
+            ids[p_iri], types[p_iri] = pid, piece
+            placeholders[p_iri] = iri
+            static.add(p_iri, PIECE_OF, iri)
+            static.add(p_iri, SDT("objectId"), Literal(pid))
+            for c in sdt.types_of(piece):
+                static.add(p_iri, RDF.type, c)
+    inst = frozenset(ids) | {agent}
+    excluded = frozenset(s for s in static.by_po.get((RDF.type, SDT("ThorObject")), set()) if s not in inst)
+    values: dict[Any, set] = {}
+    for st in sem.values():
+        values.setdefault(SDT(st.prop), set()).add(norm(Literal(st.value)))
+    for s, p, o in init:
+        if isinstance(o, Literal):
+            values.setdefault(p, set()).add(o)
+    dom = Domain(static, frozenset(dynamic), inst, excluded, {k: frozenset(v) for k, v in values.items()})
+    init_f = frozenset(init) | frozenset(history)
+    task = Task(init_f, FALSE, [], [], ids, types, agent, placeholders, frozenset(dynamic))
+    objs = sorted(ids, key=str)
+    tool_rules = [r for r in knowledge.rules() if r.performed_by and r.tools]
+    for m in models:
+        for args in _arg_tuples(m.arity, objs):
+            params = {"agent": agent, "object": args[0] if args else None, "target": args[1] if len(args) > 1 else None}
+            pre = TRUE
+            try:
+                for t in m.templates:
+                    pre = conj([pre, compile_ask(t, params, dom)])
+                    if pre is False:
+                        break
+                if pre is False:
+                    continue
+                effects = compile_update(m.effect, params, dom)
+            except UnsupportedTemplate as exc:
+                raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
+            for p in args:  # a placeholder piece takes part only once it exists
+                if p in placeholders:
+                    pre = conj([pre, atom((p, SLICE_OF, placeholders[p]))])
+            effects += _tool_rule_effects(m.name, args, tool_rules, knowledge, types, agent, sem, objs)
+            task.actions.append(GroundAction(m.name, tuple(args), pre, tuple(effects)))
+    rules = _ground_rules(knowledge, static, types, objs, sem, goal, box)
+    task.rules = [r for r in rules if r.trigger is True]
+    task.actions = _attach_activated_rules(task.actions, [r for r in rules if r.trigger is not True])
+    task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
+    if task.goal is False:
+        raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
+    return task
+
+
+def _attach_activated_rules(actions: list[GroundAction], rules: Sequence[GroundRule]) -> list[GroundAction]:
+    """A rule with an activator acts through the action that switches the activator on: it becomes that
+    action's conditional effect (the rest of its condition read before the action, which does not change it)."""
+    if not rules:
+        return actions
+    by_trigger: dict[Atom, list[GroundRule]] = {}
+    for r in rules:
+        for x, pos in atoms_of(r.trigger):
+            if pos:
+                by_trigger.setdefault(x, []).append(r)
+    out = []
+    for a in actions:
+        extra = []
+        for ce in a.effects:
+            for x in ce.add:
+                for r in by_trigger.get(x, ()):
+                    cond = conj([ce.cond, substitute(r.cond, {x: True}), neg(atom(x))])
+                    if cond is not False:
+                        extra.append(CondEffect(cond, r.add, r.delete))
+        out.append(GroundAction(a.name, a.args, a.pre, a.effects + tuple(extra)) if extra else a)
+    return out
+
+
+def _arg_tuples(arity: int, objs: Sequence[Any]) -> Iterable[tuple[Any, ...]]:
+    if arity == 0:
+        return [()]
+    if arity == 1:
+        return [(o,) for o in objs]
+    return [(a, b) for a in objs for b in objs if a != b]
+
+
+def _state_atoms(o: Any, state: str, sem: Mapping[str, Any]) -> tuple[frozenset, frozenset]:
+    """(add, delete) that put ``o`` in ``state`` (a boolean false is the absence of true, as the ABox reads)."""
+    st = sem[state]
+    prop = SDT(st.prop)
+    val = norm(Literal(st.value))
+    others = {norm(Literal(x.value)) for x in sem.values() if x.prop == st.prop and x.value != st.value}
+    if isinstance(st.value, bool):
+        others.add(norm(Literal(not st.value)))
+    return frozenset({(o, prop, val)}), frozenset((o, prop, v) for v in others)
+
+
+def _state_holds(o: Any, state: str, sem: Mapping[str, Any]) -> Formula:
+    st = sem[state]
+    prop = SDT(st.prop)
+    if st.value is False:
+        return neg(atom((o, prop, Literal(True))))
+    return atom((o, prop, norm(Literal(st.value))))
+
+
+def _tool_rule_effects(action: str, args: tuple, rules: Sequence[Any], knowledge: Knowledge, types: Mapping[Any, str],
+                       agent: Any, sem: Mapping[str, Any], objs: Sequence[Any]) -> tuple[CondEffect, ...]:
+    out = []
+    if not args:
+        return ()
+    o = args[0]
+    for r in rules:
+        if r.performed_by != action or not knowledge.rule_applies(r, types[o]):
+            continue
+        tools = [h for h in objs if any(_is_a(knowledge, types[h], t) for t in r.tools)]
+        cond = disj(atom((agent, HOLDS, h)) for h in tools)
+        for s in r.produces:
+            if s in sem:
+                add, dele = _state_atoms(o, s, sem)
+                out.append(CondEffect(cond, add | {(o, PRODUCED, SDT(s))}, dele))
+    return tuple(out)
+
+
+def _ground_rules(knowledge: Knowledge, static: StaticFacts, types: Mapping[Any, str], objs: Sequence[Any],
+                  sem: Mapping[str, Any], goal: Goal, box: Any) -> list[GroundRule]:
+    present = set(types.values())
+    out: list[GroundRule] = []
+    of = lambda cs: [x for x in objs if any(_is_a(knowledge, types[x], c) for c in cs)]  # noqa: E731
+    # the rules that touch what the goal asks for: its states, and the states sharing their ABox property
+    props = {sem[s].prop for v in goal.variables for s in goal.states_of(v.name) if s in sem}
+    states = sorted({s for r in knowledge.rules() for s in r.produces if s in sem and sem[s].prop in props})
+    for o in objs:
+        for s in states:
+            for r in usable_rules(knowledge, s, types[o], present):
+                if not r.placed_in:
+                    continue  # tool rules act through their action
+                for c in of(r.placed_in):
+                    if c == o:
+                        continue
+                    places = [(c, TRUE)]
+                    if r.container_placed_in:
+                        places = [(b, atom((c, IN, b))) for b in of(r.container_placed_in)]
+                    for p, on_place in places:
+                        act = _activation(r, p, static, objs, types, knowledge)
+                        if act is False:
+                            continue
+                        cond = conj([atom((o, IN, c)), on_place, act if act is not None else TRUE,
+                                     atom((c, OPEN, Literal(False))) if r.requires_closed else TRUE])
+                        add, dele = _state_atoms(o, s, sem)
+                        out.append(GroundRule(f"{r.name}({types[o]})", cond, act if act is not None else TRUE,
+                                              add | {(o, PRODUCED, SDT(s))}, dele))
+    return out
+
+
+def _activation(r: Any, place: Any, static: StaticFacts, objs: Sequence[Any], types: Mapping[Any, str],
+                knowledge: Knowledge) -> Formula | None:
+    """What switches the rule on at ``place``: None when nothing needs to (the Fridge)."""
+    if not r.activated_by:
+        return None
+    on = lambda x: atom((x, TOGGLED, Literal(True)))  # noqa: E731
+    if r.activator_relation in (None, "self"):
+        return on(place) if any(_is_a(knowledge, types[place], a) for a in r.activated_by) else FALSE
+    rel = SDT(r.activator_relation)
+    acts = [k for k in objs if any(_is_a(knowledge, types[k], a) for a in r.activated_by) and place in static.by_ps.get((rel, k), ())]
+    return disj(on(k) for k in acts)
+
+
+# ------------------------------------------------------------------------------------ goals
+def pieces_form(goal: Goal, knowledge: Knowledge) -> Goal:
+    """``Sliced`` on a class that slices into pieces → a variable of the piece class (ALFRED's reading)."""
+    variables, conds, changed = [], [], False
+    for v in goal.variables:
+        piece = knowledge.slices_into(v.type)
+        sliced = [s for s in goal.states_of(v.name) if knowledge.transforms(s)] if piece else []
+        if piece and sliced:
+            variables.append(ObjectVar(v.name, piece))
+            changed = True
+        else:
+            variables.append(v)
+    for c in goal.conditions:
+        if isinstance(c, State) and knowledge.slices_into(goal.var(c.var).type) and knowledge.transforms(c.state):
+            continue
+        conds.append(c)
+    if not changed:
+        return goal
+    if not conds:  # "slice the apple": a piece must exist
+        return Goal(variables=variables, conditions=[State(variables[0].name, "__exists__")])  # type: ignore[arg-type]
+    return Goal(variables=variables, conditions=conds)
+
+
+def goal_formula(goal: Goal, knowledge: Knowledge, types: Mapping[Any, str], agent: Any, sem: Mapping[str, Any],
+                 placeholders: Mapping[Any, Any], produced: Iterable[str] = ()) -> Formula:
+    """The goal over the task's objects: a disjunction over assignments of distinct objects."""
+    for c in goal.conditions:
+        if isinstance(c, State) and c.state != "__exists__" and c.state not in sem:
+            raise UnstateableGoal(f"unknown state {c.state!r}; the SDT's states are: {', '.join(sorted(sem))}")
+    cands = {v.name: sorted((x for x, t in types.items() if _is_a(knowledge, t, v.type)), key=str) for v in goal.variables}
+    for v in goal.variables:
+        if not cands[v.name]:
+            raise UnstateableGoal(f"the scene has no {v.type} (nor a subclass of it) for the goal's {v.name}")
+    produced = set(produced)
+    names = [v.name for v in goal.variables]
+    alts = []
+    for combo in itertools.product(*(cands[n] for n in names)):
+        if len(set(combo)) != len(combo):
+            continue
+        b = dict(zip(names, combo))
+        parts: list[Formula] = []
+        for x in combo:
+            if x in placeholders:
+                parts.append(atom((x, SLICE_OF, placeholders[x])))
+        for c in goal.conditions:
+            if isinstance(c, State):
+                if c.state == "__exists__":
+                    continue
+                parts.append(_state_holds(b[c.var], c.state, sem))
+                if c.state in produced:
+                    parts.append(atom((b[c.var], PRODUCED, SDT(c.state))))
+            elif isinstance(c, InReceptacle):
+                parts.append(atom((b[c.var], IN, b[c.receptacle])))
+            elif isinstance(c, Held):
+                parts.append(atom((agent, HOLDS, b[c.var])))
+        f = conj(parts)
+        if f is not False:
+            alts.append(f)
+        if len(alts) > 4000:
+            break
+    return disj(alts)
+
+
+def _why_unreachable(goal: Goal, knowledge: Knowledge, types: Mapping[Any, str]) -> str:
+    return f"no assignment of the scene's objects can state {goal}"

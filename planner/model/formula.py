@@ -1,0 +1,129 @@
+"""Ground formulas over dynamic ABox atoms, and their evaluation on a state.
+
+An :data:`Atom` is one dynamic triple ``(subject, property, value)`` of the scene ABox (rdflib
+terms). A state is the frozenset of the dynamic atoms that hold; an atom that is absent is
+false, exactly as the ABox reads (closed world over the scene).
+
+Formulas are plain tuples so that they hash and compare cheaply: ``TRUE``, ``FALSE``,
+``("atom", a)``, ``("not", f)``, ``("and", (f, …))``, ``("or", (f, …))``. The constructors
+simplify as they build.
+
+>>> a, b = ("x", "p", 1), ("y", "p", 2)
+>>> f = conj([atom(a), neg(atom(b))])
+>>> holds(f, frozenset({a})), holds(f, frozenset({a, b}))
+(True, False)
+>>> disj([FALSE, atom(a)]) == atom(a), conj([TRUE, FALSE])
+(True, False)
+"""
+from __future__ import annotations
+
+from typing import Any, Iterable, Iterator
+
+Atom = tuple[Any, Any, Any]
+Formula = Any  # bool | ("atom", Atom) | ("not", F) | ("and", tuple[F]) | ("or", tuple[F])
+TRUE: Formula = True
+FALSE: Formula = False
+
+
+def atom(a: Atom) -> Formula:
+    return ("atom", a)
+
+
+def neg(f: Formula) -> Formula:
+    if f is True:
+        return False
+    if f is False:
+        return True
+    if f[0] == "not":
+        return f[1]
+    return ("not", f)
+
+
+def conj(fs: Iterable[Formula]) -> Formula:
+    out: list[Formula] = []
+    for f in fs:
+        if f is True:
+            continue
+        if f is False:
+            return False
+        if f[0] == "and":
+            out.extend(x for x in f[1] if x not in out)
+        elif f not in out:
+            out.append(f)
+    if not out:
+        return True
+    return out[0] if len(out) == 1 else ("and", tuple(out))
+
+
+def disj(fs: Iterable[Formula]) -> Formula:
+    out: list[Formula] = []
+    for f in fs:
+        if f is False:
+            continue
+        if f is True:
+            return True
+        if f[0] == "or":
+            out.extend(x for x in f[1] if x not in out)
+        elif f not in out:
+            out.append(f)
+    if not out:
+        return False
+    return out[0] if len(out) == 1 else ("or", tuple(out))
+
+
+def holds(f: Formula, state: frozenset | set) -> bool:
+    """Evaluate ``f`` on a state (the set of atoms that hold)."""
+    if f is True or f is False:
+        return f
+    k = f[0]
+    if k == "atom":
+        return f[1] in state
+    if k == "not":
+        return not holds(f[1], state)
+    if k == "and":
+        return all(holds(x, state) for x in f[1])
+    return any(holds(x, state) for x in f[1])
+
+
+def atoms_of(f: Formula) -> Iterator[tuple[Atom, bool]]:
+    """Every atom of ``f`` with its polarity (True where it occurs un-negated)."""
+    stack = [(f, True)]
+    while stack:
+        g, pol = stack.pop()
+        if g is True or g is False:
+            continue
+        if g[0] == "atom":
+            yield g[1], pol
+        elif g[0] == "not":
+            stack.append((g[1], not pol))
+        else:
+            stack.extend((x, pol) for x in g[1])
+
+
+def substitute(f: Formula, values: dict[Atom, bool]) -> Formula:
+    """``f`` with the atoms of ``values`` replaced by constants (and simplified)."""
+    if f is True or f is False:
+        return f
+    k = f[0]
+    if k == "atom":
+        return values.get(f[1], f)
+    if k == "not":
+        return neg(substitute(f[1], values))
+    parts = [substitute(x, values) for x in f[1]]
+    return conj(parts) if k == "and" else disj(parts)
+
+
+def to_text(f: Formula, name: Any = str) -> str:
+    """A readable rendering, e.g. ``holds(agent, Apple_1) ∧ ¬isOpen(Fridge_1, false)``."""
+    if f is True:
+        return "⊤"
+    if f is False:
+        return "⊥"
+    k = f[0]
+    if k == "atom":
+        s, p, o = f[1]
+        return f"{name(p)}({name(s)}, {name(o)})"
+    if k == "not":
+        return "¬" + to_text(f[1], name)
+    sep = " ∧ " if k == "and" else " ∨ "
+    return "(" + sep.join(to_text(x, name) for x in f[1]) + ")"

@@ -1,0 +1,116 @@
+"""Plan from the SDT's current state: compile the task, run an engine, return triplets.
+
+``SearchPlanner`` is what the ``symbolic`` proposer and the replanner call, and what fills
+the gaps behind any other proposer: the proposer proposes, the search completes, the reasoner
+(the C_a gate) decides.
+
+It also keeps the episode's planning history (which states the world's rules have produced,
+as the model predicts them for each executed step), so a replan from the current state knows
+that the apple was already washed.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+from planner.goal.language import Goal
+from planner.model.compile import PRODUCED, GroundAction, Task, compile_task
+from planner.model.formula import holds
+from planner.model.engines import get_engine
+from planner.types import ActionPair, Triplet
+
+
+@dataclass
+class Plan:
+    """A plan as triplets (objectIds; a piece that does not exist yet is named by its class)."""
+
+    triplets: list[Triplet]
+    actions: list[GroundAction]
+    task: Task
+    engine: str
+    seconds: dict[str, float] = field(default_factory=dict)
+    expanded: int = 0
+
+
+class SearchPlanner:
+    """Compile + search over one SDT (its current scene), with an episode's history."""
+
+    def __init__(self, sdt: Any, *, engine: str = "gbfs", produced: Iterable[str] = ()) -> None:
+        self.sdt = sdt
+        self.engine = engine
+        self.produced = frozenset(produced)
+        self.history: set = set()
+        self.task: Task | None = None
+        self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
+        self.calls = 0
+
+    def compile(self, goal: Goal) -> Task:
+        t0 = time.perf_counter()
+        task = compile_task(self.sdt, goal, policies=getattr(self.sdt, "policies", frozenset()), history=self.history,
+                            produced=self.produced)
+        self.timings["compile"] += time.perf_counter() - t0
+        self.task = task
+        return task
+
+    def satisfied(self, goal: Goal) -> bool:
+        """The model's verdict on the goal in the current state (with the episode's history)."""
+        task = self.compile(goal)
+        return holds(task.goal, task.init)
+
+    def plan(self, goal: Goal) -> Plan:
+        task = self.compile(goal)
+        t0 = time.perf_counter()
+        result = get_engine(self.engine)(task)
+        dt = time.perf_counter() - t0
+        self.timings["search"] += dt
+        self.calls += 1
+        return Plan([to_triplet(task, a) for a in result.plan], result.plan, task, result.engine,
+                    {"search": dt}, result.expanded)
+
+    def observe_step(self, pair: ActionPair, before: frozenset | None) -> None:
+        """After ``pair`` succeeded: add the states the model says the world's rules produced."""
+        task = self.task
+        if task is None or before is None:
+            return
+        a = ground_action_of(task, pair)
+        if a is None:
+            return
+        after = task.apply(a, before) if holds(a.pre, before) else before
+        self.history |= {x for x in after if x[1] == PRODUCED}
+
+    def current_atoms(self) -> frozenset | None:
+        """The dynamic atoms of the last task's objects in the SDT's current scene (plus history)."""
+        task = self.task
+        if task is None:
+            return None
+        box = self.sdt.scene()
+        out = set(self.history)
+        for iri, oid in task.ids.items():
+            for s, p, o in box.object_triples.get(oid, ()):
+                if p in task.dynamic:
+                    out.add((s, p, _norm(o)))
+        for s, p, o in box.agent:
+            if p in task.dynamic:
+                out.add((s, p, _norm(o)))
+        inst = set(task.ids) | {task.agent}
+        return frozenset(x for x in out if x[0] in inst)
+
+
+def _norm(o: Any) -> Any:
+    from planner.model.sparql import norm
+
+    return norm(o)
+
+
+def to_triplet(task: Task, a: GroundAction) -> Triplet:
+    names = [task.types[x] if x in task.placeholders else task.ids.get(x, str(x)) for x in a.args]
+    return Triplet(a.name, names[0] if names else None, names[1] if len(names) > 1 else None)
+
+
+def ground_action_of(task: Task, pair: ActionPair) -> GroundAction | None:
+    want = tuple(x for x in (pair.object_id, pair.target_id) if x)
+    for a in task.actions:
+        if a.name == pair.action and tuple(task.ids.get(x) for x in a.args) == want:
+            return a
+    return None

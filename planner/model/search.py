@@ -1,0 +1,257 @@
+"""The in-process engine: greedy best-first search with the additive heuristic over a ground :class:`Task`.
+
+It plans on exactly the task that :mod:`planner.model.up` hands to Unified Planning (the same
+ground actions, effects and world rules); the tests check its plans with Unified Planning's
+plan validator. It serves the hot path because it skips a process start and the PDDL
+round trip.
+
+>>> from planner.model.compile import GroundAction, Task
+>>> from planner.model.formula import atom, conj
+>>> from planner.model.sparql import CondEffect
+>>> a, b = ("x", "at", "a"), ("x", "at", "b")
+>>> move = GroundAction("Go", ("b",), atom(a), (CondEffect(True, frozenset({b}), frozenset({a})),))
+>>> t = Task(frozenset({a}), atom(b), [move], [], {}, {}, "agent")
+>>> [x.name for x in search(t).plan]
+['Go']
+"""
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from rdflib import Literal
+
+from planner.model.compile import GroundAction, Task
+from planner.model.formula import Formula, holds
+
+_GOAL = ("__goal__", "", "")
+MAX_DNF = 64
+WEIGHT = 2.0  # of the heuristic in f = g + WEIGHT·h
+
+
+class SearchFailed(RuntimeError):
+    """No plan: the goal is unreachable in the task, or the search ran out of its budget."""
+
+    def __init__(self, message: str, reason: str) -> None:
+        super().__init__(message)
+        self.reason = reason  # "unreachable" | "budget"
+
+
+@dataclass
+class SearchResult:
+    plan: list[GroundAction]
+    expanded: int
+    generated: int
+    seconds: float
+    engine: str = "gbfs"
+    states: list[frozenset] = field(default_factory=list, repr=False)
+
+
+def positive_dnf(f: Formula, complement: Mapping[Any, Any] | None = None) -> list[frozenset]:
+    """The delete-free relaxation of ``f`` as a DNF over positive atoms.
+
+    A negated boolean atom reads as its complement where the ABox keeps both (``isOpen false`` for
+    "not open"), so the relaxation still sees that a Microwave must be closed before it is switched
+    on; other negations are dropped.
+    """
+    if f is True:
+        return [frozenset()]
+    if f is False:
+        return []
+    k = f[0]
+    if k == "atom":
+        return [frozenset({f[1]})]
+    if k == "not":
+        inner = f[1]
+        if complement and inner is not True and inner is not False and inner[0] == "atom" and inner[1] in complement:
+            return [frozenset({complement[inner[1]]})]
+        return [frozenset()]
+    if k == "or":
+        out: list[frozenset] = []
+        for x in f[1]:
+            for d in positive_dnf(x, complement):
+                if d not in out:
+                    out.append(d)
+        return out[:MAX_DNF]
+    acc = [frozenset()]
+    for x in f[1]:
+        ds = positive_dnf(x, complement)
+        acc = list({a | d for a in acc for d in ds})[:MAX_DNF]
+        if not acc:
+            return []
+    return acc
+
+
+def complements(task: Task) -> dict[Any, Any]:
+    """Boolean atoms whose opposite the task can hold: (x, p, true) ↔ (x, p, false)."""
+    possible = set(task.init)
+    for a in task.actions:
+        for ce in a.effects:
+            possible |= ce.add
+    for r in task.rules:
+        possible |= r.add
+    out = {}
+    for s, p, o in possible:
+        if isinstance(o, Literal) and isinstance(o.toPython(), bool):
+            other = (s, p, Literal(not o.toPython()))
+            if other in possible:
+                out[other] = (s, p, o)
+    return out
+
+
+class _Relaxed:
+    """Relaxed operators (precondition set → add set) for the additive heuristic."""
+
+    def __init__(self, task: Task) -> None:
+        pres: list[frozenset] = []
+        adds: list[frozenset] = []
+        costs: list[int] = []
+        owner: list[int] = []  # the ground action a relaxed operator comes from (-1: a rule or the goal)
+        comp = complements(task)
+        for k, a in enumerate(task.actions):
+            for pre in positive_dnf(a.pre, comp):
+                for ce in a.effects:
+                    for cond in positive_dnf(ce.cond, comp):
+                        if ce.add:
+                            pres.append(pre | cond)
+                            adds.append(ce.add)
+                            costs.append(1)
+                            owner.append(k)
+        for r in task.rules:
+            for cond in positive_dnf(r.cond, comp):
+                pres.append(cond)
+                adds.append(r.add)
+                costs.append(0)
+                owner.append(-1)
+        for g in positive_dnf(task.goal, comp):
+            pres.append(g)
+            adds.append(frozenset({_GOAL}))
+            costs.append(0)
+            owner.append(-1)
+        self.owner = owner
+        self.pres, self.adds, self.costs = pres, adds, costs
+        self.by_atom: dict[Any, list[int]] = {}
+        for i, p in enumerate(pres):
+            for x in p:
+                self.by_atom.setdefault(x, []).append(i)
+        self.empty = [i for i, p in enumerate(pres) if not p]
+
+    def h(self, state: frozenset) -> tuple[float, set[int]]:
+        """The FF heuristic (size of a relaxed plan from h_add's best supporters) and its helpful actions."""
+        cost: dict[Any, float] = {}
+        sup: dict[Any, int] = {}
+        unsat = [len(p) for p in self.pres]
+        acc = [0.0] * len(self.pres)
+        heap: list[tuple[float, int, Any]] = []
+        tie = itertools.count()
+        for x in state:
+            cost[x] = 0.0
+            heap.append((0.0, next(tie), x))
+        for i in self.empty:
+            for x in self.adds[i]:
+                if x not in cost:
+                    cost[x] = float(self.costs[i])
+                    sup[x] = i
+                    heap.append((cost[x], next(tie), x))
+        heapq.heapify(heap)
+        while heap:
+            c, _, x = heapq.heappop(heap)
+            if c > cost.get(x, float("inf")):
+                continue
+            if x == _GOAL:
+                return self._relaxed_plan(state, sup)
+            for i in self.by_atom.get(x, ()):
+                unsat[i] -= 1
+                acc[i] += c
+                if unsat[i] == 0:
+                    nc = acc[i] + self.costs[i]
+                    for y in self.adds[i]:
+                        if nc < cost.get(y, float("inf")):
+                            cost[y] = nc
+                            sup[y] = i
+                            heapq.heappush(heap, (nc, next(tie), y))
+        return float("inf"), set()
+
+    def _relaxed_plan(self, state: frozenset, sup: dict[Any, int]) -> tuple[float, set[int]]:
+        ops: set[int] = set()
+        stack = [_GOAL]
+        while stack:
+            x = stack.pop()
+            if x in state or x not in sup:
+                continue
+            i = sup[x]
+            if i in ops:
+                continue
+            ops.add(i)
+            stack.extend(self.pres[i])
+        helpful = {self.owner[i] for i in ops if self.owner[i] >= 0 and self.pres[i] <= state}
+        return float(sum(self.costs[i] for i in ops)), helpful
+
+
+def _watch(a: GroundAction) -> Any:
+    """An atom every way of satisfying ``a.pre`` needs (None when there is none), to index actions."""
+    ds = positive_dnf(a.pre)
+    if not ds:
+        return False
+    common = frozenset.intersection(*ds) if ds else frozenset()
+    return min(common, key=str) if common else None
+
+
+def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0) -> SearchResult:
+    """A plan from ``task.init`` to ``task.goal`` (greedy best-first, additive heuristic, duplicate detection)."""
+    t0 = time.perf_counter()
+    if holds(task.goal, task.init):
+        return SearchResult([], 0, 0, time.perf_counter() - t0, states=[task.init])
+    rel = _Relaxed(task)
+    h0, helpful = rel.h(task.init)
+    if h0 == float("inf"):
+        raise SearchFailed("the goal is unreachable: no sequence of the SDT's actions and rules can make it true "
+                           "(even ignoring what actions undo)", "unreachable")
+    watched: dict[Any, list[GroundAction]] = {}
+    free: list[GroundAction] = []
+    for a in task.actions:
+        w = _watch(a)
+        if w is False:
+            continue
+        (free if w is None else watched.setdefault(w, [])).append(a)
+    parent: dict[frozenset, tuple[frozenset | None, GroundAction | None]] = {task.init: (None, None)}
+    tie = itertools.count()
+    index = {id(a): k for k, a in enumerate(task.actions)}
+    helpful_of: dict[frozenset, set[int]] = {task.init: helpful}
+    heap = [(WEIGHT * h0, 0, 0, next(tie), task.init)]  # (f, not helpful, g): helpful actions first on ties
+    expanded = generated = 0
+    while heap:
+        h, _, g, _, s = heapq.heappop(heap)
+        helpful = helpful_of.pop(s, set())
+        expanded += 1
+        if expanded > max_expansions or time.perf_counter() - t0 > max_seconds:
+            raise SearchFailed(f"no plan within the search budget ({expanded - 1} states, "
+                               f"{time.perf_counter() - t0:.1f} s)", "budget")
+        cands = list(free)
+        for x in s:
+            cands.extend(watched.get(x, ()))
+        for a in cands:
+            if not holds(a.pre, s):
+                continue
+            s2 = task.apply(a, s)
+            if s2 in parent:
+                continue
+            parent[s2] = (s, a)
+            generated += 1
+            if holds(task.goal, s2):
+                plan: list[GroundAction] = []
+                states = [s2]
+                cur = s2
+                while parent[cur][0] is not None:
+                    prev, act = parent[cur]
+                    plan.append(act)  # type: ignore[arg-type]
+                    states.append(prev)  # type: ignore[arg-type]
+                    cur = prev  # type: ignore[assignment]
+                return SearchResult(plan[::-1], expanded, generated, time.perf_counter() - t0, states=states[::-1])
+            h2, helpful_of[s2] = rel.h(s2)
+            if h2 < float("inf"):  # weighted A* (g + 2h): short plans, still greedy enough to be fast
+                heapq.heappush(heap, (WEIGHT * h2 + (g + 1), 0 if index[id(a)] in helpful else 1, g + 1, next(tie), s2))
+    raise SearchFailed("the goal is unreachable from the current state: every reachable state was explored", "unreachable")
