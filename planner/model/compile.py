@@ -129,6 +129,8 @@ def action_models(sdt: Any, policies: frozenset[str] = frozenset()) -> list[Acti
     """The actions of the ontology that have an effect template, with their C_a parts."""
     rows = sdt.select("SELECT ?a ?e WHERE { ?a sdt:effectTemplate ?e }")
     effect_of = {local(r["a"]): str(r["e"]) for r in rows}
+    for r in sdt.select("SELECT DISTINCT ?a WHERE { ?rule sdt:performedBy ?a }"):  # a tool rule's action acts through the rule
+        effect_of.setdefault(local(r["a"]), "")
     out = []
     for name, spec in sorted(sdt.actions.items()):
         iri_name = local(spec.iri)
@@ -312,7 +314,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
                         break
                 if pre is False:
                     continue
-                effects = compile_update(m.effect, params, dom)
+                effects = compile_update(m.effect, params, dom) if m.effect.strip() else []
             except UnsupportedTemplate as exc:
                 raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
             for p in args:  # a placeholder piece takes part only once it exists

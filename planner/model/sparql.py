@@ -251,7 +251,9 @@ def _ground(t: tuple[Any, Any, Any], b: Mapping[Variable, Any], template: str) -
 
 def written_properties(template: str) -> set[Any]:
     """The properties an effect template inserts or deletes (the dynamic ones)."""
-    out = set()
+    out: set[Any] = set()
+    if not template.strip():
+        return out
     for op in _parsed_update(template):
         for clause in (getattr(op, "delete", None), getattr(op, "insert", None)):
             for t in (clause.triples or []) if clause else []:

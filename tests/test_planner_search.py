@@ -1,0 +1,126 @@
+"""The planner searches the SDT's own action model: plans follow the ontology, and C_a and the model agree."""
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from planner.goal.language import Goal, GoalError, Held, InReceptacle, ObjectVar, State
+from planner.model.compile import compile_task
+from planner.model.formula import holds
+from planner.model.search import search
+from sim.scenes import load_scene_metadata, list_scenes
+
+SCRUB_RULE = """
+@prefix sdt: <https://w3id.org/sdt-planner/ontology#> .
+@prefix owl: <http://www.w3.org/2002/07/owl#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+sdt:CleanObject a owl:NamedIndividual, sdt:HighLevelAction ;
+    rdfs:label "CleanObject" ; sdt:thorAction "CleanObject" ; sdt:arity 1 ;
+    sdt:hasPrecondition [ a sdt:Precondition ; sdt:order 1 ; rdfs:label "object is dirtyable" ;
+        sdt:askTemplate "ASK { ?object a sdt:DirtyableObject }" ; sdt:explanation "{object} cannot be cleaned" ] ,
+      [ a sdt:Precondition ; sdt:order 2 ; rdfs:label "object is not in hand" ;
+        sdt:askTemplate "ASK { ?object sdt:objectId ?id . FILTER NOT EXISTS { ?agent sdt:holds ?object } }" ;
+        sdt:explanation "{object} is in the agent's hand" ] .
+sdt:SpongeScrubbingRule a owl:NamedIndividual, sdt:InteractionRule ;
+    rdfs:label "sponge scrubbing rule" ;
+    rdfs:comment "A Dirtyable object becomes clean when scrubbed (CleanObject) with a DishSponge in hand." ;
+    sdt:usesTool sdt:DishSponge ; sdt:appliesTo sdt:Dirtyable ; sdt:producesState sdt:Clean ;
+    sdt:performedBy sdt:CleanObject ; sdt:priority 20 .
+"""
+
+
+@pytest.fixture()
+def sdt():
+    from planner.solver import default_sdt
+
+    s = default_sdt()
+    s.policies = frozenset()
+    return s
+
+
+def _scene_with(*types: str, twice: str | None = None) -> dict:
+    for name in list_scenes():
+        md = load_scene_metadata(name)
+        present = [o["objectType"] for o in md["objects"]]
+        if all(t in present for t in types) and (twice is None or present.count(twice) >= 2):
+            return md
+    pytest.skip(f"no scene has {types}")
+
+
+def test_a_tool_rule_added_in_turtle_plans_with_its_own_action(tmp_path):
+    from sdt_kg import SDT
+
+    sdt = SDT.load(extra_turtle=[SCRUB_RULE])
+    md = _scene_with("Mug", "DishSponge")
+    for o in md["objects"]:
+        if o["objectType"] == "Mug":
+            o["isDirty"] = True
+    sdt.load_scene(md)
+    task = compile_task(sdt, Goal("Mug", ["Clean"]))
+    plan = [(a.name, task.types[a.args[0]]) for a in search(task).plan]
+    assert ("CleanObject", "Mug") in plan
+    assert plan.index(("PickupObject", "DishSponge")) < plan.index(("CleanObject", "Mug"))
+    assert all(name != "SliceObject" for name, _ in plan)
+
+
+def test_a_goal_with_no_condition_is_an_error():
+    with pytest.raises(GoalError):
+        Goal(variables=[ObjectVar("o", "Apple")], conditions=[])
+
+
+def test_look_goal_is_planned_as_holding_under_a_switched_on_lamp(sdt):
+    md = _scene_with("DeskLamp", "Book")
+    for o in md["objects"]:
+        if o["objectType"] == "DeskLamp":
+            o["isToggled"] = False
+    sdt.load_scene(md)
+    goal = Goal(variables=[ObjectVar("o", "Book"), ObjectVar("l", "DeskLamp")], conditions=[Held("o"), State("l", "On")])
+    task = compile_task(sdt, goal)
+    result = search(task)
+    names = [a.name for a in result.plan]
+    assert "PickupObject" in names and "ToggleObjectOn" in names
+    assert holds(task.goal, result.states[-1])
+
+
+def test_two_objects_of_one_type_are_distinct(sdt):
+    md = _scene_with("CD", "Drawer", twice="CD")
+    sdt.load_scene(md)
+    goal = Goal.build({"a": "CD", "b": "CD", "d": "Drawer"}, [InReceptacle("a", "d"), InReceptacle("b", "d")])
+    task = compile_task(sdt, goal)
+    plan = search(task).plan
+    put = {a.args[0] for a in plan if a.name == "PutObject"}
+    assert len({task.types[x] for x in put}) == 1 and len(put) >= 2
+
+
+def test_ca_and_the_planning_model_agree_on_random_states_in_twenty_scenes(sdt):
+    """Preconditions are compiled from the C_a templates: the gate and the model agree (≥ 99%)."""
+    rng = random.Random(7)
+    names = list_scenes()
+    scenes = [names[i] for i in sorted(rng.sample(range(len(names)), 20))]
+    agree = total = 0
+    misses: list[str] = []
+    for name in scenes:
+        md = load_scene_metadata(name)
+        sdt.load_scene(md)
+        box = sdt.scene()
+        pickable = [o["objectId"] for o in md["objects"] if o.get("pickupable")]
+        if not pickable:
+            continue
+        target = rng.choice(pickable)
+        task = compile_task(sdt, Goal.build({"o": target.split("|", 1)[0]}, [Held("o")]), extra_objects=rng.sample(
+            sorted(box.object_triples), min(6, len(box.object_triples))))
+        acts = [a for a in task.actions if not any(x in task.placeholders for x in a.args)]
+        for a in rng.sample(acts, min(25, len(acts))):
+            ids = [task.ids[x] for x in a.args]
+            gate = sdt.check(a.name, *ids).valid
+            model = holds(a.pre, task.init)
+            total += 1
+            if gate == model:
+                agree += 1
+            elif len(misses) < 5:
+                misses.append(f"{name} {a.name} {ids}: C_a {gate}, model {model}")
+    rate = agree / total
+    print(f"C_a vs planning model: {agree}/{total} = {rate:.1%} agree")
+    assert total >= 300
+    assert rate >= 0.99, misses
