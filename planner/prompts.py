@@ -127,6 +127,19 @@ def rank_message(failure: FailureContext, candidates: Sequence[Sequence[ActionPa
     return "\n\n".join(lines)
 
 
+GOAL_LANGUAGE_PROPERTIES: dict[str, Any] = {
+    "objects": {"type": "object", "additionalProperties": {"type": "string"},
+                "description": "variable name -> AI2-THOR type; distinct variables are distinct objects, "
+                               "e.g. {\"o1\": \"Pencil\", \"o2\": \"Pencil\", \"r\": \"Drawer\"}"},
+    "conditions": {"type": "array", "description": "all must hold at the end",
+                   "items": {"type": "object", "properties": {
+                       "kind": {"type": "string", "enum": ["state", "in", "held"]},
+                       "object": {"type": "string", "description": "a variable of objects"},
+                       "state": {"type": "string", "description": "for kind=state: an SDT state, e.g. Cold, Sliced, On"},
+                       "receptacle": {"type": "string", "description": "for kind=in: the variable it is in or on"}},
+                       "required": ["kind", "object"]}},
+}
+
 _SLOT = {"anyOf": [{"type": "string"}, {"type": "integer", "enum": [0]}]}
 
 PLAN_TOOL: dict[str, Any] = {
@@ -137,12 +150,14 @@ PLAN_TOOL: dict[str, Any] = {
         "properties": {
             "goal": {
                 "type": "object",
+                "description": "Either the one-object form (object_type, states, destination_type) or the full goal "
+                               "language (objects + conditions) for counts, a lamp to switch on, or a container on a receptacle.",
                 "properties": {
                     "object_type": {"type": "string", "description": "AI2-THOR type the task is about, e.g. WineBottle"},
                     "states": {"type": "array", "items": {"type": "string"}, "description": "required states, e.g. [\"Cold\"]"},
                     "destination_type": {"type": ["string", "null"], "description": "receptacle type it must end in, or null"},
+                    **GOAL_LANGUAGE_PROPERTIES,
                 },
-                "required": ["object_type", "states", "destination_type"],
             },
             "triplets": {
                 "type": "array",

@@ -72,11 +72,27 @@ def _as_object(value: Any, what: str) -> dict[str, Any]:
 
 
 def parse_goal(value: Any) -> Goal:
-    """Check and convert the tool's ``goal`` object; ValueError says what is wrong."""
+    """Check and convert the tool's ``goal`` object; ValueError says what is wrong.
+
+    Either the full goal language (``objects``: variable → SDT class, ``conditions``: a list of
+    ``{"kind": "state"|"in"|"held", ...}``) or the one-object form (``object_type``, ``states``,
+    ``destination_type``):
+
+    >>> print(parse_goal({"objects": {"o": "Book", "l": "DeskLamp"},
+    ...                   "conditions": [{"kind": "held", "object": "o"}, {"kind": "state", "object": "l", "state": "On"}]}))
+    ∃ o:Book, l:DeskLamp . held(o) ∧ On(l)
+    """
+    from planner.goal.language import GoalError
+
     g = _as_object(value, "'goal'")
+    if g.get("objects") is not None or g.get("conditions") is not None:
+        try:
+            return Goal.from_dict({"objects": g.get("objects"), "conditions": g.get("conditions")})
+        except GoalError as e:
+            raise ValueError(f"'goal': {e}") from None
     obj = g.get("object_type")
     if not isinstance(obj, str) or not obj.strip():
-        raise ValueError("'goal.object_type' must be a non-empty string, e.g. \"WineBottle\"")
+        raise ValueError("'goal.object_type' must be a non-empty string, e.g. \"WineBottle\" (or give 'objects' and 'conditions')")
     states = g.get("states") or []
     if not isinstance(states, list) or not all(isinstance(s, str) and s.strip() for s in states):
         raise ValueError("'goal.states' must be a list of state names, e.g. [\"Cold\"]")
@@ -85,13 +101,16 @@ def parse_goal(value: Any) -> Goal:
         dest = None
     elif not isinstance(dest, str):
         raise ValueError("'goal.destination_type' must be a receptacle type name or null")
-    return Goal(object_type=obj.strip(), states=[s.strip() for s in states], destination_type=dest.strip() if dest else None)
+    try:
+        return Goal(object_type=obj.strip(), states=[s.strip() for s in states], destination_type=dest.strip() if dest else None)
+    except GoalError as e:
+        raise ValueError(f"'goal': {e}") from None
 
 
 def parse_plan(tool_input: Any, *, require_goal: bool, allow_empty: bool) -> tuple[Goal | None, list[Triplet]]:
     """Check and convert a ``submit_plan`` input into (goal, triplets); ValueError says what is wrong.
 
-    >>> parse_plan({"goal": {"object_type": "Apple", "states": [], "destination_type": None},
+    >>> parse_plan({"goal": {"object_type": "Apple", "states": [], "destination_type": "Fridge"},
     ...             "triplets": [["OpenObject", "Fridge", 0]]}, require_goal=True, allow_empty=False)[1]
     [Triplet(action='OpenObject', object='Fridge', target=None)]
     """

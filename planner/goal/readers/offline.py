@@ -109,7 +109,7 @@ class OfflineReader:
         if not obj_cands:
             return self._toggle_only(main, classes, states, knowledge, lex, instruction, types, notes)
         obj = obj_cands[0]
-        container = _container_of(obj_cands, main.toks, knowledge)
+        container = _container_of([c for c in obj_cands if c.mention in main.mentions], main.toks, knowledge)
         if container is not None:  # "a bowl with a spoon": the spoon is the object, the bowl holds it
             container, obj = container
         if obj.source_of is not None:

@@ -1,0 +1,77 @@
+"""Goal-parse accuracy against ALFRED's ``pddl_params`` (the oracle), per task type, with and without steps.
+
+``python -m planner.goal.accuracy --split train`` reads the held-out train fold (never mined, see
+:mod:`planner.goal.mine`); ``--split valid_seen`` the 251 vendored valid_seen trajectories, every
+annotation (the development set). ``--steps both`` (default) reports the summary instruction alone
+and with ALFRED's ``high_descs``. Scene types come from each floor plan's vendored metadata.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Iterable, Mapping, Sequence
+
+from planner.goal.mine import FOLDS, HELD_OUT, iter_annotations, load_train, scene_types_of
+
+
+def valid_seen_items() -> list[dict[str, Any]]:
+    from sim.alfred.tasks import load_compact_valid_seen
+
+    return [{"task": t.key, "task_desc": a.task_desc, "high_descs": list(a.high_descs), "pddl_params": dict(t.pddl_params),
+             "task_type": t.task_type, "floor_plan": t.floor_plan} for t in load_compact_valid_seen() for a in t.annotations]
+
+
+def train_items(fold: int = HELD_OUT) -> list[dict[str, Any]]:
+    return list(iter_annotations(load_train(), folds=[fold]))
+
+
+def measure(items: Sequence[Mapping[str, Any]], knowledge: Any, *, steps: bool, reader: Any = None) -> dict[str, Any]:
+    from planner.goal.reader import accuracy_report
+
+    types = scene_types_of(i["floor_plan"] for i in items)
+    return accuracy_report(items, knowledge, types, steps=steps, reader=reader, by_type=True)
+
+
+def render(label: str, r: Mapping[str, Any], top: int = 8) -> str:
+    lines = [f"{label}: {r['exact']}/{r['n']} = {r['accuracy']:.1%}"]
+    for t, v in r["by_type"].items():
+        lines.append(f"  {t:36s} {v['exact']:5d}/{v['n']:<5d} = {v['exact'] / v['n']:.1%}")
+    if r["by_field"]:
+        lines.append("  misses by class: " + ", ".join(f"{k} {n}" for k, n in sorted(r["by_field"].items(), key=lambda kv: -kv[1])))
+    for kind, n in r["miss_kinds"][:top]:
+        lines.append(f"    {n:4d}  {kind}   e.g. {r['examples'][kind][0]!r}")
+    return "\n".join(lines)
+
+
+def main(argv: Iterable[str] | None = None) -> int:
+    from planner.knowledge import Knowledge
+    from planner.solver import default_sdt
+
+    ap = argparse.ArgumentParser(prog="python -m planner.goal.accuracy", description=__doc__.split("\n")[0])
+    ap.add_argument("--split", choices=["train", "valid_seen"], default="train")
+    ap.add_argument("--fold", type=int, default=HELD_OUT, help=f"train fold (0..{FOLDS - 1}); only {HELD_OUT} is out of sample")
+    ap.add_argument("--steps", choices=["both", "with", "without"], default="both")
+    ap.add_argument("--reader", default=None, help="a registered goal reader (default: offline)")
+    ap.add_argument("--json", default=None, help="also write the reports as JSON here")
+    args = ap.parse_args(list(argv) if argv is not None else None)
+    if args.split == "train" and not 0 <= args.fold < FOLDS:
+        ap.error(f"--fold must be in 0..{FOLDS - 1}")
+    k = Knowledge.of(default_sdt())
+    items = train_items(args.fold) if args.split == "train" else valid_seen_items()
+    where = f"train fold {args.fold}" + (" (held out: never mined)" if args.fold == HELD_OUT else " (IN-SAMPLE: mined)") \
+        if args.split == "train" else "valid_seen (development set)"
+    print(f"goal-parse accuracy vs pddl_params on {where}, {len(items)} annotations")
+    out = {}
+    for mode in (["without", "with"] if args.steps == "both" else [args.steps]):
+        r = measure(items, k, steps=mode == "with", reader=args.reader)
+        out[mode] = r
+        print(render(f"{mode} step instructions", r))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"split": args.split, "fold": args.fold if args.split == "train" else None, **out}, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
