@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 NOISE_LABEL = "emulated proposer error"  # the only name noise results ever carry (never "LLM")
-SUITES: tuple[str, ...] = ("paper-table1", "valid_seen-chc")
+SUITES: tuple[str, ...] = ("paper-table1", "valid_seen-chc", "valid_seen")
 SETUPS: tuple[str, ...] = ("planner", "resolver", "replanner")  # the paper's ablation, in order
 SETUP_LABELS: dict[str, str] = {
     "planner": "Planner (triplets only)",
@@ -198,13 +198,16 @@ def make_config(**kw: Any) -> EvalConfig:
 
 def load_suite(config: EvalConfig) -> list[Any]:
     """The instructions (``sim.alfred.AlfredInstruction``) of a suite, filtered by type, cut to ``limit``."""
-    from sim.alfred.tasks import TASK_TYPE_SHORT, iter_alfred_dir, iter_chc_instances, iter_instructions, iter_paper_tasks
+    from sim.alfred.tasks import (TASK_TYPE_SHORT, iter_alfred_dir, iter_chc_instances, iter_instructions, iter_paper_tasks,
+                                  load_compact_valid_seen)
 
     wanted = {TASK_TYPE_SHORT[t] for t in config.types}
     if config.suite == "paper-table1":
         items = [i for i in iter_paper_tasks() if i.task.task_type in wanted]
     elif config.suite == "valid_seen-chc":
         items = list(iter_chc_instances(config.types))
+    elif config.suite == "valid_seen":  # all 251 vendored trajectories, every annotation
+        items = list(iter_instructions(load_compact_valid_seen(), config.types))
     else:  # a real ALFRED directory: every annotation of every trajectory of the wanted types
         items = list(iter_instructions(iter_alfred_dir(config.suite), config.types))
     if not items:
