@@ -259,11 +259,11 @@ def gated_replay(split: str = "valid_seen", alfred_dir: str | None = None, limit
                 blocked = True
                 refused_ok += ok
                 refused_fail += not ok
-                if ok and len(refusals) < 20:
-                    refusals.append({"task": t.key, "action": name, "object": obj, "target": tgt,
-                                     "explanation": v.explanation})
             elif not ok:
                 valid_fail += 1
+            if v.valid != ok and len(refusals) < 20:
+                refusals.append({"task": t.key, "action": name, "object": obj, "target": tgt, "valid": v.valid,
+                                 "explanation": v.explanation, "error": err})
         reached += r.goal_reached
         reached_gated += r.goal_reached and not blocked
         sdt.drop_scene(gb.graph)
@@ -334,7 +334,8 @@ def run_cli(args: argparse.Namespace) -> int:
                   f"world, {out['refused_steps_that_fail']} refused that fail, {out['valid_steps_that_fail']} valid that "
                   f"fail ({out['seconds']} s)")
             for r in out["refusals"]:
-                print(f"  {r['task']}: {r['action']} {r['object']} {r['target'] or ''}: {r['explanation'][:140]}")
+                why = r["explanation"] if not r["valid"] else "valid, but: " + r["error"]
+                print(f"  {r['task']}: {r['action']} {r['object']} {r['target'] or ''}: {why[:140]}")
         return 0
     scenes = [s.strip() for s in str(args.scenes).split(",") if s.strip()]
     if not scenes or args.steps < 1:
