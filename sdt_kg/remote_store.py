@@ -30,68 +30,16 @@ from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.term import Node
 
 from .errors import SDTError, SDTQueryError
-from .namespaces import PREFIXES
-from .store import Bindings, Rows, Store, Triple, register_store
+from .namespaces import PREFIXES, check_iri, sparql_term
+from .store import Bindings, Rows, Store, Triple, guard_query, query_form, register_store, tokens
 
 __all__ = ["RemoteStore", "open_remote", "substitute", "query_form", "tokens"]
 
 _PREFIX_HEADER = "".join(f"PREFIX {p}: <{iri}>\n" for p, iri in PREFIXES.items())
 
-# One regex for the lexical pieces that matter: comments, strings, IRIs, variables, words, punctuation.
-_TOKEN = re.compile(
-    r"""(?P<comment>\#[^\n]*)
-      | (?P<string>\"\"\"(?:[^\\]|\\.)*?\"\"\"|'''(?:[^\\]|\\.)*?'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*')
-      | (?P<iri><[^<>"{}|^`\\\x00-\x20]*>)
-      | (?P<var>[?$][A-Za-z0-9_\u00b7\u00c0-\uffff]+)
-      | (?P<word>[A-Za-z_][A-Za-z0-9_\-]*(?::[A-Za-z0-9_\-.%]*)?|:[A-Za-z0-9_\-.%]*)
-      | (?P<space>\s+)
-      | (?P<other>.)""",
-    re.X | re.S,
-)
-_FORMS = ("SELECT", "ASK", "CONSTRUCT", "DESCRIBE")
-_UPDATE_WORDS = {"INSERT", "DELETE", "LOAD", "CLEAR", "CREATE", "DROP", "COPY", "MOVE", "ADD", "WITH"}
-
-
-def tokens(text: str) -> Iterator[tuple[str, str]]:
-    """(kind, text) lexical tokens of a SPARQL string; kinds: comment string iri var word space other."""
-    for m in _TOKEN.finditer(text):
-        yield m.lastgroup or "other", m.group()
-
-
-def query_form(text: str) -> str:
-    """``SELECT``/``ASK``/``CONSTRUCT``/``DESCRIBE`` for a query, ``UPDATE`` for an update, else ``""``.
-
-    >>> query_form("PREFIX x: <urn:x#> # a comment\\n ask { ?s ?p ?o }")
-    'ASK'
-    >>> query_form("INSERT DATA { <urn:a> <urn:b> 1 }")
-    'UPDATE'
-    """
-    for kind, tok in tokens(text):
-        if kind == "word":
-            up = tok.upper()
-            if up in _FORMS:
-                return up
-            if up in _UPDATE_WORDS:
-                return "UPDATE"
-            if up not in ("PREFIX", "BASE") and ":" not in tok:
-                return ""
-    return ""
-
-
 def _n3(term: Node) -> str:
-    """A term in SPARQL / N-Triples syntax, independent of any namespace manager."""
-    if isinstance(term, URIRef):
-        return "<" + str(term) + ">"
-    if isinstance(term, Literal):
-        lex = str(term).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\r", "\\r")
-        if term.language:
-            return f'"{lex}"@{term.language}'
-        if term.datatype is not None:
-            return f'"{lex}"^^<{term.datatype}>'
-        return f'"{lex}"'
-    if isinstance(term, BNode):
-        return "_:" + re.sub(r"[^A-Za-z0-9_]", "_", str(term))
-    raise SDTError(f"cannot write term {term!r} of type {type(term).__name__} to a SPARQL endpoint")
+    """A term in SPARQL / N-Triples syntax: :func:`sdt_kg.namespaces.sparql_term`, the one quoting function."""
+    return sparql_term(term)
 
 
 def substitute(query: str, bindings: Bindings | None) -> str:
@@ -202,7 +150,7 @@ class RemoteStore(Store):
 
     def _query(self, query: str, bindings: Bindings | None, accept: str, every_graph: bool = False) -> httpx.Response:
         self._flush()
-        text = _PREFIX_HEADER + substitute(query, bindings)
+        text = _PREFIX_HEADER + guard_query(substitute(query, bindings), self.allowed_service_hosts)
         if every_graph:
             params = [("union-default-graph", "")] if self.union_param else []
         else:
@@ -217,11 +165,12 @@ class RemoteStore(Store):
         """Run deferred clears (a clear not followed by an add of the same graph)."""
         while self._pending_clear:
             g = self._pending_clear.pop()
-            self._update(f"CLEAR SILENT GRAPH <{g}>")
+            self._update(f"CLEAR SILENT GRAPH {_n3(URIRef(g))}")
             self._own.discard(g)
 
     def update(self, update: str) -> None:
-        """Run a SPARQL Update on the server."""
+        """Run a SPARQL Update on the server (guarded: no LOAD/SERVICE unless allowed, bounded depth)."""
+        guard_query(update, self.allowed_service_hosts)
         self._flush()
         self._update(update)
 
@@ -233,11 +182,12 @@ class RemoteStore(Store):
 
     # -- writing ---------------------------------------------------------------------
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        check_iri(graph)
         lines = [f"{_n3(s)} {_n3(p)} {_n3(o)} .\n" for s, p, o in triples]
         if not lines:
             return
         body = "".join(lines)
-        g = str(graph)
+        g = check_iri(graph)  # refused before anything is sent
         self._own.add(g)
         replace = g in self._pending_clear
         self._pending_clear.discard(g)
@@ -251,8 +201,8 @@ class RemoteStore(Store):
             if resp.status_code >= 400:
                 raise SDTError(f"SPARQL server refused triples for <{g}>: {resp.status_code} {resp.text[:300]}")
         else:
-            clear = f"CLEAR SILENT GRAPH <{g}> ;\n" if replace else ""
-            self.update(f"{clear}INSERT DATA {{ GRAPH <{g}> {{\n{body}}} }}")
+            clear = f"CLEAR SILENT GRAPH {_n3(URIRef(g))} ;\n" if replace else ""
+            self.update(f"{clear}INSERT DATA {{ GRAPH {_n3(URIRef(g))} {{\n{body}}} }}")
 
     def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         ground, blank = [], []
@@ -260,18 +210,18 @@ class RemoteStore(Store):
             (blank if any(isinstance(x, BNode) for x in t) else ground).append(t)
         if ground:
             body = "".join(f"{_n3(s)} {_n3(p)} {_n3(o)} .\n" for s, p, o in ground)
-            self.update(f"DELETE DATA {{ GRAPH <{graph}> {{\n{body}}} }}")
+            self.update(f"DELETE DATA {{ GRAPH {_n3(URIRef(graph))} {{\n{body}}} }}")
         for t in blank:  # DELETE DATA forbids blank nodes; match them as variables instead
             pat = " ".join(f"?b{i}" if isinstance(x, BNode) else _n3(x) for i, x in enumerate(t))
-            self.update(f"DELETE WHERE {{ GRAPH <{graph}> {{ {pat} }} }}")
+            self.update(f"DELETE WHERE {{ GRAPH {_n3(URIRef(graph))} {{ {pat} }} }}")
 
     def clear(self, graph: URIRef) -> None:
         # deferred: SDT reloads do clear-then-add, which then becomes one atomic replace
-        self._pending_clear.add(str(graph))
+        self._pending_clear.add(check_iri(graph))
 
     # -- reading ---------------------------------------------------------------------
     def triples(self, graph: URIRef) -> Iterator[Triple]:
-        resp = self._query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{graph}> {{ ?s ?p ?o }} }}", None,
+        resp = self._query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH {_n3(URIRef(graph))} {{ ?s ?p ?o }} }}", None,
                            "application/n-triples", every_graph=True)
         g = Graph()
         g.parse(data=resp.text, format="nt")

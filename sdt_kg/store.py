@@ -22,9 +22,12 @@ True
 from __future__ import annotations
 
 import abc
+import enum
 import functools
+import re
 import warnings
 from typing import Callable, Iterable, Iterator, Mapping, Sequence
+from urllib.parse import urlsplit
 
 from rdflib import BNode, Dataset, Graph, Literal, URIRef
 from rdflib.namespace import RDF, XSD
@@ -42,12 +45,163 @@ warnings.filterwarnings("ignore", message="Dataset.default_context is deprecated
 
 _PREFIX_HEADER = "".join(f"PREFIX {p}: <{iri}>\n" for p, iri in PREFIXES.items())
 
+# rdflib must never fetch a FROM graph from the web: FROM names a graph of the dataset
+try:  # pragma: no branch
+    import rdflib.plugins.sparql as _rdflib_sparql
+
+    _rdflib_sparql.SPARQL_LOAD_GRAPHS = False
+except ImportError:  # pragma: no cover
+    pass
+
+
+# ------------------------------------------------------------------------------------
+# the query guard: every query and update passes it before any parser sees the text
+
+# One regex for the lexical pieces that matter: comments, strings, IRIs, variables, words, punctuation.
+_TOKEN = re.compile(
+    r"""(?P<comment>\#[^\n]*)
+      | (?P<string>\"\"\"(?:[^\\]|\\.)*?\"\"\"|'''(?:[^\\]|\\.)*?'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*')
+      | (?P<iri><[^<>"{}|^`\\\x00-\x20]*>)
+      | (?P<var>[?$][A-Za-z0-9_\u00b7\u00c0-\uffff]+)
+      | (?P<word>[A-Za-z_][A-Za-z0-9_\-]*(?::[A-Za-z0-9_\-.%]*)?|:[A-Za-z0-9_\-.%]*)
+      | (?P<space>\s+)
+      | (?P<other>.)""",
+    re.X | re.S,
+)
+_FORMS = ("SELECT", "ASK", "CONSTRUCT", "DESCRIBE")
+_UPDATE_WORDS = {"INSERT", "DELETE", "LOAD", "CLEAR", "CREATE", "DROP", "COPY", "MOVE", "ADD", "WITH"}
+
+#: Nesting depth of ``{ ( [`` a query may have (pyoxigraph's recursive parser overflows the
+#: stack and kills the process at a few thousand levels; real queries stay under 20).
+MAX_QUERY_DEPTH = 64
+#: Operators and group-level clauses a query may chain (long chains are parsed recursively too).
+MAX_QUERY_OPERATORS = 2000
+MAX_QUERY_CLAUSES = 1000
+#: Characters of one query or update given to the store API.
+MAX_QUERY_CHARS = 1_000_000
+_OPERATORS = {"+", "-", "*", "/", "|", "^", "!", "=", "<", ">", "&", ","}
+_CLAUSES = {"OPTIONAL", "MINUS", "UNION", "BIND", "FILTER", "GRAPH", "SERVICE", "VALUES", "EXISTS", "LOAD"}
+_OPEN, _CLOSE = "{([", "})]"
+
+
+class RefusalReason(enum.Enum):
+    """Why the guard refused a query before parsing it."""
+
+    TOO_LONG = "too_long"
+    TOO_DEEP = "too_deep"
+    TOO_COMPLEX = "too_complex"
+    FEDERATION = "federation"
+
+
+class QueryRefused(SDTQueryError):
+    """A query or update the guard refuses before any parser sees it (``reason`` says why)."""
+
+    def __init__(self, query: str, reason: RefusalReason, message: str) -> None:
+        self.reason = reason
+        super().__init__(query, message)
+
+
+def tokens(text: str) -> Iterator[tuple[str, str]]:
+    """(kind, text) lexical tokens of a SPARQL string; kinds: comment string iri var word space other."""
+    for m in _TOKEN.finditer(text):
+        yield m.lastgroup or "other", m.group()
+
+
+def query_form(text: str) -> str:
+    """``SELECT``/``ASK``/``CONSTRUCT``/``DESCRIBE`` for a query, ``UPDATE`` for an update, else ``""``.
+
+    >>> query_form("PREFIX x: <urn:x#> # a comment\\n ask { ?s ?p ?o }")
+    'ASK'
+    >>> query_form("INSERT DATA { <urn:a> <urn:b> 1 }")
+    'UPDATE'
+    """
+    for kind, tok in tokens(text):
+        if kind == "word":
+            up = tok.upper()
+            if up in _FORMS:
+                return up
+            if up in _UPDATE_WORDS:
+                return "UPDATE"
+            if up not in ("PREFIX", "BASE") and ":" not in tok:
+                return ""
+    return ""
+
+
+def _host_allowed(iri: str, allowed: frozenset[str]) -> bool:
+    try:
+        parts = urlsplit(iri[1:-1])
+        host, port = (parts.hostname or "").lower(), parts.port
+    except ValueError:
+        return False
+    return bool(host) and (host in allowed or (port is not None and f"{host}:{port}" in allowed))
+
+
+@functools.lru_cache(maxsize=4096)
+def guard_query(text: str, allowed_hosts: frozenset[str] = frozenset(), max_chars: int = MAX_QUERY_CHARS) -> str:
+    """``text`` if it may be parsed, else :class:`QueryRefused`: size, nesting depth and chain
+    length are bounded before parsing (a deep query would overflow the parser's stack), and
+    ``SERVICE`` / ``LOAD`` (the store fetching a URL) are refused unless their host is in
+    ``allowed_hosts`` (``"host"`` or ``"host:port"``).
+
+    >>> guard_query("ASK { ?s ?p ?o }")
+    'ASK { ?s ?p ?o }'
+    >>> guard_query("SELECT * { SERVICE <http://10.0.0.1/sparql> { ?s ?p ?o } }")
+    Traceback (most recent call last):
+    ...
+    sdt_kg.store.QueryRefused: SPARQL error: SERVICE <http://10.0.0.1/sparql> is refused: ...
+    ...
+    """
+    if len(text) > max_chars:
+        raise QueryRefused(text[:200], RefusalReason.TOO_LONG, f"the query has {len(text)} characters, over the limit of {max_chars}")
+    depth = deepest = ops = clauses = 0
+    fetch: str | None = None  # the clause (SERVICE / LOAD) whose IRI comes next
+    for kind, tok in tokens(text):
+        if kind in ("space", "comment"):
+            continue
+        if fetch is not None:
+            if kind == "word" and tok.upper() == "SILENT":
+                continue
+            where = tok if kind == "iri" else f"{tok} (a variable or non-IRI endpoint)"
+            if kind != "iri" or not _host_allowed(tok, allowed_hosts):
+                hint = (f"this store federates only to {', '.join(sorted(allowed_hosts))}" if allowed_hosts else
+                        "federation is off (start `sdt serve --allow-service HOST[,HOST]` to allow named hosts)")
+                raise QueryRefused(text[:200], RefusalReason.FEDERATION,
+                                   f"{fetch} {where} is refused: it would make the store fetch a URL; {hint}")
+            fetch = None
+        if kind == "other":
+            if tok in _OPEN:
+                depth += 1
+                deepest = max(deepest, depth)
+                if deepest > MAX_QUERY_DEPTH:
+                    raise QueryRefused(text[:200], RefusalReason.TOO_DEEP,
+                                       f"the query nests brackets deeper than {MAX_QUERY_DEPTH} levels; flatten it")
+                clauses += tok == "{"
+            elif tok in _CLOSE:
+                depth = max(0, depth - 1)
+            elif tok in _OPERATORS:
+                ops += 1
+        elif kind == "word":
+            up = tok.upper()
+            if up in _CLAUSES:
+                clauses += 1
+                if up in ("SERVICE", "LOAD"):
+                    fetch = up
+        if ops > MAX_QUERY_OPERATORS or clauses > MAX_QUERY_CLAUSES:
+            raise QueryRefused(text[:200], RefusalReason.TOO_COMPLEX,
+                               f"the query chains more than {MAX_QUERY_OPERATORS} operators or {MAX_QUERY_CLAUSES} "
+                               "groups/clauses; split it")
+    if fetch is not None:
+        raise QueryRefused(text[:200], RefusalReason.FEDERATION, f"{fetch} without an endpoint IRI is refused")
+    return text
+
 
 class Store(abc.ABC):
     """A quad store holding the TBox, the inferred closure and scene ABoxes as named graphs."""
 
     #: registry name of the backend (``"rdflib"``, ``"oxigraph"``, ...)
     name: str = "abstract"
+    #: hosts SERVICE / LOAD may reach (empty: none; see :func:`guard_query`)
+    allowed_service_hosts: frozenset[str] = frozenset()
 
     # -- writing -----------------------------------------------------------------
     @abc.abstractmethod
@@ -110,6 +264,10 @@ class Store(abc.ABC):
     @abc.abstractmethod
     def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
         """Run a CONSTRUCT (or DESCRIBE) and return an rdflib ``Graph``."""
+
+    def update(self, update: str) -> None:
+        """Run a SPARQL Update (guarded like queries); backends without updates refuse."""
+        raise SDTError(f"the {self.name} store does not support SPARQL Update")
 
     def __len__(self) -> int:
         return sum(sum(1 for _ in self.triples(g)) for g in self.graphs())
@@ -180,6 +338,14 @@ class RdflibStore(Store):
     def graphs(self) -> list[URIRef]:
         return [URIRef(g.identifier) for g in self.ds.graphs() if isinstance(g.identifier, URIRef) and len(g) and str(g.identifier) != "urn:x-rdflib:default"]
 
+    @_quiet
+    def update(self, update: str) -> None:
+        guard_query(update, self.allowed_service_hosts)
+        try:
+            self.ds.update(update, initNs=PREFIXES)
+        except Exception as exc:  # rdflib's parser raises pyparsing errors
+            raise SDTQueryError(update, str(exc)) from exc
+
     @staticmethod
     @functools.lru_cache(maxsize=1024)
     def _prepare(query: str):  # type: ignore[no-untyped-def]
@@ -191,6 +357,7 @@ class RdflibStore(Store):
             raise SDTQueryError(query, str(exc)) from exc
 
     def _run(self, query: str, bindings: Bindings | None):  # type: ignore[no-untyped-def]
+        guard_query(query, self.allowed_service_hosts)
         prepared = self._prepare(query)
         try:
             with warnings.catch_warnings():  # rdflib's engine warns about its own deprecated API
@@ -351,7 +518,15 @@ class OxigraphStore(Store):
                 subs[var] = self._to_ox(v)
         return subs
 
+    def update(self, update: str) -> None:
+        guard_query(update, self.allowed_service_hosts)
+        try:
+            self.store.update(update, prefixes=PREFIXES)
+        except (SyntaxError, RuntimeError, OSError, ValueError, TypeError) as exc:
+            raise SDTQueryError(update, str(exc)) from exc
+
     def _run(self, query: str, bindings: Bindings | None):  # type: ignore[no-untyped-def]
+        guard_query(query, self.allowed_service_hosts)
         try:
             return self.store.query(
                 query, prefixes=PREFIXES, use_default_graph_as_union=True, substitutions=self._subs(bindings)
