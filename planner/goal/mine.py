@@ -148,25 +148,34 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
     for it in items:
         tg = targets(it["pddl_params"])
         present = scene_types.get(it["floor_plan"], set())
-        texts = [[m for m in lex.mentions(text) if m.kind == "class"] for text in [it["task_desc"], *it["high_descs"]]]
+        from planner.goal.readers.offline import modifier
+        from planner.goal.reader import words
+
+        raw = [it["task_desc"], *it["high_descs"]]
+        texts = []
+        for text in raw:  # each class mention, and again with its modifier word ("black table")
+            ms_all = lex.mentions(text)
+            toks = words(text)
+            ms = [m for m in ms_all if m.kind == "class"]
+            texts.append([(m, m.phrase) for m in ms] + [(m, f"{w} {m.phrase}") for m in ms if (w := modifier(toks, m, ms_all))])
         def own(m: Any) -> set[str]:  # a piece label ("tomato slice") names its source class too
             return set(m.names) | {s for n in m.names if (s := knowledge.piece_source(n))}
 
-        named = {n for ms in texts for m in ms for n in own(m)}
+        named = {n for ms in texts for m, _ in ms for n in own(m)}
         for ms in texts:
-            for m in ms:
+            for m, key in ms:
                 hit = own(m) & tg
                 if hit:
                     for n in hit:
-                        amb[m.phrase][n] += 1
+                        amb[key][n] += 1
                     continue
                 open_ = {c for c in tg - named if c in present}
                 if len(open_) == 1:
-                    amb[m.phrase][open_.pop()] += 1
+                    amb[key][open_.pop()] += 1
     out = {}
     for p, c in sorted(amb.items()):
         own = set(next((m.names for m in lex.mentions(p) if m.kind == "class"), ()))
-        if sum(c.values()) >= 3 and set(c) - own:
+        if sum(c.values()) >= (3 if " " not in p or own else 5) and set(c) - own:
             out[p] = dict(sorted((k, v) for k, v in c.items() if v >= max(2, 0.05 * sum(c.values())) or k in own))
     return {"source": SOURCE, "folds": FOLDS, "held_out_fold": HELD_OUT,
             "fold_rule": "zlib.crc32(task name) % folds; the held-out fold is never mined",

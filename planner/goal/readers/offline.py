@@ -38,9 +38,10 @@ PREPOSITIONS = frozenset("in into inside on onto to from off of by with under ne
 SOURCE_MARKERS = frozenset("from off out".split())  # "the apple from the plate": plate is where it was
 CONTAINER_MARKERS = frozenset("with containing holding holds contains".split())  # "a bowl with a spoon"
 PUT_MARKERS = frozenset("put place set leave drop move bring carry return take toss throw insert".split())
+PLACE_VERBS = frozenset("put place set drop insert leave toss throw".split())  # a step that puts something down
 PLACING = frozenset("in into inside on onto".split())  # "a spoon in a bowl": the bowl holds it
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
-REPEAT_MARKERS = frozenset("another second".split())  # "pick up the other pencil" in a step
+REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,16 @@ class _Text:
 
 def _text(lex: Lexicon, s: str) -> _Text:
     return _Text(words(s), lex.mentions(s))
+
+
+def modifier(toks: list[str], m: Mention, mentions: Sequence[Mention]) -> str | None:
+    """The word before a class mention when it is a bare modifier ("black" in "the black table")."""
+    if m.start == 0:
+        return None
+    w = toks[m.start - 1]
+    if w in DETERMINERS or w in PREPOSITIONS or any(x.start <= m.start - 1 < x.end for x in mentions):
+        return None
+    return w
 
 
 @functools.lru_cache(maxsize=8)
@@ -86,7 +97,9 @@ class OfflineReader:
         st = [_text(lex, s) for s in steps]
         notes: list[str] = []
         step_words = {stem(w) for t in st for w in t.toks}
-        resolve = functools.partial(self._resolve, lex=lex, knowledge=knowledge, types=types, steps=st, step_words=step_words)
+        mods = {id(m): w for t in [main, *st] for m in t.mentions if (w := modifier(t.toks, m, t.mentions))}
+        resolve = functools.partial(self._resolve, lex=lex, knowledge=knowledge, types=types, steps=st, step_words=step_words,
+                                    mods=mods)
 
         states = self._states(main, knowledge)
         classes = [resolve(m) for m in main.mentions if m.kind == "class"]
@@ -112,6 +125,10 @@ class OfflineReader:
         container = _container_of([c for c in obj_cands if c.mention in main.mentions], main.toks, knowledge)
         if container is not None:  # "a bowl with a spoon": the spoon is the object, the bowl holds it
             container, obj = container
+        elif st:  # the steps put the object into a container that is then carried: "put the pen in the mug", "pick up the mug"
+            container = self._container_from_steps(st, obj, resolve, knowledge)
+            if container is not None:
+                notes.append(f"container {container.cls} read from the step instructions")
         if obj.source_of is not None:
             ts = transform_state(knowledge, obj.cls)
             if ts and ts not in states:
@@ -121,6 +138,10 @@ class OfflineReader:
                 if s not in states:
                     states.append(s)
                     notes.append(f"state {s} read from the step instructions")
+            for s in self._states_from_places(st, obj, resolve, knowledge):
+                if s not in states:
+                    states.append(s)
+                    notes.append(f"state {s} read from the step instructions (the object passes through the rule's place)")
         states = self._affordable(states, obj.cls, knowledge, notes)
         places = {p for s in states for r in knowledge.rules_producing(s, obj.cls) for p in (*r.placed_in, *r.activated_by)}
         activators = {a for r in knowledge.rules() for a in r.activated_by}
@@ -207,6 +228,45 @@ class OfflineReader:
                 and not any(r.activated_by and not r.placed_in for r in knowledge.rules_producing(s))]
 
     @staticmethod
+    def _put_targets(st: list[_Text], resolve: Any) -> list[tuple[int, _Cls]]:
+        """(step index, class) of each receptacle named after a put word in a step."""
+        out = []
+        for i, t in enumerate(st):
+            puts = [j for j, w in enumerate(t.toks) if w in PLACE_VERBS]
+            if not puts:
+                continue
+            for m in t.mentions:
+                if m.kind == "class" and m.start > puts[0] and _marked(t.toks, m, PLACING):
+                    out.append((i, resolve(m)))
+        return out
+
+    def _states_from_places(self, st: list[_Text], obj: _Cls, resolve: Any, knowledge: Any) -> list[str]:
+        """States of rules whose place the object is put into in a step and then leaves for another receptacle."""
+        targets = [(i, c) for i, c in self._put_targets(st, resolve) if c.cls != obj.cls and "Receptacle" in knowledge.affords(c.cls)]
+        out = []
+        for rule in knowledge.rules():
+            if not rule.placed_in or not rule.produces or not knowledge.rule_applies(rule, obj.cls):
+                continue
+            at = [i for i, c in targets if c.cls in rule.placed_in]
+            # an activated rule needs a step that switches something on ("turn on the water") from the put on
+            on = knowledge.state_named("isToggled", True)
+            active = not rule.activated_by or any(m.kind == "state" and m.names[0] == on for t in st[at[0]:] for m in t.mentions) if at else False
+            if at and active and any(i > at[0] and c.cls not in rule.placed_in for i, c in targets):
+                s = knowledge.rules_producing(rule.produces[0], obj.cls)[0].produces[0]
+                if s not in out:
+                    out.append(s)
+        return out
+
+    def _container_from_steps(self, st: list[_Text], obj: _Cls, resolve: Any, knowledge: Any) -> _Cls | None:
+        """A pickupable receptacle the object is put into in one step and that a later step names again (carried on)."""
+        for i, c in self._put_targets(st, resolve):
+            if c.cls == obj.cls or "Pickupable" not in knowledge.affords(c.cls) or not knowledge.accepts(c.cls, obj.cls):
+                continue
+            if any(m.kind == "class" and c.cls in (resolve(m).cls,) for t in st[i + 1:] for m in t.mentions):
+                return c
+        return None
+
+    @staticmethod
     def _affordable(states: list[str], obj: str, knowledge: Any, notes: list[str]) -> list[str]:
         kept = []
         piece = knowledge.slices_into(obj)
@@ -222,7 +282,7 @@ class OfflineReader:
         return kept
 
     def _resolve(self, m: Mention, *, lex: Lexicon, knowledge: Any, types: set[str] | None, steps: list[_Text],
-                 step_words: set[str]) -> _Cls:
+                 step_words: set[str], mods: dict[int, str] | None = None) -> _Cls:
         names = list(m.names)
         if types is not None:
             def here(n: str) -> bool:
@@ -231,14 +291,15 @@ class OfflineReader:
             exact_present = [n for n in names if here(n)]
             heads = [n for n in lex.head_matches(m.phrase, types, knowledge) if here(n)]
             pick = "Pickupable" in knowledge.affords(names[0])
-            stats = _stats().get(m.phrase, {}) if self.use_statistics else {}
+            key = f"{mods[id(m)]} {m.phrase}" if mods and id(m) in mods and f"{mods[id(m)]} {m.phrase}" in _stats() else m.phrase
+            stats = _stats().get(key, {}) if self.use_statistics else {}
             total = sum(stats.values()) or 1
             # a class ALFRED meant by this phrase, of the same kind (pickupable or not) as the label's own class
             meant = [n for n, c in stats.items() if here(n) and c / total >= 0.1 and ("Pickupable" in knowledge.affords(n)) == pick]
             pieces_src = {knowledge.piece_source(n) for n in exact_present}
             cands = [c for c in dict.fromkeys([*exact_present, *heads, *meant]) if c not in pieces_src]
             if len(cands) > 1:
-                cands = self._rank(m.phrase, cands, knowledge, steps, step_words, exact_present)
+                cands = self._rank(key, cands, knowledge, steps, step_words, exact_present)
             cls = cands[0] if cands else names[0]
         else:
             cls = names[0]
@@ -248,7 +309,9 @@ class OfflineReader:
     def _rank(self, phrase: str, cands: list[str], knowledge: Any, steps: list[_Text], step_words: set[str],
               exact: list[str]) -> list[str]:
         """Order classes a phrase may name: named by a step, then train statistics, then description overlap."""
-        in_steps = {n for t in steps for m in t.mentions if m.kind == "class" and m.phrase != phrase for n in m.names}  # a step saying it otherwise
+        head = phrase.split()[-1]
+        in_steps = {n for t in steps for m in t.mentions if m.kind == "class" and len(m.names) == 1 and head in m.phrase.split()
+                    and len(m.phrase.split()) > len(phrase.split()) for n in m.names}  # a step saying it more precisely
         stats = _stats().get(phrase, {}) if self.use_statistics else {}
         comments = knowledge.classes()
 
@@ -291,19 +354,24 @@ class OfflineReader:
     def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any) -> int:
         """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step."""
         toks = main.toks
-        nums = [NUMBERS[w] for w in toks if w in NUMBERS]
-        if nums:
-            return max(nums)
         m = obj.mention
         if m in main.mentions:
+            for i in range(max(0, m.start - 3), m.start):  # "two pencils", "both of the pencils", "2 yellow knives"
+                if toks[i] in NUMBERS:
+                    return NUMBERS[toks[i]]
             raw = toks[m.end - 1]
             own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
             if raw not in own and raw.endswith("s") and (raw[:-1] in own or raw[:-2] in own or raw[:-3] + "f" in own):
                 return 2  # "put the books on the desk": a plural names more than one
-        for t in st:
-            if any(w in REPEAT_MARKERS for w in t.toks) and any(x.kind == "class" and (obj.source_of or obj.cls) in x.names
-                                                                 for x in t.mentions):
-                return 2
+        else:
+            nums = [NUMBERS[w] for w in toks if w in NUMBERS]
+            if nums:
+                return max(nums)
+        for t in st:  # "pick up the other pencil", "the second book": the marker right before the object
+            for x in t.mentions:
+                if x.kind == "class" and (obj.source_of or obj.cls) in x.names and x.start >= 1 and \
+                        (t.toks[x.start - 1] in REPEAT_MARKERS or (x.start >= 2 and t.toks[x.start - 2] in REPEAT_MARKERS)):
+                    return 2
         return 1
 
     @staticmethod
@@ -385,14 +453,21 @@ def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_
             if x.mention.end <= p.mention.start and p.mention.start - x.mention.end <= 3 and \
                     any(toks[i] in PLACING for i in range(x.mention.end, p.mention.start)):
                 return p, x
+            a, b = sorted((p, x), key=lambda c: c.mention.start)  # "a glass and a knife", "the knife and the bowl"
+            if 0 < b.mention.start - a.mention.end <= 2 and "and" in toks[a.mention.end:b.mention.start] and \
+                    "Receptacle" not in knowledge.affords(x.cls):
+                return p, x
     return None
 
 
 def _marked(toks: list[str], m: Mention, markers: frozenset[str]) -> bool:
-    """Whether one of ``markers`` stands right before the mention (skipping determiners)."""
+    """Whether one of ``markers`` stands before the mention, skipping determiners and modifiers ("from the bottom left cupboard")."""
+    stop = PREPOSITIONS | PUT_MARKERS | SOURCE_MARKERS | CONTAINER_MARKERS
     i = m.start - 1
-    while i >= 0 and toks[i] in DETERMINERS:
+    skipped = 0
+    while i >= 0 and toks[i] not in stop and toks[i] not in markers and skipped < 4:
         i -= 1
+        skipped += 1
     if i >= 0 and toks[i] == "of" and i >= 1 and toks[i - 1] in markers:  # "out of the fridge"
         return True
     return i >= 0 and toks[i] in markers
