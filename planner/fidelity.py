@@ -110,11 +110,16 @@ class FidelityReport:
     def summary(self) -> dict[str, Any]:
         scored = self._scored()
         valid = [t for t in scored if t.valid]
-        n = len(scored)
-        return {"scenes": self.scenes, "steps_per_scene": self.steps, "seed": self.seed, "trials": len(self.trials),
-                "scored": n, "capacity_failures": len(self.trials) - n,
+        n, every = len(scored), self.trials
+        valid_all = [t for t in every if t.valid]
+        return {"scenes": self.scenes, "steps_per_scene": self.steps, "seed": self.seed, "trials": len(every),
+                "scored": n, "capacity_failures": len(every) - n,
                 "agreement": sum(t.agrees for t in scored) / n if n else None,
                 "valid_then_success": sum(t.success for t in valid) / len(valid) if valid else None,
+                # the same two figures with capacity failures counted as C_a errors
+                "agreement_with_capacity": sum(t.agrees for t in every) / len(every) if every else None,
+                "valid_then_success_with_capacity": (sum(t.success for t in valid_all) / len(valid_all)
+                                                     if valid_all else None),
                 "seconds": round(self.seconds, 2)}
 
     def examples(self, per_kind: int = 3) -> dict[str, list[dict[str, Any]]]:
@@ -292,7 +297,9 @@ def format_report(rep: FidelityReport) -> str:
                      f"{d['invalid_success']:>5} {d['invalid_failure']:>6} {d['no_op']:>5} {d['capacity']:>8}")
     lines += ["", f"overall agreement {_pct(s['agreement'])} over {s['scored']} actions; "
                   f"valid → success {_pct(s['valid_then_success'])}; "
-                  f"{s['capacity_failures']} capacity failures ('{CAPACITY_ERROR}') counted apart"]
+                  f"{s['capacity_failures']} capacity failures ('{CAPACITY_ERROR}') counted apart",
+              f"with capacity failures counted as C_a errors: agreement {_pct(s['agreement_with_capacity'])}, "
+              f"valid → success {_pct(s['valid_then_success_with_capacity'])}"]
     ex = rep.examples()
     if ex:
         lines += ["", "disagreements (examples):"]
