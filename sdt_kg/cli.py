@@ -249,31 +249,53 @@ def _check(args: argparse.Namespace, context: Any) -> int:
 
 
 def _validate(args: argparse.Namespace, context: Any) -> int:
+    from ontology import source_dir
+
+    from .sdt import default_ontology_dir
     from .validate import validate
 
+    directory = (args.dir or source_dir() or default_ontology_dir()).resolve()  # the checkout's, when in one
     try:
         scene = context.scene_loader(args.scene) if args.scene else None
-        report = validate(args.dir, reasoner=args.reasoner, scene=scene)
+        report = validate(directory, reasoner=args.reasoner, scene=scene)
     except (SDTError, ValueError) as exc:
         return _err(str(exc))
     print(report.text())
+    print(f"(validated {directory})", file=sys.stderr)
     return 0 if report.conforms else 1
 
 
 def _export(args: argparse.Namespace) -> int:
-    from .owl_export import export_graph, load_tbox, to_rdfxml
+    from ontology import source_dir
+    from rdflib import Graph
+
+    from .owl_export import OWL_FILE, export_graph, owl_document, write_owl
     from .sdt import default_ontology_dir
+    from .transaction import module_texts, read_lock, save_base
     from .turtle import serialize_sorted, write_atomic
 
-    directory = args.dir or default_ontology_dir()
+    directory = (args.dir or source_dir() or default_ontology_dir()).resolve()
     try:
-        merged = export_graph(load_tbox(directory))
-    except (ValueError, FileNotFoundError) as exc:
+        if args.format == "owl" and args.output is not None and args.output.resolve() == directory / OWL_FILE:
+            print(f"wrote {write_owl(directory)}", file=sys.stderr)  # the folder's own sdt.owl: a transaction
+            return 0
+        with read_lock(directory):
+            texts = module_texts(directory)
+        if not texts:
+            return _err(f"no *.ttl files in {directory}; expected the SDT ontology modules there")
+        if args.format == "owl":  # carries the Turtle digest; the base is kept so its import can merge three-way
+            text = owl_document(texts)
+            save_base(directory, texts)
+        else:
+            merged = Graph()
+            for name in sorted(texts):
+                merged.parse(data=texts[name], format="turtle")
+            text = serialize_sorted(export_graph(merged))
+    except (ValueError, FileNotFoundError, SDTError) as exc:
         return _err(str(exc))
-    text = to_rdfxml(merged) if args.format == "owl" else serialize_sorted(merged)
     if args.output is None:
         sys.stdout.write(text)
     else:
         write_atomic(args.output, text)
-        print(f"wrote {args.output} ({len(merged)} triples)", file=sys.stderr)
+        print(f"wrote {args.output.resolve()} (from {directory})", file=sys.stderr)
     return 0

@@ -327,6 +327,7 @@ class ImportPlan:
     based_on: str  # digest of the Turtle the plan was computed on
     new_texts: dict[str, str]  # changed modules only
     report: ImportReport
+    owl_text: str | None = None  # sdt.owl of the result, generated once at planning
 
 
 def _show(k: Key) -> str:
@@ -439,9 +440,13 @@ def plan_import(incoming: Graph, ontology_dir: str | Path, *, source: str | Path
         "".join(difflib.unified_diff(texts[n].splitlines(True), new_texts[n].splitlines(True), f"a/{n}", f"b/{n}"))
         for n in report.changed)
     changed = {n: new_texts[n] for n in report.changed}
+    owl_text = None
     if changed:
         _validate_candidate(directory, changed, reasoner)
-    return ImportPlan(directory, Path(source), incoming, new_module, reasoner, digest, changed, report)
+        from .owl_export import owl_document
+
+        owl_text = owl_document(new_texts)
+    return ImportPlan(directory, Path(source), incoming, new_module, reasoner, digest, changed, report, owl_text)
 
 
 def _refuse_conflicts(base: set[Key], current: set[Key], user_added: set[Key], user_removed: set[Key]) -> None:
@@ -488,7 +493,7 @@ def apply_plan(plan: ImportPlan) -> ImportReport:
         report = plan.report
         if not plan.new_texts:
             return report
-        result = commit(plan.directory, plan.new_texts, what=f"import {plan.source.name}")
+        result = commit(plan.directory, plan.new_texts, what=f"import {plan.source.name}", owl_text=plan.owl_text)
     report.written = True
     report.paths = result.paths()
     log.info("imported %s: %s", plan.source, report.text())

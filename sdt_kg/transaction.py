@@ -314,11 +314,12 @@ def _mode_for(target: Path) -> int:
 
 
 def commit(directory: str | Path, changes: Mapping[str, str | None], *, what: str = "edit",
-           regenerate_owl: bool = True) -> CommitResult:
+           regenerate_owl: bool = True, owl_text: str | None = None) -> CommitResult:
     """Apply ``changes`` (``{module name: new text}``, None deletes a module) as one transaction.
 
     Must be called inside :func:`edit_lock`. ``sdt.owl`` is regenerated from the new Turtle
-    (carrying its digest) and written in the same transaction.
+    (carrying its digest) and written in the same transaction; ``owl_text`` is one already
+    generated for exactly the resulting Turtle (checked by its digest), else ignored.
     """
     from .owl_export import OWL_FILE, owl_document
 
@@ -339,7 +340,8 @@ def commit(directory: str | Path, changes: Mapping[str, str | None], *, what: st
                                         if (texts.get(n) != t)}
     digest = texts_digest(new_texts)
     if regenerate_owl:
-        owl = owl_document(new_texts).encode("utf-8")
+        ready = owl_text is not None and f"<sdt:sourceTurtleDigest>{digest}</sdt:sourceTurtleDigest>" in owl_text
+        owl = (owl_text if ready else owl_document(new_texts)).encode("utf-8")  # type: ignore[union-attr]
         if _file_sha(d / OWL_FILE) != _sha(owl):
             payload[OWL_FILE] = owl
     if not payload:
