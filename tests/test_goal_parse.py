@@ -100,3 +100,38 @@ def test_an_unreadable_goal_names_misspelt_words_and_what_the_scene_offers() -> 
     assert p.goal is None
     assert "'aple' (did you mean apple" in p.notes[0] and "'tabel' (did you mean table" in p.notes[0]
     assert "pickupable types in this scene: Apple, Mug" in p.notes[0]
+
+
+def test_goal_parse_accuracy_on_the_held_out_train_fold(knowledge, capsys):
+    """Every 8th annotation of train fold 0, which no vocabulary or statistic was mined from."""
+    from planner.goal.accuracy import measure, render, train_items
+    from planner.goal.mine import HELD_OUT
+
+    items = train_items(HELD_OUT)[::8]
+    without, with_steps = measure(items, knowledge, steps=False), measure(items, knowledge, steps=True)
+    with capsys.disabled():
+        print("\n" + render("held-out train fold, without steps", without, top=3))
+        print(render("held-out train fold, with steps", with_steps, top=3))
+    assert len(items) > 450 and len(without["by_type"]) == 7
+    assert without["accuracy"] > 0.55 and with_steps["accuracy"] > 0.55
+
+
+def test_the_held_out_fold_is_never_mined():
+    from planner.goal.mine import FOLDS, HELD_OUT, fold_of, iter_annotations, load_statistics, load_train
+
+    trajs = load_train()
+    assert sum(len(t["anns"]) for t in trajs) == 20887
+    mined = list(iter_annotations(trajs, folds=[f for f in range(FOLDS) if f != HELD_OUT]))
+    assert mined and all(it["fold"] != HELD_OUT for it in mined)
+    by_task: dict[str, set[int]] = {}
+    for t in trajs:  # all trials of one task share a fold
+        by_task.setdefault(t["task"].split("/")[0], set()).add(fold_of(t["task"]))
+    assert all(len(f) == 1 for f in by_task.values())
+    assert load_statistics()["held_out_fold"] == HELD_OUT
+
+
+def test_no_label_mined_from_valid_seen_is_left_in_the_ontology(knowledge):
+    phrases = {(lab.phrase, lab.name) for lab in knowledge.labels()}
+    for phrase, cls in [("white table", "DiningTable"), ("round table", "DiningTable"), ("black table", "SideTable"),
+                        ("oven", "Microwave")]:
+        assert (phrase, cls) not in phrases

@@ -31,7 +31,7 @@ def stem(word: str) -> str:
     """A crude inflection stripper so that "chilled" matches the label "chill" (and "cups" "cup")."""
     w = word.lower()
     for suf in _SUFFIXES:
-        if w.endswith(suf) and len(w) - len(suf) >= 3:
+        if w.endswith(suf) and len(w) - len(suf) >= (2 if suf == "s" else 3):  # "cds" → "cd"
             w = w[: -len(suf)]
             break
     if len(w) >= 4 and w[-1] == w[-2] and w[-1] not in "aeiouls":  # cutt → cut, but keep chill, glass

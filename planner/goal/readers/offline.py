@@ -142,7 +142,8 @@ class OfflineReader:
                 if s not in states:
                     states.append(s)
                     notes.append(f"state {s} read from the step instructions (the object passes through the rule's place)")
-        states = self._affordable(states, obj.cls, knowledge, notes)
+        bound = self._bound_states(main, obj, knowledge)
+        states = self._affordable(states, obj.cls, knowledge, notes, keep=bound)
         places = {p for s in states for r in knowledge.rules_producing(s, obj.cls) for p in (*r.placed_in, *r.activated_by)}
         activators = {a for r in knowledge.rules() for a in r.activated_by}
 
@@ -161,7 +162,7 @@ class OfflineReader:
         sources = [c for c in recs if _marked(toks, c.mention, SOURCE_MARKERS)]
         # movable receptacle: a pickupable receptacle that is no source and is not where a rule acts
         mrecep = container if container is not None and container in recs else None
-        dest_pool = [c for c in recs if c not in sources and c is not mrecep and c.cls not in places]
+        dest_pool = [c for c in recs if c not in sources and (mrecep is None or c.cls != mrecep.cls) and c.cls not in places]
         if mrecep is not None and not [c for c in dest_pool if "Pickupable" not in knowledge.affords(c.cls)]:
             if st:  # the steps may name where the container went
                 dest_pool = []
@@ -169,7 +170,7 @@ class OfflineReader:
                 dest_pool, mrecep = [mrecep], None  # no second receptacle: the container is the destination
         dest = self._destination(dest_pool, toks, types)
         if dest is None:
-            dest_fallback = [c for c in recs if c not in sources and c is not mrecep]
+            dest_fallback = [c for c in recs if c not in sources and (mrecep is None or c.cls != mrecep.cls)]
             dest = dest_fallback[-1] if dest_fallback else None
         if dest is None and st and light is None:
             dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
@@ -199,6 +200,21 @@ class OfflineReader:
             if s and s not in out:
                 out.append(s)
         return out
+
+    @staticmethod
+    def _bound_states(t: _Text, obj: _Cls, knowledge: Any) -> set[str]:
+        """States said of the object itself: right before it ("a hot book") or as its verb ("heat the book")."""
+        if obj.mention not in t.mentions:
+            return set()
+        out = set()
+        for m in t.mentions:
+            if m.kind != "state" or m.end > obj.mention.start:
+                continue
+            between = t.toks[m.end:obj.mention.start]
+            if len(between) <= 1 and all(w in DETERMINERS for w in between) and m.phrase not in PREPOSITIONS | SOURCE_MARKERS:
+                out.add(m.names[0])  # "on"/"off" before a noun are prepositions, not states
+        # only a state some rule can produce is a goal; "an empty box" describes the box as it is
+        return {s for s in out if knowledge.rules_producing(s)}
 
     @staticmethod
     def _verb_state(m: Mention, toks: list[str], knowledge: Any) -> str | None:
@@ -267,12 +283,13 @@ class OfflineReader:
         return None
 
     @staticmethod
-    def _affordable(states: list[str], obj: str, knowledge: Any, notes: list[str]) -> list[str]:
+    def _affordable(states: list[str], obj: str, knowledge: Any, notes: list[str], keep: Iterable[str] = ()) -> list[str]:
+        """States a rule produces for the object; a state word bound to the object ("a hot book") is kept for validation to refuse."""
         kept = []
         piece = knowledge.slices_into(obj)
         for s in states:
             rules = knowledge.rules_producing(s)
-            if any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in rules):
+            if any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in rules) or s in keep:
                 kept.append(s)
             else:
                 notes.append(f"state {s} dropped: no rule produces it for {obj}")
@@ -484,7 +501,8 @@ def _present_first(cands: list[_Cls], types: set[str] | None) -> list[_Cls]:
 def _no_object_note(instruction: str, lex: Lexicon, knowledge: Any, types: set[str] | None) -> str:
     """Which words the ontology did not know, their closest labels, and what the scene offers."""
     known = {w for key in lex.index for w in key}
-    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known]
+    grammar = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | set(NUMBERS) | {"and", "then"}
+    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known and w not in grammar]
     label_words = sorted({lab.phrase for labs in lex.index.values() for lab in labs if lab.kind == "class"})
     hints = []
     for w in unknown:  # only misspellings are worth naming; most unknown words are verbs and articles

@@ -1,0 +1,209 @@
+"""Goal readers: the offline reader's seven task types, steps, scene-aware words, refusals, the shared
+validation, the reader registry, and the classes of goal-parse misses (each on a real annotation)."""
+from __future__ import annotations
+
+import pytest
+
+from planner.goal import Goal, GoalError, Held, InReceptacle, State
+from planner.goal.oracle import goal_from_pddl
+from planner.goal.reader import GoalParse, ReadFailure, UnreadableGoal, compare_goals, miss_class, parse_goal, read_goal
+from planner.goal.readers import get_reader, reader_names, register_reader
+from planner.goal.validate import GoalRefused, RefusalKind, affordable_states, validate_goal
+from planner.knowledge import Knowledge
+from planner.solver import default_sdt
+from sim.scenes import load_scene_metadata
+
+
+@pytest.fixture(scope="module")
+def k() -> Knowledge:
+    return Knowledge.of(default_sdt())
+
+
+def types(fp: str) -> set[str]:
+    return {o["objectType"] for o in load_scene_metadata(fp)["objects"]}
+
+
+# -- the seven task types, in words that are not ALFRED's ------------------------------------------
+def test_a_count_word_gives_distinct_objects_in_one_receptacle(k):
+    g = parse_goal("put two pencils in the drawer", k, types("FloorPlan301")).goal
+    assert g == Goal.build({"o1": "Pencil", "o2": "Pencil", "r": "Drawer"}, [InReceptacle("o1", "r"), InReceptacle("o2", "r")])
+
+
+def test_a_plural_object_noun_counts_as_two(k):
+    """A plural that is no label of the class ("CDs"); plural labels ("pencils") stay one object, as ALFRED uses them."""
+    assert parse_goal("Put the CDs on the desk.", k, types("FloorPlan301")).goal.count("CD") == 2
+    assert parse_goal("Put the CD on the desk.", k, types("FloorPlan301")).goal.count("CD") == 1
+
+
+def test_examine_under_the_lamp_is_holding_it_while_the_lamp_is_on(k):
+    g = parse_goal("examine the book under the lamp", k, types("FloorPlan301")).goal
+    assert g == Goal.build({"o": "Book", "l": "DeskLamp"}, [Held("o"), State("l", "On")])
+
+
+def test_the_light_of_a_lamp_is_the_lamp_the_scene_has(k):
+    scene = (types("FloorPlan301") - {"DeskLamp"}) | {"FloorLamp"}
+    g = parse_goal("Look at a watch by the light of a lamp.", k, scene).goal
+    assert {v.type for v in g.variables} == {"Watch", "FloorLamp"}
+
+
+def test_a_container_carried_onto_a_receptacle(k):
+    g = parse_goal("put a potato in a bowl and put the bowl in the fridge", k, types("FloorPlan1")).goal
+    assert g == Goal.build({"o": "Potato", "m": "Bowl", "r": "Fridge"}, [InReceptacle("o", "m"), InReceptacle("m", "r")])
+
+
+def test_a_container_with_the_object_in_it(k):
+    g = parse_goal("Place a bowl with a spoon in it on the table", k, types("FloorPlan1")).goal
+    assert (g.object_type, g.var("m").type, g.destination_type) == ("Spoon", "Bowl", "DiningTable")
+
+
+@pytest.mark.parametrize("text,goal", [
+    ("Microwave a slice of potato, then leave it in the sink", ("Potato", ["Hot", "Sliced"], "SinkBasin")),
+    ("Cut up an apple, microwave a piece, and put it on the counter", ("Apple", ["Hot", "Sliced"], "CounterTop")),
+    ("refrigerate the apple and put it on the table", ("Apple", ["Cold"], "DiningTable")),
+    ("Rinse the mug and put it in the coffee machine", ("Mug", ["Clean"], "CoffeeMachine")),
+])
+def test_an_appliance_or_state_verb_means_its_rule(k, text, goal):
+    g = parse_goal(text, k, types("FloorPlan1")).goal
+    assert (g.object_type, g.states, g.destination_type) == goal
+
+
+def test_an_appliance_named_as_a_verb_reads_its_rule_from_the_sdt(k):
+    """'microwave' is no state label: the state comes from the rule placed in the class so labelled."""
+    from planner.goal.reader import Lexicon
+
+    assert not [m for m in Lexicon.of(k).mentions("microwave") if m.kind == "state"]
+    assert parse_goal("microwave the egg and put it in the fridge", k).goal.states == ["Hot"]
+    assert parse_goal("put the egg in the microwave", k).goal.states == []  # a place, not a verb
+
+
+def test_a_toggle_goal_without_a_pickupable_object(k):
+    assert parse_goal("turn on the desk lamp", k, types("FloorPlan301")).goal == Goal.build({"o": "DeskLamp"}, [State("o", "On")])
+
+
+# -- steps and the scene ----------------------------------------------------------------------------
+def test_the_steps_name_the_object_the_summary_leaves_out(k):
+    steps = ["Turn left and face the dresser.", "Pick up the alarm clock from the dresser.", "Turn the lamp on."]
+    assert parse_goal("Turn on the desk lamp.", k, types("FloorPlan301")).goal.object_type == "DeskLamp"
+    g = parse_goal("Turn on the desk lamp.", k, types("FloorPlan301"), steps=steps).goal
+    assert g == Goal.build({"o": "AlarmClock", "l": "DeskLamp"}, [Held("o"), State("l", "On")])
+
+
+def test_the_steps_decide_an_ambiguous_head_noun(k):
+    scene = types("FloorPlan1")
+    assert {"Knife", "ButterKnife"} <= scene
+    steps = ["Pick up the butter knife.", "Rinse the butter knife in the sink.", "Put the butter knife in the drawer."]
+    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=steps).goal.object_type == "ButterKnife"
+    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene).goal.object_type == "Knife"
+
+
+def test_a_state_the_steps_carry_out(k):
+    steps = ["Pick up the apple.", "Put the apple in the fridge, then take it out.", "Put the apple on the counter."]
+    assert parse_goal("Put an apple on the counter.", k, types("FloorPlan1")).goal.states == []
+    assert parse_goal("Put an apple on the counter.", k, types("FloorPlan1"), steps=steps).goal.states == ["Cold"]
+
+
+def test_a_word_names_the_class_the_scene_has(k):
+    g = parse_goal("Place a cell phone on a chair.", k, (types("FloorPlan201") - {"Chair"}) | {"ArmChair"}).goal
+    assert g.destination_type == "ArmChair"
+
+
+# -- refusals -----------------------------------------------------------------------------------------
+def test_an_unreadable_instruction_names_the_words_and_the_nearest_readings(k):
+    p = parse_goal("Put a chilled aple on the tabel", k, {"Apple", "Mug", "DiningTable"})
+    assert p.goal is None and p.failure is ReadFailure.NO_OBJECT
+    assert "'aple' (did you mean apple" in p.notes[-1] and "pickupable types in this scene: Apple, Mug" in p.notes[-1]
+    with pytest.raises(UnreadableGoal) as e:
+        read_goal("Put a chilled aple on the tabel", k)
+    assert e.value.failure is ReadFailure.NO_OBJECT
+
+
+def test_a_state_the_object_cannot_take_is_refused_with_the_reason(k):
+    p = parse_goal("put a hot book on the desk", k, types("FloorPlan301"))
+    assert p.goal is None and p.failure is ReadFailure.REFUSED and p.refused.kind is RefusalKind.UNAFFORDABLE_STATE
+    assert "Book cannot be Hot" in p.notes[-1] and p.reading is not None
+
+
+def test_a_descriptive_word_is_not_a_goal_state(k):
+    g = parse_goal("Put an empty toilet paper roll on the toilet paper holder.", k).goal
+    assert g is not None and "Empty" not in g.states
+
+
+# -- the validation every reader goes through --------------------------------------------------------
+def test_affordable_states_come_from_rules_and_action_effects(k):
+    assert {"Hot", "Cold", "Clean", "Sliced"} <= set(affordable_states("Apple", k))
+    assert "On" in affordable_states("DeskLamp", k) and "Hot" not in affordable_states("Book", k)
+
+
+@pytest.mark.parametrize("goal,kind", [
+    (Goal("Flarnbulator", ["Hot"], "Desk"), RefusalKind.UNKNOWN_CLASS),
+    (Goal("Apple", ["Toasty"], "Desk"), RefusalKind.UNKNOWN_STATE),
+    (Goal("Book", ["Cold"], "Desk"), RefusalKind.UNAFFORDABLE_STATE),
+    (Goal("Apple", [], "Painting"), RefusalKind.NOT_A_RECEPTACLE),
+])
+def test_validation_refuses_with_a_typed_reason(k, goal, kind):
+    with pytest.raises(GoalRefused) as e:
+        validate_goal(goal, k)
+    assert e.value.kind is kind and isinstance(e.value, GoalError)
+
+
+class _FixedReader:
+    name = "fixed"
+
+    def __init__(self, goal: Goal | None = None) -> None:
+        self.goal = goal or Goal("Book", ["Hot"], "Desk")
+
+    def read(self, instruction, knowledge, scene_types=None, steps=()):
+        return GoalParse(self.goal)
+
+
+def test_a_users_reader_is_validated_like_the_offline_one(k):
+    p = parse_goal("anything", k, reader=_FixedReader())
+    assert p.goal is None and p.refused.kind is RefusalKind.UNAFFORDABLE_STATE
+
+
+def test_readers_are_registered_by_name(k):
+    assert get_reader().name == "offline" and {"offline", "claude"} <= set(reader_names())
+    register_reader("fixed-test", __name__, "_FixedReader")
+    try:
+        assert parse_goal("anything", k, reader="fixed-test").goal is None
+    finally:
+        from planner.goal.readers import READERS
+
+        READERS.pop("fixed-test")
+    with pytest.raises(ValueError, match="unknown goal reader 'ofline'.*did you mean offline"):
+        get_reader("ofline")
+
+
+# -- miss classes, each on an annotation of valid_seen ------------------------------------------------
+@pytest.mark.parametrize("text,task_type,params,scene,cls", [
+    # the annotation never says the apple was cooled
+    ("Get an apple and place it on the counter", "pick_cool_then_place_in_recep",
+     {"object_target": "Apple", "parent_target": "CounterTop"}, "FloorPlan1", "missing state"),
+    # "refrigerate" is the movable task's route, not a goal state
+    ("Refrigerate a tomato slice in a bowl", "pick_and_place_with_movable_recep",
+     {"object_target": "Tomato", "object_sliced": True, "mrecep_target": "Bowl", "parent_target": "Fridge"}, "FloorPlan1", "extra state"),
+    # "spoon" names ALFRED's Ladle here
+    ("Place a rinsed spoon on a counter.", "pick_clean_then_place_in_recep",
+     {"object_target": "Ladle", "parent_target": "CounterTop"}, "FloorPlan1", "object"),
+    # the summary names a landmark, the target is the cabinet under it
+    ("Put the plunger under the sink.", "pick_and_place_simple",
+     {"object_target": "Plunger", "parent_target": "Cabinet"}, "FloorPlan401", "destination"),
+    # "watches" for one watch... the task moves two
+    ("Put a watch on the TV stand.", "pick_two_obj_and_place",
+     {"object_target": "Watch", "parent_target": "Dresser"}, "FloorPlan201", "count"),
+    # a look task annotated as a placing task
+    ("Put a CD on a desk", "look_at_obj_in_light", {"object_target": "CD", "toggle_target": "DeskLamp"}, "FloorPlan301", "held"),
+    # no lamp is mentioned (the light switch is not ALFRED's light)
+    ("Turn on the lights while holding the remote.", "look_at_obj_in_light",
+     {"object_target": "RemoteControl", "toggle_target": "FloorLamp"}, "FloorPlan201", "light"),
+    # the container is not mentioned
+    ("Put a spoon on the counter.", "pick_and_place_with_movable_recep",
+     {"object_target": "Spoon", "mrecep_target": "Cup", "parent_target": "CounterTop"}, "FloorPlan1", "container"),
+    # no object at all
+    ("Look at an object by the light of a lamp.", "look_at_obj_in_light",
+     {"object_target": "Vase", "toggle_target": "DeskLamp"}, "FloorPlan301", "no goal"),
+])
+def test_each_miss_class_on_an_example(k, text, task_type, params, scene, cls):
+    oracle = goal_from_pddl(params, task_type, k)
+    diffs = compare_goals(parse_goal(text, k, types(scene)).goal, oracle)
+    assert cls in {miss_class(d) for d in diffs}, diffs
