@@ -5,6 +5,8 @@
     sdt serve --store oxigraph:/var/lib/sdt     # embedded Oxigraph on disk
     sdt serve --store sparql:http://127.0.0.1:7878   # an external `oxigraph serve`
     sdt serve --update-token "$TOKEN"           # allow SPARQL Update with Authorization: Bearer $TOKEN
+    sdt serve --read-token "$RTOKEN"            # every route but /health and /docs needs a token
+    sdt serve --allow-service dbpedia.org       # SERVICE / LOAD may reach these hosts (default: none)
 
 The app itself is :func:`sdt_kg.service.create_app`; this module adds ``/plan`` (from
 :mod:`planner.service_routes`) and the vendored AI2-THOR scenes, so sdt_kg stays free of
@@ -39,7 +41,16 @@ def register(subparsers: Any, context: Any) -> None:
     p.add_argument("--update-token", default=os.environ.get("SDT_UPDATE_TOKEN"),
                    help="enable SPARQL Update for requests with 'Authorization: Bearer TOKEN' "
                         "(default $SDT_UPDATE_TOKEN; unset = read-only)")
+    p.add_argument("--read-token", default=os.environ.get("SDT_READ_TOKEN"),
+                   help="require 'Authorization: Bearer TOKEN' (this or the update token) on every route but "
+                        "/health and /docs (default $SDT_READ_TOKEN; unset = open reads)")
+    p.add_argument("--allow-service", default=None, metavar="HOST[,HOST]",
+                   help="hosts SPARQL SERVICE and LOAD may fetch from (default: none, federation refused with 400)")
     p.add_argument("--query-timeout", type=float, default=10.0, help="seconds per query (default 10)")
+    p.add_argument("--query-memory", type=int, default=512, metavar="MIB",
+                   help="memory one query may add, in MiB (default 512; over it: 413)")
+    p.add_argument("--max-scenes", type=int, default=8,
+                   help="scenes loaded on demand kept at once, least recently used dropped first (default 8)")
     p.add_argument("--max-results", type=int, default=10_000, help="rows/triples per result (default 10000)")
     p.add_argument("--max-request-bytes", type=int, default=4 * 1024 * 1024, help="request body limit (default 4 MiB)")
     p.add_argument("--log-level", default="info", choices=("critical", "error", "warning", "info", "debug"))
@@ -52,16 +63,26 @@ def build_app(args: argparse.Namespace, context: Any):  # type: ignore[no-untype
     from sdt_kg.service import Limits, create_app
 
     sdt = SDT.load(backend=args.store, reasoner=args.reasoner, ontology_dir=args.ontology_dir)
-    for name in args.scene or []:
+    from sim.scenes import normalize_scene_name
+
+    names = [normalize_scene_name(n) for n in args.scene or []]  # one name per scene: aliases load nothing twice
+    for name in names:
         sdt.load_scene(context.scene_loader(name), graph=name)
-    if args.scene:
-        sdt.default_graph = args.scene[0]
+    if names:
+        sdt.default_graph = names[0]
     from planner.service_routes import plan_router
 
+    from sim.scenes import normalize_scene_name
+
     limits = Limits(query_timeout_s=args.query_timeout, max_results=args.max_results,
-                    max_request_bytes=args.max_request_bytes)
+                    max_request_bytes=args.max_request_bytes,
+                    memory_bytes=getattr(args, "query_memory", 512) * 1024 * 1024,
+                    max_scenes=getattr(args, "max_scenes", 8))
     return create_app(sdt, scene_loader=context.scene_loader, scene_names=context.scene_names,
-                      update_token=args.update_token or None, limits=limits, routers=[plan_router(context)])
+                      scene_canonical=normalize_scene_name, update_token=args.update_token or None,
+                      read_token=getattr(args, "read_token", None) or None,
+                      allow_service=getattr(args, "allow_service", None), limits=limits,
+                      routers=[plan_router(context)])
 
 
 def run_serve(args: argparse.Namespace, context: Any) -> int:

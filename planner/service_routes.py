@@ -12,9 +12,9 @@ import threading
 from typing import Any
 
 from fastapi import APIRouter, Request
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-__all__ = ["PlanRequest", "plan_router"]
+__all__ = ["PlanRequest", "PlanResponse", "plan_router"]
 
 
 class PlanRequest(BaseModel):
@@ -32,6 +32,44 @@ class PlanRequest(BaseModel):
     goal: str = Field("nl", description="nl (parse the instruction) | oracle (ALFRED pddl_params)")
     seed: int = 0
     max_steps: int = Field(120, ge=1, le=1000)
+
+    @field_validator("instruction")
+    @classmethod
+    def _not_blank(cls, v: str | None) -> str | None:
+        if v is not None and not v.strip():
+            raise ValueError("the instruction is empty; say what the robot should do")
+        if v is not None and len(v) > 2000:
+            raise ValueError("the instruction is longer than 2000 characters")
+        return v
+
+    @field_validator("scene")
+    @classmethod
+    def _scene_name(cls, v: str | None) -> str | None:
+        if v is not None and not v.replace("_", "").replace("-", "").isalnum():
+            raise ValueError("a scene name is letters, digits, '_' or '-' (e.g. FloorPlan17)")
+        return v
+
+
+class PlanResponse(BaseModel):
+    """The Episode JSON (``docs/RESULTS_SCHEMA.md``); the main fields are listed, the rest pass through."""
+
+    model_config = ConfigDict(extra="allow")
+
+    instruction: str | None = None
+    scene: str | None = None
+    success: bool
+    goal_condition_rate: float
+    proposed: list[list[Any]] = []
+    steps: list[dict[str, Any]] = []
+    failures: list[dict[str, Any]] = []
+    replans: list[dict[str, Any]] = []
+    gate_checks: int = 0
+    sim_steps: int = 0
+    no_failures: int = 0
+    iterations_per_failure: list[int] = []
+    replanner_iterations: int = 0
+    wall_time: float = 0.0
+    error: str = ""
 
 
 def _task(req: PlanRequest) -> tuple[Any, dict[str, Any]]:
@@ -78,7 +116,7 @@ def plan_router(context: Any = None) -> APIRouter:
             cache["sdt"] = SDT.load(backend="oxigraph", reasoner=served.reasoner, ontology_dir=served.ontology_dir)
         return cache["sdt"]
 
-    @router.post("/plan", summary="Run the planner on a task and return its Episode JSON")
+    @router.post("/plan", summary="Run the planner on a task and return its Episode JSON", response_model=PlanResponse)
     def plan(req: PlanRequest, request: Request) -> dict[str, Any]:
         from sdt_kg.errors import SDTError
         from sdt_kg.service import ServiceError

@@ -260,11 +260,17 @@ def test_check_returns_ca_with_the_explanation(client: TestClient) -> None:
 def test_check_against_a_posted_state_sees_that_state_only(client: TestClient, sdt: SDT) -> None:
     md = load_scene_metadata("FloorPlan1")
     fridge = next(o for o in md["objects"] if o["objectType"] == "Fridge")
+    apple = next(o for o in md["objects"] if o["objectType"] == "Apple")
     fridge["isOpen"] = True
-    r = client.post("/check", json={"action": "OpenObject", "object": fridge["objectId"], "state": md})
-    assert r.status_code == 200 and r.json()["valid"] is False and "open" in r.json()["explanation"]
-    assert sdt.scenes() and all("check" not in s for s in sdt.scenes())  # the private graph is gone
-    assert client.post("/check", json={"action": "OpenObject", "object": fridge["objectId"]}).json()["valid"] is True
+    apple["isPickedUp"] = True
+    before = len(sdt.store)
+    triplet = {"action": "PutObject", "object": apple["objectId"], "target": fridge["objectId"]}
+    r = client.post("/check", json={**triplet, "state": md})
+    assert r.status_code == 200 and r.json()["valid"] is True, r.text  # the posted state: held apple, open fridge
+    assert sdt.scenes() == ["FloorPlan1"] or all("check" not in s and s != "request" for s in sdt.scenes())
+    assert len(sdt.store) == before  # nothing of the private state stayed in the served store
+    stored = client.post("/check", json=triplet).json()  # the served scene: nothing held
+    assert stored["valid"] is False and "hold" in stored["explanation"]
 
 
 def test_check_loads_another_scene_on_demand(client: TestClient) -> None:

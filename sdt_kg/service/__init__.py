@@ -5,410 +5,185 @@
 * ``/sparql`` — SPARQL 1.1 Protocol (GET ``?query=``, POST url-encoded ``query=``/``update=``,
   POST ``application/sparql-query`` / ``application/sparql-update``); results as SPARQL
   JSON, XML, CSV or TSV, graphs as Turtle, N-Triples, JSON-LD or RDF/XML (``Accept``
-  header, or the ``format=`` parameter SPARQLWrapper sends). Read-only unless an update
-  token is configured, then updates need ``Authorization: Bearer <token>``.
+  header, or the ``format=`` parameter SPARQLWrapper sends). ``default-graph-uri`` /
+  ``named-graph-uri`` and ``FROM`` / ``FROM NAMED`` set the dataset as the protocol says.
+  Read-only unless an update token is configured; reads can require a token too.
 * ``POST /check`` — C_a with its explanation; ``GET /scenes``, ``GET /scenes/{id}``;
-  ``GET /health``; FastAPI's ``/docs`` and ``/openapi.json``.
+  ``GET /health``; an offline ``/docs`` page and ``/openapi.json``.
 
-Every query runs under a time limit and a result-size limit, and request bodies are
-capped; each failure is a 4xx with a message. sdt_kg never imports the simulator: scene
-metadata comes from the ``scene_loader`` callable the caller passes in (``sdt serve``
-passes the vendored AI2-THOR scenes), and ``/plan`` is added by the planner package.
+Hostile input is stopped at the edge: names are validated before they reach an IRI, a
+query is bounded in size and nesting before any parser sees it, SERVICE and LOAD are
+refused unless their host is allowed. Work is bounded: each query (and each ``/check``
+with a ``state``, and each update's dry run) runs in a forked child process
+(:mod:`sdt_kg.service.sandbox`) that is killed at its time limit and capped in memory.
+Every failure is a 4xx with a message; a bug is a 500 with a request id, its trace in the
+server log. sdt_kg never imports the simulator: scene metadata comes from the
+``scene_loader`` callable the caller passes in, and ``/plan`` is added by the planner package.
 """
 from __future__ import annotations
 
-import csv
+import collections
+import contextlib
 import hmac
-import io
 import json
 import logging
+import re
 import threading
-import time
+import traceback
 import uuid
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping
 from urllib.parse import parse_qs
-from xml.sax.saxutils import escape, quoteattr
 
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, Field
-from rdflib import BNode, Graph, Literal, URIRef
-from rdflib.term import Node
+from rdflib import Graph
 
-from .errors import SDTError, SDTQueryError, UnknownNameError
-from .namespaces import PREFIXES, scene_graph
-from .remote_store import query_form
-from .store import OxigraphStore, RdflibStore, Store
+from ..errors import SDTError, SDTQueryError, UnknownNameError
+from ..namespaces import PREFIXES, InvalidNameError, check_graph_name, check_iri, check_object_id, check_object_type, scene_graph
+from ..store import OxigraphStore, QueryRefused, RdflibStore, RefusalReason, guard_query, query_form, tokens
+from .docs import docs_page
+from .errors import ServiceError
+from .formats import (GRAPH_CONTENT_TYPE, JSON_RESULTS, RESULT_CONTENT_TYPE, XML_RESULTS, negotiate,
+                      serialize_graph, serialize_results)
+from .sandbox import Sandbox, forkable
 
 log = logging.getLogger("sdt_kg.service")
 
-__all__ = ["Limits", "ServiceError", "create_app", "negotiate", "serialize_results", "serialize_graph"]
+__all__ = ["Limits", "ServiceError", "create_app", "negotiate", "serialize_results", "serialize_graph", "validate_state"]
 
 SceneLoader = Callable[[str], Mapping[str, Any]]
-
-# MIME types the endpoint speaks, with the names used by the ``format=`` parameter.
-JSON_RESULTS = "application/sparql-results+json"
-XML_RESULTS = "application/sparql-results+xml"
-RESULT_TYPES = {JSON_RESULTS: "json", XML_RESULTS: "xml", "text/csv": "csv", "text/tab-separated-values": "tsv",
-                "application/json": "json", "application/xml": "xml", "text/xml": "xml"}
-GRAPH_TYPES = {"text/turtle": "turtle", "application/n-triples": "nt", "application/ld+json": "json-ld",
-               "application/rdf+xml": "xml", "text/plain": "nt", "application/x-turtle": "turtle"}
-_FORMAT_PARAM = {
-    "json": (JSON_RESULTS, "application/ld+json"), "xml": (XML_RESULTS, "application/rdf+xml"),
-    "csv": ("text/csv", None), "tsv": ("text/tab-separated-values", None),
-    "turtle": (None, "text/turtle"), "ttl": (None, "text/turtle"), "n3": (None, "text/turtle"),
-    "nt": (None, "application/n-triples"), "ntriples": (None, "application/n-triples"),
-    "n-triples": (None, "application/n-triples"), "json-ld": (None, "application/ld+json"),
-    "jsonld": (None, "application/ld+json"), "rdf+xml": (None, "application/rdf+xml"), "rdf": (None, "application/rdf+xml"),
-}
-_CONTENT_TYPE = {"json": JSON_RESULTS, "xml": XML_RESULTS, "csv": "text/csv; charset=utf-8",
-                 "tsv": "text/tab-separated-values; charset=utf-8"}
-_GRAPH_CONTENT_TYPE = {"turtle": "text/turtle; charset=utf-8", "nt": "application/n-triples",
-                       "json-ld": "application/ld+json", "xml": "application/rdf+xml"}
 
 
 @dataclass(frozen=True)
 class Limits:
-    """What one request may cost: wall time, result rows/triples, body and query size."""
+    """What one request may cost: wall time, result rows/triples, memory, body and query size."""
 
     query_timeout_s: float = 10.0
     max_results: int = 10_000
     max_request_bytes: int = 4 * 1024 * 1024  # a full scene state for /check fits easily
     max_query_chars: int = 100_000
-    workers: int = 4  # threads that run queries; a runaway query occupies one, not the server
+    workers: int = 4  # thread workers where queries cannot be forked (a remote store, Windows)
+    max_children: int = 32  # forked query processes at once; more wait up to 1 s, then 429
+    memory_bytes: int = 512 * 1024 * 1024  # address space one query may add
+    max_scenes: int = 8  # scenes loaded on demand (LRU); the ones served from the start stay
+    max_state_objects: int = 5000
 
 
-class ServiceError(Exception):
-    """An error answered with ``status`` and a message (never a stack trace)."""
-
-    def __init__(self, status: int, message: str, headers: Mapping[str, str] | None = None) -> None:
-        super().__init__(message)
-        self.status = status
-        self.message = message
-        self.headers = dict(headers or {})
+# ---------------------------------------------------------------------------------- errors
 
 
-class _ResultTooLarge(Exception):
-    pass
+def error_payload(exc: BaseException) -> tuple[int, dict[str, Any], dict[str, str]]:
+    """``(status, JSON body, headers)`` for an exception: every known failure is a 4xx with a message."""
+    if isinstance(exc, ServiceError):
+        return exc.status, {"detail": exc.message, **exc.extra}, exc.headers
+    if isinstance(exc, QueryRefused):
+        status = 413 if exc.reason is RefusalReason.TOO_LONG else 400
+        return status, {"detail": f"query refused: {exc.message}", "reason": exc.reason.value}, {}
+    if isinstance(exc, SDTQueryError):
+        return 400, {"detail": f"malformed or failing SPARQL: {exc.message}"}, {}
+    if isinstance(exc, InvalidNameError):
+        return 422, {"detail": str(exc)}, {}
+    if isinstance(exc, UnknownNameError):
+        return (404 if exc.kind.startswith("scene") else 422), {"detail": str(exc), "close_matches": exc.close_matches}, {}
+    if isinstance(exc, SDTError):
+        return 422, {"detail": str(exc)}, {}
+    if isinstance(exc, RecursionError):
+        return 400, {"detail": "the query is too deeply nested for the parser; simplify it"}, {}
+    if isinstance(exc, MemoryError):
+        return 413, {"detail": "the request needed more memory than its budget; narrow it"}, {}
+    raise exc  # a bug: the caller answers 500 with a request id
 
 
-class _Deadline(Exception):
-    pass
+def _paging_hint(limit: int) -> str:
+    return (f"the result has more than {limit} rows/triples, the service's result-size limit; page through it with "
+            f"ORDER BY and LIMIT {limit} OFFSET 0, then OFFSET {limit}, {2 * limit}, ... (or narrow the query)")
 
 
-# ---------------------------------------------------------------------------------- content negotiation
+class _Guard:
+    """ASGI middleware: a request id on every response, body size limit, optional read token,
+    and a 500 with the request id (trace logged) for any bug, keeping the connection usable."""
 
+    def __init__(self, app: Any, limit: int, read_tokens: tuple[str, ...] = ()) -> None:
+        self.app = app
+        self.limit = limit
+        self.read_tokens = tuple(t.encode() for t in read_tokens)
 
-def _accept_list(accept: str | None) -> list[tuple[str, float]]:
-    """``Accept`` header → [(mime, q)] sorted by preference (stable for equal q)."""
-    out: list[tuple[str, float, int]] = []
-    for i, part in enumerate((accept or "").split(",")):
-        bits = [b.strip() for b in part.split(";")]
-        mime = bits[0].lower()
-        if not mime:
-            continue
-        q = 1.0
-        for b in bits[1:]:
-            if b.startswith("q="):
-                try:
-                    q = float(b[2:])
-                except ValueError:
-                    q = 0.0
-        if q > 0:
-            out.append((mime, q, i))
-    out.sort(key=lambda t: (-t[1], t[2]))
-    return [(m, q) for m, q, _ in out]
+    async def __call__(self, scope: dict, receive: Callable, send: Callable) -> None:  # type: ignore[type-arg]
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        rid = uuid.uuid4().hex[:12]
+        scope.setdefault("state", {})["request_id"] = rid
+        started = False
 
+        async def send_with_id(msg: dict) -> None:  # type: ignore[type-arg]
+            nonlocal started
+            if msg["type"] == "http.response.start":
+                started = True
+                msg = {**msg, "headers": [*msg.get("headers", []), (b"x-request-id", rid.encode())]}
+            await send(msg)
 
-def negotiate(kind: str, accept: str | None, format_param: str | None = None) -> str:
-    """The serialization for a result ``kind`` (``"results"`` or ``"graph"``) from Accept / ``format=``.
+        headers = dict(scope.get("headers") or [])
+        if self.read_tokens and scope.get("path") not in ("/health", "/docs", "/openapi.json"):
+            auth = headers.get(b"authorization", b"")
+            given = auth[7:].strip() if auth[:7].lower() == b"bearer " else b""
+            ok = False
+            for t in self.read_tokens:  # constant time, and every token is compared
+                ok |= hmac.compare_digest(given, t)
+            if not ok:
+                await self._json(send_with_id, 401, "this service needs 'Authorization: Bearer <read token>'",
+                                 [(b"www-authenticate", b'Bearer realm="sdt"')])
+                return
+        declared = headers.get(b"content-length")
+        if declared is not None and declared.isdigit() and int(declared) > self.limit:
+            await self._too_large(send_with_id, int(declared))
+            return
+        chunks: list[bytes] = []
+        size = 0
+        more = True
+        while more:  # buffer the body (bounded), so a chunked upload is measured too
+            msg = await receive()
+            if msg["type"] == "http.disconnect":
+                return
+            body = msg.get("body", b"")
+            size += len(body)
+            if size > self.limit:
+                await self._too_large(send_with_id, size)
+                return
+            chunks.append(body)
+            more = msg.get("more_body", False)
+        data = b"".join(chunks)
+        sent = False
 
-    >>> negotiate("results", "text/csv;q=0.5, application/sparql-results+xml")
-    'xml'
-    >>> negotiate("graph", None, "nt")
-    'nt'
-    """
-    table = RESULT_TYPES if kind == "results" else GRAPH_TYPES
-    default = "json" if kind == "results" else "turtle"
-    if format_param:
-        pair = _FORMAT_PARAM.get(format_param.strip().lower())
-        mime = pair and (pair[0] if kind == "results" else pair[1])
-        if mime:
-            return table[mime]
-        # an unknown or unfitting format= is ignored in favour of Accept, as common endpoints do
-    prefs = _accept_list(accept)
-    if not prefs:
-        return default
-    for mime, _ in prefs:
-        if mime in table:
-            return table[mime]
-        if mime in ("*/*", "application/*", "text/*"):
-            return default
-    offered = ", ".join(sorted({m for m in table if "sparql" in m or m in ("text/csv", "text/turtle", "application/n-triples",
-                                                                             "text/tab-separated-values", "application/ld+json",
-                                                                             "application/rdf+xml")}))
-    raise ServiceError(406, f"cannot answer a {'SELECT/ASK' if kind == 'results' else 'CONSTRUCT/DESCRIBE'} query as "
-                            f"{accept!r}; offered: {offered}")
+        async def replay() -> dict:  # type: ignore[type-arg]
+            nonlocal sent
+            if not sent:
+                sent = True
+                return {"type": "http.request", "body": data, "more_body": False}
+            return await receive()
 
-
-# ---------------------------------------------------------------------------------- serializers
-
-
-def _json_term(t: Node) -> dict[str, str]:
-    if isinstance(t, URIRef):
-        return {"type": "uri", "value": str(t)}
-    if isinstance(t, BNode):
-        return {"type": "bnode", "value": str(t)}
-    assert isinstance(t, Literal)
-    d = {"type": "literal", "value": str(t)}
-    if t.language:
-        d["xml:lang"] = t.language
-    elif t.datatype is not None:
-        d["datatype"] = str(t.datatype)
-    return d
-
-
-def _xml_term(t: Node) -> str:
-    if isinstance(t, URIRef):
-        return f"<uri>{escape(str(t))}</uri>"
-    if isinstance(t, BNode):
-        return f"<bnode>{escape(str(t))}</bnode>"
-    assert isinstance(t, Literal)
-    attr = f" xml:lang={quoteattr(t.language)}" if t.language else (
-        f" datatype={quoteattr(str(t.datatype))}" if t.datatype is not None else "")
-    return f"<literal{attr}>{escape(str(t))}</literal>"
-
-
-def _tsv_term(t: Node | None) -> str:
-    if t is None:
-        return ""
-    if isinstance(t, URIRef):
-        return f"<{t}>"
-    if isinstance(t, BNode):
-        return f"_:{t}"
-    assert isinstance(t, Literal)
-    lex = str(t).replace("\\", "\\\\").replace('"', '\\"').replace("\t", "\\t").replace("\n", "\\n").replace("\r", "\\r")
-    if t.language:
-        return f'"{lex}"@{t.language}'
-    if t.datatype is not None:
-        return f'"{lex}"^^<{t.datatype}>'
-    return f'"{lex}"'
-
-
-def serialize_results(fmt: str, names: Sequence[str], rows: Sequence[Sequence[Node | None]] | None,
-                      boolean: bool | None = None) -> bytes:
-    """SPARQL results (SELECT rows or an ASK boolean) in ``json``, ``xml``, ``csv`` or ``tsv``."""
-    if fmt == "json":
-        if boolean is not None:
-            return json.dumps({"head": {}, "boolean": boolean}).encode()
-        bindings = [{n: _json_term(v) for n, v in zip(names, r) if v is not None} for r in rows or ()]
-        return json.dumps({"head": {"vars": list(names)}, "results": {"bindings": bindings}}, ensure_ascii=False).encode()
-    if fmt == "xml":
-        out = ['<?xml version="1.0"?>', '<sparql xmlns="http://www.w3.org/2005/sparql-results#">', "<head>"]
-        if boolean is not None:
-            out += ["</head>", f"<boolean>{'true' if boolean else 'false'}</boolean>", "</sparql>"]
-            return "\n".join(out).encode()
-        out += [f"<variable name={quoteattr(n)}/>" for n in names] + ["</head>", "<results>"]
-        for r in rows or ():
-            out.append("<result>" + "".join(f"<binding name={quoteattr(n)}>{_xml_term(v)}</binding>"
-                                            for n, v in zip(names, r) if v is not None) + "</result>")
-        out += ["</results>", "</sparql>"]
-        return "\n".join(out).encode()
-    if fmt == "csv":
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\r\n")
-        if boolean is not None:  # not defined by the CSV results spec; the common convention
-            w.writerow(["boolean"])
-            w.writerow(["true" if boolean else "false"])
-        else:
-            w.writerow(names)
-            for r in rows or ():
-                w.writerow(["" if v is None else (f"_:{v}" if isinstance(v, BNode) else str(v)) for v in r])
-        return buf.getvalue().encode()
-    if fmt == "tsv":
-        if boolean is not None:
-            return f"?boolean\n{'true' if boolean else 'false'}\n".encode()
-        lines = ["\t".join("?" + n for n in names)] + ["\t".join(_tsv_term(v) for v in r) for r in rows or ()]
-        return ("\n".join(lines) + "\n").encode()
-    raise ServiceError(406, f"unknown results format {fmt!r}")
-
-
-def serialize_graph(fmt: str, graph: Graph) -> bytes:
-    """A graph in ``turtle``, ``nt``, ``json-ld`` or ``xml`` (RDF/XML)."""
-    for p, iri in PREFIXES.items():
-        graph.bind(p, iri, override=False)
-    data = graph.serialize(format=fmt, encoding="utf-8")
-    return data if isinstance(data, bytes) else data.encode()
-
-
-# ---------------------------------------------------------------------------------- query execution
-
-
-class _Engine:
-    """Runs queries under the limits; embedded Oxigraph is iterated lazily so limits stop it early."""
-
-    def __init__(self, store: Store, limits: Limits, lock: threading.RLock) -> None:
-        self.store = store
-        self.limits = limits
-        self.lock = lock
-        self.slots = threading.BoundedSemaphore(limits.workers)
-        # pyoxigraph reads are snapshot-isolated and thread-safe; other stores read under the write lock
-        self.lock_reads = not isinstance(store, OxigraphStore)
-
-    def run(self, fn: Callable[[float], Any], write: bool = False) -> Any:
-        """Run ``fn(deadline)`` on a daemon worker thread and wait at most the time limit for it."""
-        limit = self.limits.query_timeout_s
-        deadline = time.monotonic() + limit
-        if not self.slots.acquire(timeout=min(limit, 1.0)):
-            raise ServiceError(429, f"all {self.limits.workers} query workers are busy with earlier queries; retry later",
-                               {"Retry-After": str(max(1, int(limit)))})
-        box: dict[str, Any] = {}
-
-        def work() -> None:
-            try:
-                box["value"] = self._locked(fn, deadline) if (write or self.lock_reads) else fn(deadline)
-            except BaseException as exc:  # handed to the request thread
-                box["error"] = exc
-            finally:
-                self.slots.release()
-
-        # a daemon thread: a query that outlives its limit never blocks the process from exiting
-        t = threading.Thread(target=work, name="sparql-query", daemon=True)
-        t.start()
-        t.join(limit + 0.5)
-        timed_out = ServiceError(408, f"the query ran past the time limit of {limit:g} s; "
-                                      "narrow it (LIMIT, more specific patterns)")
-        if t.is_alive():
-            raise timed_out
-        err = box.get("error")
-        if isinstance(err, _Deadline):
-            raise timed_out
-        if isinstance(err, _ResultTooLarge):
-            raise ServiceError(413, f"the result has more than {self.limits.max_results} rows/triples, the "
-                                    "service's result-size limit; add a LIMIT or narrow the query")
-        if err is not None:
-            raise err
-        return box.get("value")
-
-    def _locked(self, fn: Callable[[float], Any], deadline: float) -> Any:
-        if not self.lock.acquire(timeout=max(0.0, deadline - time.monotonic())):
-            raise _Deadline()
         try:
-            return fn(deadline)
-        finally:
-            self.lock.release()
+            await self.app(scope, replay, send_with_id)
+        except Exception:  # a bug: log the trace with the id the client sees, answer without it
+            log.error("internal error %s on %s %s\n%s", rid, scope.get("method"), scope.get("path"), traceback.format_exc())
+            if not started:
+                await self._json(send_with_id, 500, f"internal error (request id {rid}); the trace is in the server log")
 
-    def _drain(self, res: Any, conv: Callable[[Any], Any], deadline: float) -> tuple[list[Any], type[Exception] | None]:
-        """Pull results one by one until done, the row limit or the deadline (then say which stopped it)."""
-        out: list[Any] = []
-        for i, item in enumerate(res, 1):
-            if i > self.limits.max_results:
-                return out, _ResultTooLarge
-            if i % 64 == 0 and time.monotonic() > deadline:
-                return out, _Deadline
-            out.append(conv(item))
-        return out, None
+    async def _too_large(self, send: Callable, size: int) -> None:  # type: ignore[type-arg]
+        # the unread body makes the connection unusable: say so
+        await self._json(send, 413, f"request body too large ({size} bytes > limit {self.limit} bytes)",
+                         [(b"connection", b"close")])
 
-    def _ox_query(self, query: str, default_graphs: list[str]):  # type: ignore[no-untyped-def]
-        st = self.store
-        assert isinstance(st, OxigraphStore)
-        ox = st._ox
-        kwargs: dict[str, Any] = {"prefixes": PREFIXES}
-        if default_graphs:
-            kwargs["default_graph"] = [ox.NamedNode(g) for g in default_graphs]
-        else:
-            kwargs["use_default_graph_as_union"] = True
-        try:
-            return st.store.query(query, **kwargs)
-        except (SyntaxError, RuntimeError, OSError, ValueError, TypeError) as exc:
-            raise SDTQueryError(query, str(exc)) from exc
-
-    def select(self, query: str, default_graphs: list[str]) -> tuple[list[str], list[tuple[Node | None, ...]]]:
-        def go(deadline: float) -> tuple[list[str], list[tuple[Node | None, ...]]]:
-            if isinstance(self.store, OxigraphStore):
-                res = self._ox_query(query, default_graphs)
-                if not isinstance(res, self.store._ox.QuerySolutions):
-                    del res  # dropped here, on its own thread
-                    raise SDTQueryError(query, "expected a SELECT query")
-                names = [v.value for v in res.variables]
-                conv = self.store._from_ox
-                rows, stop = self._drain(res, lambda sol: tuple(conv(sol[n]) for n in names), deadline)
-                del res  # pyoxigraph results must be dropped on the thread that made them
-                if stop is not None:
-                    raise stop()
-                return names, rows
-            self._no_dataset(default_graphs)
-            names, rows = self.store.select(query)
-            if len(rows) > self.limits.max_results:
-                raise _ResultTooLarge()
-            return names, list(rows)
-
-        return self.run(go)
-
-    def ask(self, query: str, default_graphs: list[str]) -> bool:
-        def go(deadline: float) -> bool:
-            if isinstance(self.store, OxigraphStore):
-                res = self._ox_query(query, default_graphs)
-                if not isinstance(res, self.store._ox.QueryBoolean):
-                    del res  # dropped here, on its own thread
-                    raise SDTQueryError(query, "expected an ASK query")
-                return bool(res)
-            self._no_dataset(default_graphs)
-            return self.store.ask(query)
-
-        return self.run(go)
-
-    def construct(self, query: str, default_graphs: list[str]) -> Graph:
-        def go(deadline: float) -> Graph:
-            if isinstance(self.store, OxigraphStore):
-                res = self._ox_query(query, default_graphs)
-                if not isinstance(res, self.store._ox.QueryTriples):
-                    del res  # dropped here, on its own thread
-                    raise SDTQueryError(query, "expected a CONSTRUCT or DESCRIBE query")
-                conv = self.store._from_ox
-                triples, stop = self._drain(res, lambda t: (conv(t.subject), conv(t.predicate), conv(t.object)), deadline)
-                del res  # pyoxigraph results must be dropped on the thread that made them
-                if stop is not None:
-                    raise stop()
-                g = Graph()
-                for t in triples:
-                    g.add(t)
-                return g
-            self._no_dataset(default_graphs)
-            g = self.store.construct(query)
-            if len(g) > self.limits.max_results:
-                raise _ResultTooLarge()
-            return g
-
-        return self.run(go)
-
-    def update(self, text: str) -> None:
-        def go(deadline: float) -> None:
-            st = self.store
-            try:
-                if hasattr(st, "update"):
-                    st.update(text)  # type: ignore[attr-defined]  # e.g. RemoteStore
-                elif isinstance(st, OxigraphStore):
-                    st.store.update(text, prefixes=PREFIXES)
-                elif isinstance(st, RdflibStore):
-                    st.ds.update(text, initNs=PREFIXES)
-                else:
-                    raise ServiceError(501, f"the {st.name} store does not support SPARQL Update")
-            except (SyntaxError, RuntimeError, OSError, ValueError, TypeError) as exc:
-                raise SDTQueryError(text, str(exc)) from exc
-            except Exception as exc:  # rdflib's parser raises pyparsing errors
-                if isinstance(exc, (ServiceError, SDTError)):
-                    raise
-                raise SDTQueryError(text, str(exc)) from exc
-
-        self.run(go)
-
-    def _no_dataset(self, default_graphs: list[str]) -> None:
-        if default_graphs:
-            raise ServiceError(400, f"default-graph-uri is not supported by the {self.store.name} store; "
-                                    "use GRAPH <...> in the query")
+    @staticmethod
+    async def _json(send: Callable, status: int, detail: str, extra: list[tuple[bytes, bytes]] | None = None) -> None:  # type: ignore[type-arg]
+        body = json.dumps({"detail": detail}).encode()
+        await send({"type": "http.response.start", "status": status,
+                    "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                                *(extra or [])]})
+        await send({"type": "http.response.body", "body": body})
 
 
 # ---------------------------------------------------------------------------------- request models
@@ -417,11 +192,14 @@ class _Engine:
 class CheckRequest(BaseModel):
     """A C_a request: the paper's triplet plus where to evaluate it."""
 
-    action: str = Field(..., description="an sdt:Action name, e.g. PutObject", examples=["PutObject"])
-    object: str | None = Field(None, description="objectId, type name or the paper's slice form", examples=["Apple"])
+    action: str = Field(..., description="an sdt:Action name, e.g. PutObject", examples=["PutObject"],
+                        min_length=1, max_length=64, pattern=r"^[A-Za-z][A-Za-z0-9]*$")
+    object: str | None = Field(None, description="objectId, type name or the paper's slice form", examples=["Apple"],
+                               min_length=1, max_length=200, pattern=r"^[A-Za-z0-9 |+._-]+$")
     target: str | int | None = Field(None, description="receptacle for PutObject (objectId or type); 0 or null = none",
                                      examples=["Fridge"])
-    scene: str | None = Field(None, description="a loaded or loadable scene, e.g. FloorPlan1; default: the served one")
+    scene: str | None = Field(None, description="a loaded or loadable scene, e.g. FloorPlan1; default: the served one",
+                              max_length=64)
     state: dict[str, Any] | None = Field(None, description="ai2thor metadata ({objects: [...], agent: {...}}) to check "
                                                            "against instead of the scene's stored state")
 
@@ -436,58 +214,200 @@ class CheckResponse(BaseModel):
     triplet: list[Any]
     scene: str
     candidates_tried: int
+    no_op: bool = False
+    note: str = ""
+
+
+class ScenesResponse(BaseModel):
+    default: str | None
+    loaded: list[str]
+    available: list[str]
+
+
+_BOOL_FIELDS = ("isOpen", "isToggled", "isDirty", "isSliced", "isCooked", "isFilledWithLiquid", "isBroken", "isPickedUp",
+                "isUsedUp", "visible", "isInteractable", "pickupable", "receptacle", "openable", "toggleable", "sliceable",
+                "breakable", "cookable", "dirtyable", "canFillWithLiquid", "canBeUsedUp", "moveable", "isHeatSource",
+                "isColdSource")
+_NUM_FIELDS = ("openness", "distance", "mass")
+_ID_LISTS = ("parentReceptacles", "receptacleObjectIds", "controlledObjects")
+_STR_FIELDS = ("temperature", "fillLiquid", "name", "assetId")
+
+
+def _where(i: int, key: str) -> str:
+    return f"state.objects[{i}].{key}"
+
+
+def validate_state(md: Any, max_objects: int = 5000) -> None:
+    """Refuse ai2thor metadata whose shape or names break the AI2-THOR grammar (before it reaches the store)."""
+    if not isinstance(md, Mapping):
+        raise ServiceError(422, "state must be an object {objects: [...], agent: {...}}")
+    objs = md.get("objects")
+    if not isinstance(objs, list) or not objs:
+        raise ServiceError(422, "state.objects must be a non-empty list of ai2thor object dicts")
+    if len(objs) > max_objects:
+        raise ServiceError(413, f"state has {len(objs)} objects, over the limit of {max_objects}")
+    seen: set[str] = set()
+    for i, o in enumerate(objs):
+        if not isinstance(o, Mapping):
+            raise ServiceError(422, f"state.objects[{i}] must be an object")
+        try:
+            oid = check_object_id(o.get("objectId"))  # type: ignore[arg-type]
+            check_object_type(o.get("objectType"))  # type: ignore[arg-type]
+        except InvalidNameError as exc:
+            raise ServiceError(422, f"state.objects[{i}]: {exc}") from None
+        if oid in seen:
+            raise ServiceError(422, f"state.objects[{i}]: duplicate objectId {oid!r}")
+        seen.add(oid)
+        for k in _BOOL_FIELDS:
+            if k in o and not isinstance(o[k], bool):
+                raise ServiceError(422, f"{_where(i, k)} must be true or false, not {type(o[k]).__name__}")
+        for k in _NUM_FIELDS:
+            if k in o and o[k] is not None and (isinstance(o[k], bool) or not isinstance(o[k], (int, float))):
+                raise ServiceError(422, f"{_where(i, k)} must be a number")
+        for k in _STR_FIELDS:
+            if k in o and o[k] is not None and not isinstance(o[k], str):
+                raise ServiceError(422, f"{_where(i, k)} must be a string")
+        for k in _ID_LISTS:
+            v = o.get(k)
+            if v is None:
+                continue
+            if not isinstance(v, list):
+                raise ServiceError(422, f"{_where(i, k)} must be a list of objectIds or null")
+            for j, x in enumerate(v):
+                try:
+                    check_object_id(x)
+                except InvalidNameError as exc:
+                    raise ServiceError(422, f"{_where(i, k)}[{j}]: {exc}") from None
+        for k in ("position", "rotation"):
+            v = o.get(k)
+            if v is not None and (not isinstance(v, Mapping) or any(
+                    isinstance(x, bool) or not isinstance(x, (int, float)) for x in v.values())):
+                raise ServiceError(422, f"{_where(i, k)} must be an object of numbers {{x, y, z}}")
+    agent = md.get("agent")
+    if agent is not None and not isinstance(agent, Mapping):
+        raise ServiceError(422, "state.agent must be an object")
+    inv = md.get("inventoryObjects")
+    if inv is not None:
+        if not isinstance(inv, list) or any(not isinstance(x, Mapping) for x in inv):
+            raise ServiceError(422, "state.inventoryObjects must be a list of {objectId, objectType}")
+        for j, x in enumerate(inv):
+            try:
+                check_object_id(x.get("objectId"))
+            except InvalidNameError as exc:
+                raise ServiceError(422, f"state.inventoryObjects[{j}]: {exc}") from None
+
+
+# ---------------------------------------------------------------------------------- query execution
+
+
+class _TooLarge(Exception):
+    pass
+
+
+def _has_dataset_clause(query: str) -> bool:
+    return any(kind == "word" and tok.upper() == "FROM" for kind, tok in tokens(query))
+
+
+def _ox_query(st: OxigraphStore, query: str, dgu: list[str], ngu: list[str]):  # type: ignore[no-untyped-def]
+    ox = st._ox
+    kwargs: dict[str, Any] = {"prefixes": PREFIXES}
+    if dgu or ngu:  # the protocol's dataset overrides the query's FROM clauses
+        kwargs["default_graph"] = [ox.NamedNode(g) for g in dgu] if dgu else ox.DefaultGraph()
+        kwargs["named_graphs"] = [ox.NamedNode(g) for g in ngu]
+    elif not _has_dataset_clause(query):  # FROM / FROM NAMED in the query: its own dataset
+        kwargs["use_default_graph_as_union"] = True
+    try:
+        return st.store.query(query, **kwargs)
+    except (SyntaxError, RuntimeError, OSError, ValueError, TypeError) as exc:
+        raise SDTQueryError(query, str(exc)) from exc
+
+
+def _answer(store: Any, form: str, query: str, dgu: list[str], ngu: list[str], fmt: str, max_results: int,
+            allowed: frozenset[str]) -> bytes:
+    """The serialized answer to one query (run in the child, or on a thread for remote stores)."""
+    guard_query(query, allowed)
+    if isinstance(store, OxigraphStore):
+        res = _ox_query(store, query, dgu, ngu)
+        conv = store._from_ox
+        ox = store._ox
+        if form == "ASK":
+            if not isinstance(res, ox.QueryBoolean):
+                raise SDTQueryError(query, "expected an ASK query")
+            return serialize_results(fmt, [], None, boolean=bool(res))
+        out: list[Any] = []
+        if form == "SELECT":
+            if not isinstance(res, ox.QuerySolutions):
+                raise SDTQueryError(query, "expected a SELECT query")
+            names = [v.value for v in res.variables]
+            for i, sol in enumerate(res, 1):
+                if i > max_results:
+                    raise ServiceError(413, _paging_hint(max_results))
+                out.append(tuple(conv(sol[n]) for n in names))
+            return serialize_results(fmt, names, out)
+        if not isinstance(res, ox.QueryTriples):
+            raise SDTQueryError(query, "expected a CONSTRUCT or DESCRIBE query")
+        g = Graph()
+        for i, t in enumerate(res, 1):
+            if i > max_results:
+                raise ServiceError(413, _paging_hint(max_results))
+            g.add((conv(t.subject), conv(t.predicate), conv(t.object)))
+        return serialize_graph(fmt, g)
+    if dgu or ngu:
+        raise ServiceError(400, f"default-graph-uri / named-graph-uri are not supported by the {store.name} store; "
+                                "use FROM or GRAPH <...> in the query")
+    if form == "ASK":
+        return serialize_results(fmt, [], None, boolean=store.ask(query))
+    if form == "SELECT":
+        names, rows = store.select(query)
+        if len(rows) > max_results:
+            raise ServiceError(413, _paging_hint(max_results))
+        return serialize_results(fmt, names, rows)
+    g = store.construct(query)
+    if len(g) > max_results:
+        raise ServiceError(413, _paging_hint(max_results))
+    return serialize_graph(fmt, g)
+
+
+class _Threads:
+    """The fallback where work cannot be forked: a bounded set of daemon threads, waited on up to the limit."""
+
+    def __init__(self, workers: int) -> None:
+        self.slots = threading.BoundedSemaphore(workers)
+        self.workers = workers
+
+    def run(self, fn: Callable[[], Any], timeout_s: float) -> Any:
+        if not self.slots.acquire(timeout=min(timeout_s, 1.0)):
+            raise ServiceError(429, f"all {self.workers} query workers are busy with earlier queries; retry later",
+                               {"Retry-After": str(max(1, int(timeout_s)))})
+        box: dict[str, Any] = {}
+
+        def work() -> None:
+            try:
+                box["value"] = fn()
+            except BaseException as exc:  # handed to the request thread
+                box["error"] = exc
+            finally:
+                self.slots.release()
+
+        t = threading.Thread(target=work, name="sparql-query", daemon=True)
+        t.start()
+        t.join(timeout_s)
+        if t.is_alive():
+            raise ServiceError(408, f"the query ran past the time limit of {timeout_s:g} s; "
+                                    "narrow it (LIMIT, more specific patterns)")
+        if "error" in box:
+            raise box["error"]
+        return box.get("value")
 
 
 # ---------------------------------------------------------------------------------- the app
 
 
-class _BodyLimit:
-    """ASGI middleware: refuse request bodies over ``limit`` bytes with 413 before the app sees them."""
-
-    def __init__(self, app: Any, limit: int) -> None:
-        self.app = app
-        self.limit = limit
-
-    async def __call__(self, scope: dict, receive: Callable, send: Callable) -> None:  # type: ignore[type-arg]
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        headers = dict(scope.get("headers") or [])
-        declared = headers.get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.limit:
-            await self._refuse(send, int(declared))
-            return
-        chunks: list[bytes] = []
-        size = 0
-        more = True
-        while more:  # buffer the body (bounded), so a chunked upload is measured too
-            msg = await receive()
-            if msg["type"] == "http.disconnect":
-                return
-            body = msg.get("body", b"")
-            size += len(body)
-            if size > self.limit:
-                await self._refuse(send, size)
-                return
-            chunks.append(body)
-            more = msg.get("more_body", False)
-        data = b"".join(chunks)
-        sent = False
-
-        async def replay() -> dict:  # type: ignore[type-arg]
-            nonlocal sent
-            if not sent:
-                sent = True
-                return {"type": "http.request", "body": data, "more_body": False}
-            return await receive()
-
-        await self.app(scope, replay, send)
-
-    async def _refuse(self, send: Callable, size: int) -> None:  # type: ignore[type-arg]
-        body = json.dumps({"detail": f"request body too large ({size} bytes > limit {self.limit} bytes)"}).encode()
-        await send({"type": "http.response.start", "status": 413,
-                    "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
-        await send({"type": "http.response.body", "body": body})
+def _split_hosts(allow_service: str | Iterable[str] | None) -> frozenset[str]:
+    if not allow_service:
+        return frozenset()
+    items = allow_service.split(",") if isinstance(allow_service, str) else list(allow_service)
+    return frozenset(h.strip().lower() for h in items if h.strip())
 
 
 def create_app(
@@ -495,7 +415,10 @@ def create_app(
     *,
     scene_loader: SceneLoader | None = None,
     scene_names: Callable[[], Iterable[str]] | None = None,
+    scene_canonical: Callable[[str], str] | None = None,
     update_token: str | None = None,
+    read_token: str | None = None,
+    allow_service: str | Iterable[str] | None = None,
     limits: Limits | None = None,
     routers: Iterable[APIRouter] = (),
     title: str = "sdt-planner SDT service",
@@ -503,60 +426,94 @@ def create_app(
     """A FastAPI app serving ``sdt`` (an :class:`~sdt_kg.SDT`); see the module docstring for the routes.
 
     ``scene_loader(name)`` returns ai2thor metadata for a scene name (for ``/scenes/{id}`` and
-    ``/check`` on scenes not yet loaded); ``scene_names()`` lists the loadable ones.
-    ``update_token`` enables SPARQL Update for requests bearing it. ``routers`` are added
-    as they are (the planner adds ``/plan`` this way); they find the SDT and its lock on
-    ``request.app.state``.
+    ``/check`` on scenes not yet loaded); ``scene_names()`` lists the loadable ones and
+    ``scene_canonical(name)`` maps an alias to its one name (``FloorPlan01`` → ``FloorPlan1``;
+    ValueError for unknown names). ``update_token`` enables SPARQL Update for requests bearing it;
+    ``read_token`` makes every route but ``/health`` and the docs need a token (either one).
+    ``allow_service`` names the hosts SERVICE and LOAD may reach (default: none). ``routers``
+    are added as they are (the planner adds ``/plan`` this way); they find the SDT and its
+    lock on ``request.app.state``.
     """
     limits = limits or Limits()
-    lock = threading.RLock()  # one writer at a time: scene loads, /check states, updates
-    engine = _Engine(sdt.store, limits, lock)
-    app = FastAPI(title=title, version="0.1.0",
+    lock = threading.RLock()  # one writer at a time: scene loads, updates; held for the instant of a fork
+    allowed = _split_hosts(allow_service)
+    store = sdt.store
+    store.allowed_service_hosts = allowed
+    fork = forkable() and isinstance(store, (OxigraphStore, RdflibStore))
+    sandbox = Sandbox(max_children=limits.max_children, memory_bytes=limits.memory_bytes, fork_lock=lock,
+                      to_payload=error_payload) if fork else None
+    threads = _Threads(limits.workers)
+
+    def isolated(fn: Callable[[], Any]) -> Any:
+        """Run ``fn`` where its time limit can stop it: a forked child, else a thread."""
+        if sandbox is not None:
+            return sandbox.run(fn, limits.query_timeout_s)
+        return threads.run(fn, limits.query_timeout_s)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):  # type: ignore[no-untyped-def]
+        import anyio.to_thread
+
+        # waiting requests sit on threads: room for every child and then some
+        lim = anyio.to_thread.current_default_thread_limiter()
+        lim.total_tokens = max(lim.total_tokens, limits.max_children + limits.workers + 16)
+        yield
+
+    app = FastAPI(title=title, version="0.1.0", docs_url=None, redoc_url=None, lifespan=lifespan,
                   description="SPARQL 1.1 Protocol endpoint and C_a checks over the Semantic Digital Twin of AI2-THOR.")
     app.state.sdt = sdt
     app.state.lock = lock
     app.state.limits = limits
     app.state.scene_loader = scene_loader
     app.state.scene_names = scene_names
-    app.add_middleware(_BodyLimit, limit=limits.max_request_bytes)
+    app.state.sandbox = sandbox
+    tokens_for_read = tuple(t for t in (read_token, update_token) if t) if read_token else ()
+    app.add_middleware(_Guard, limit=limits.max_request_bytes, read_tokens=tokens_for_read)
 
     # -- errors: always a status and a message ------------------------------------------
-    @app.exception_handler(ServiceError)
-    async def _service_error(request: Request, exc: ServiceError) -> JSONResponse:
-        return JSONResponse({"detail": exc.message}, status_code=exc.status, headers=exc.headers)
+    def _respond(exc: BaseException) -> JSONResponse:
+        status, body, headers = error_payload(exc)
+        return JSONResponse(body, status_code=status, headers=headers)
 
-    @app.exception_handler(SDTQueryError)
-    async def _query_error(request: Request, exc: SDTQueryError) -> JSONResponse:
-        return JSONResponse({"detail": f"malformed or failing SPARQL: {exc.message}"}, status_code=400)
-
-    @app.exception_handler(UnknownNameError)
-    async def _unknown(request: Request, exc: UnknownNameError) -> JSONResponse:
-        return JSONResponse({"detail": str(exc), "close_matches": exc.close_matches},
-                            status_code=404 if exc.kind.startswith("scene") else 422)
-
-    @app.exception_handler(SDTError)
-    async def _sdt_error(request: Request, exc: SDTError) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=422)
+    for cls in (ServiceError, SDTError, RecursionError):
+        app.add_exception_handler(cls, lambda request, exc: _respond(exc))  # type: ignore[arg-type, misc]
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
         msgs = ["{}: {}".format(".".join(str(x) for x in e.get("loc", ()) if x != "body") or "body", e.get("msg"))
                 for e in exc.errors()]
-        return JSONResponse({"detail": "invalid request: " + "; ".join(msgs)}, status_code=422)
+        return JSONResponse({"detail": "invalid request: " + "; ".join(msgs)[:2000]}, status_code=422)
 
-    @app.exception_handler(Exception)
-    async def _internal(request: Request, exc: Exception) -> JSONResponse:  # a bug: say so, without a trace
-        log.exception("internal error on %s", request.url.path)
-        return JSONResponse({"detail": f"internal error ({type(exc).__name__}); see the server log"}, status_code=500)
+    # -- scenes: canonical names, on-demand loads bounded by an LRU ------------------------
+    pinned = set(sdt.scenes())
+    recent: collections.OrderedDict[str, None] = collections.OrderedDict()
 
-    # -- helpers ---------------------------------------------------------------------
     def known_scenes() -> list[str]:
         return list(scene_names()) if scene_names else []
 
+    def canonical(name: str) -> str:
+        if not isinstance(name, str) or not name or len(name) > 64:
+            raise ServiceError(422, "a scene name is 1-64 letters, digits, '_' or '-' (e.g. FloorPlan1)")
+        if name in sdt.scenes():
+            return name
+        try:
+            check_graph_name(name)
+        except InvalidNameError as exc:
+            raise ServiceError(404, f"unknown scene: {exc}") from None
+        if scene_canonical is not None:
+            try:
+                return scene_canonical(name)
+            except (ValueError, KeyError) as exc:
+                raise UnknownNameError("scene", name, list(sdt.scenes()) + known_scenes()) from exc
+        return name
+
     def ensure_scene(name: str) -> str:
-        """Load a scene on first use (the served default graph is kept)."""
+        """The canonical name of a scene, loaded on first use (the served default graph is kept)."""
+        name = canonical(name)
         with lock:
             if name in sdt.scenes():
+                if name in recent:
+                    recent.move_to_end(name)
                 return name
             if scene_loader is None:
                 raise UnknownNameError("scene", name, sdt.scenes())
@@ -568,52 +525,91 @@ def create_app(
             sdt.load_scene(md, graph=name)
             if prev is not None:
                 sdt.default_graph = prev
+            recent[name] = None
+            while len(recent) > limits.max_scenes:  # the least recently used on-demand scene goes
+                old, _ = recent.popitem(last=False)
+                if old not in pinned and old != sdt.default_graph and old in sdt.scenes():
+                    sdt.drop_scene(old)
             return name
 
     app.state.ensure_scene = ensure_scene
 
     # -- SPARQL ----------------------------------------------------------------------
+    def _dataset(params: Mapping[str, list[str]]) -> tuple[list[str], list[str]]:
+        out: list[list[str]] = []
+        for key in ("default-graph-uri", "named-graph-uri"):
+            vals = [g for g in params.get(key, []) if g and g != "urn:x-rdflib:default"]
+            for g in vals:
+                try:
+                    check_iri(g)
+                except InvalidNameError as exc:
+                    raise ServiceError(400, f"invalid {key}: {exc}") from None
+            out.append(vals)
+        return out[0], out[1]
+
     def answer_query(request: Request, query: str, params: Mapping[str, list[str]]) -> Response:
         if len(query) > limits.max_query_chars:
             raise ServiceError(413, f"query too long ({len(query)} characters > limit {limits.max_query_chars})")
+        guard_query(query, allowed)  # refused here, before a worker is spent on it
         form = query_form(query)
         if form == "UPDATE":
             raise ServiceError(400, "this is a SPARQL Update: send it as POST update=... or application/sparql-update")
         if not form:
             raise ServiceError(400, "malformed SPARQL: expected a SELECT, ASK, CONSTRUCT or DESCRIBE query")
-        graphs = [g for g in params.get("default-graph-uri", []) if g and g != "urn:x-rdflib:default"]
+        dgu, ngu = _dataset(params)
         fmt_param = (params.get("format") or params.get("output") or [None])[0]
         accept = request.headers.get("accept")
-        if form in ("SELECT", "ASK"):
-            fmt = negotiate("results", accept, fmt_param)
-            if form == "ASK":
-                body = serialize_results(fmt, [], None, boolean=engine.ask(query, graphs))
-            else:
-                names, rows = engine.select(query, graphs)
-                body = serialize_results(fmt, names, rows)
-            return Response(body, media_type=_CONTENT_TYPE[fmt])
-        fmt = negotiate("graph", accept, fmt_param)
-        g = engine.construct(query, graphs)
-        return Response(serialize_graph(fmt, g), media_type=_GRAPH_CONTENT_TYPE[fmt])
+        kind = "results" if form in ("SELECT", "ASK") else "graph"
+        fmt = negotiate(kind, accept, fmt_param)
+        body = isolated(lambda: _answer(store, form, query, dgu, ngu, fmt, limits.max_results, allowed))
+        media = RESULT_CONTENT_TYPE[fmt] if kind == "results" else GRAPH_CONTENT_TYPE[fmt]
+        return Response(body, media_type=media)
 
     def answer_update(request: Request, update: str) -> Response:
         if not update_token:
             raise ServiceError(403, "SPARQL Update is disabled: this endpoint is read-only "
                                     "(start `sdt serve --update-token TOKEN` to allow updates with that token)")
         auth = request.headers.get("authorization", "")
-        given = auth[7:].strip() if auth.lower().startswith("bearer ") else ""
+        given = auth[7:].strip() if auth[:7].lower() == "bearer " else ""
         if not given:
             raise ServiceError(401, "SPARQL Update needs 'Authorization: Bearer <token>'",
                                {"WWW-Authenticate": 'Bearer realm="sdt"'})
-        if not hmac.compare_digest(given.encode(), update_token.encode()):
+        if not hmac.compare_digest(given.encode(), update_token.encode()):  # constant time
             raise ServiceError(403, "SPARQL Update refused: wrong token")
         if len(update) > limits.max_query_chars:
             raise ServiceError(413, f"update too long ({len(update)} characters > limit {limits.max_query_chars})")
-        engine.update(update)
+        guard_query(update, allowed)
+        if sandbox is not None:
+            # a dry run in a child within the limit; only an update that finished there is applied, so
+            # one that times out is never committed later
+            isolated(lambda: store.update(update))
+        with lock:
+            if sandbox is None:
+                threads.run(lambda: store.update(update), limits.query_timeout_s)
+            else:
+                store.update(update)
         return Response(status_code=204)
 
+    get_params = [
+        {"name": "query", "in": "query", "required": True, "schema": {"type": "string"},
+         "description": "a SPARQL SELECT, ASK, CONSTRUCT or DESCRIBE query", "example": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"},
+        {"name": "default-graph-uri", "in": "query", "required": False, "schema": {"type": "array", "items": {"type": "string"}},
+         "description": "graphs whose merge is the default graph (overrides FROM)"},
+        {"name": "named-graph-uri", "in": "query", "required": False, "schema": {"type": "array", "items": {"type": "string"}},
+         "description": "graphs visible to GRAPH (overrides FROM NAMED)"},
+        {"name": "format", "in": "query", "required": False, "schema": {"type": "string"},
+         "description": "json | xml | csv | tsv | turtle | nt | json-ld (overrides Accept)"},
+    ]
+    result_content = {JSON_RESULTS: {}, XML_RESULTS: {}, "text/csv": {}, "text/tab-separated-values": {},
+                      "text/turtle": {}, "application/n-triples": {}, "application/ld+json": {}, "application/rdf+xml": {}}
+    errors_doc = {400: {"description": "malformed, refused (SERVICE/LOAD, too deep) or failing query"},
+                  408: {"description": "ran past the time limit (stopped)"},
+                  413: {"description": "result over the limit (page with LIMIT/OFFSET), query or memory too large"},
+                  429: {"description": "all query workers busy"}}
+
     @app.get("/sparql", tags=["SPARQL"], summary="SPARQL 1.1 query (GET ?query=)",
-             responses={200: {"content": {JSON_RESULTS: {}, XML_RESULTS: {}, "text/csv": {}, "text/turtle": {}}}})
+             responses={200: {"content": result_content, "description": "SPARQL results or an RDF graph"}, **errors_doc},
+             openapi_extra={"parameters": get_params})
     def sparql_get(request: Request) -> Response:
         params = parse_qs(request.url.query, keep_blank_values=True)
         if "update" in params:
@@ -626,7 +622,9 @@ def create_app(
         return answer_query(request, queries[0], params)
 
     @app.post("/sparql", tags=["SPARQL"], summary="SPARQL 1.1 query or update (POST)",
-              openapi_extra={"requestBody": {"content": {
+              responses={200: {"content": result_content, "description": "SPARQL results or an RDF graph"},
+                         204: {"description": "update applied"}, **errors_doc},
+              openapi_extra={"parameters": get_params[1:], "requestBody": {"content": {
                   "application/x-www-form-urlencoded": {"schema": {"type": "object", "properties": {
                       "query": {"type": "string"}, "update": {"type": "string"}}}},
                   "application/sparql-query": {"schema": {"type": "string"}},
@@ -660,33 +658,55 @@ def create_app(
     @app.post("/check", tags=["SDT"], response_model=CheckResponse,
               summary="C_a: may this action run on this object (and target) now? With the reason if not.")
     def check(req: CheckRequest) -> CheckResponse:
+        if isinstance(req.target, str) and req.target not in ("", "0") and not _target_ok(req.target):
+            raise ServiceError(422, "invalid request: target: use an objectId, a type name or 0")
         target = None if req.target in (None, 0, "0", "") else str(req.target)
-        with lock:
-            if req.state is not None:
-                graph = f"{req.scene or 'request'}-check-{uuid.uuid4().hex[:8]}"  # private to this request
-                prev = sdt.default_graph
-                try:
-                    sdt.load_scene(req.state, graph=graph)
-                    r = sdt.check(req.action, req.object, target, graph=graph)
-                finally:
-                    if graph in sdt.scenes():
-                        sdt.drop_scene(graph)
-                    sdt.default_graph = prev
-                scene = req.scene or "request"
-            else:
-                scene = req.scene or sdt.default_graph
-                if scene is None:
-                    raise ServiceError(422, "no scene: pass 'scene' (e.g. FloorPlan1) or 'state', or start the "
-                                            "service with --scene")
-                ensure_scene(scene)
-                r = sdt.check(req.action, req.object, target, graph=scene)
-        d = r.to_dict()
-        return CheckResponse(**d, triplet=r.triplet(), scene=scene, candidates_tried=getattr(r, "candidates_tried", 1))
+
+        def evaluate(graph: str) -> dict[str, Any]:
+            r = sdt.check(req.action, req.object, target, graph=graph)
+            d = r.to_dict()
+            return {**d, "triplet": r.triplet(), "candidates_tried": getattr(r, "candidates_tried", 1)}
+
+        if req.state is not None:
+            validate_state(req.state, limits.max_state_objects)
+            scene = req.scene or "request"
+            try:
+                check_graph_name(scene)
+            except InvalidNameError as exc:
+                raise ServiceError(422, str(exc)) from None
+
+            def in_private_copy() -> dict[str, Any]:
+                sdt.load_scene(req.state, graph=scene)  # into the child's copy of the store: private, freed on exit
+                return evaluate(scene)
+
+            if sandbox is not None:
+                d = sandbox.run(in_private_copy, limits.query_timeout_s)
+            else:  # a remote store: a private, uniquely named graph, dropped afterwards
+                graph = f"check-{uuid.uuid4().hex[:16]}"
+                with lock:
+                    prev = sdt.default_graph
+                    try:
+                        sdt.load_scene(req.state, graph=graph)
+                        d = evaluate(graph)
+                    finally:
+                        if graph in sdt.scenes():
+                            sdt.drop_scene(graph)
+                        sdt.default_graph = prev
+        else:
+            scene = req.scene or sdt.default_graph
+            if scene is None:
+                raise ServiceError(422, "no scene: pass 'scene' (e.g. FloorPlan1) or 'state', or start the "
+                                        "service with --scene")
+            scene = ensure_scene(scene)
+            with lock:
+                d = evaluate(scene)
+        return CheckResponse(**d, scene=scene)
 
     # -- scenes ----------------------------------------------------------------------
-    @app.get("/scenes", tags=["SDT"], summary="Scenes loaded in the SDT and scenes that can be loaded")
-    def scenes() -> dict[str, Any]:
-        return {"default": sdt.default_graph, "loaded": sdt.scenes(), "available": known_scenes()}
+    @app.get("/scenes", tags=["SDT"], response_model=ScenesResponse,
+             summary="Scenes loaded in the SDT and scenes that can be loaded")
+    def scenes() -> ScenesResponse:
+        return ScenesResponse(default=sdt.default_graph, loaded=sdt.scenes(), available=known_scenes())
 
     @app.get("/scenes/{scene_id}", tags=["SDT"], summary="A scene's ABox (Turtle, N-Triples or JSON-LD by Accept)",
              responses={200: {"content": {"text/turtle": {}, "application/ld+json": {}, "application/n-triples": {}}}})
@@ -694,23 +714,34 @@ def create_app(
         fmt = negotiate("graph", request.headers.get("accept"), request.query_params.get("format"))
         name = ensure_scene(scene_id)
         with lock:
-            g = sdt.store.graph(scene_graph(name))
-        return Response(serialize_graph(fmt, g), media_type=_GRAPH_CONTENT_TYPE[fmt])
+            g = store.graph(scene_graph(name))
+        return Response(serialize_graph(fmt, g), media_type=GRAPH_CONTENT_TYPE[fmt])
 
     @app.get("/health", tags=["service"], summary="Liveness and what is served")
-    def health() -> dict[str, Any]:
-        return {"status": "ok", "store": sdt.store.name, "reasoner": getattr(sdt.closure, "reasoner", sdt.reasoner),
-                "scenes": sdt.scenes(), "update_enabled": bool(update_token),
+    async def health() -> dict[str, Any]:  # on the event loop: answers while every worker is busy
+        return {"status": "ok", "store": store.name, "reasoner": getattr(sdt.closure, "reasoner", sdt.reasoner),
+                "scenes": sdt.scenes(), "update_enabled": bool(update_token), "read_token": bool(read_token),
+                "isolation": "process" if sandbox is not None else "thread",
                 "limits": {"query_timeout_s": limits.query_timeout_s, "max_results": limits.max_results,
-                           "max_request_bytes": limits.max_request_bytes}}
+                           "max_request_bytes": limits.max_request_bytes, "memory_bytes": limits.memory_bytes,
+                           "max_children": limits.max_children, "max_scenes": limits.max_scenes}}
+
+    @app.get("/docs", include_in_schema=False)
+    async def docs() -> HTMLResponse:  # rendered here from the schema: no script, no CDN, works offline
+        return HTMLResponse(docs_page(app.openapi()))
 
     for r in routers:
         app.include_router(r)
     return app
 
 
+def _target_ok(target: str) -> bool:
+    """The same grammar as ``CheckRequest.object``: an objectId, a type name or the slice form."""
+    return re.fullmatch(r"[A-Za-z0-9 |+._-]{1,200}", target) is not None
+
+
 async def _in_thread(fn: Callable[..., Response], *args: Any) -> Response:
-    """Run a blocking handler off the event loop (queries wait on their worker thread)."""
+    """Run a blocking handler off the event loop (queries wait on their worker)."""
     from starlette.concurrency import run_in_threadpool
 
     return await run_in_threadpool(fn, *args)
