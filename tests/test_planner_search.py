@@ -94,33 +94,57 @@ def test_two_objects_of_one_type_are_distinct(sdt):
 
 
 def test_ca_and_the_planning_model_agree_on_random_states_in_twenty_scenes(sdt):
-    """Preconditions are compiled from the C_a templates: the gate and the model agree (≥ 99%)."""
+    """Preconditions are compiled from the C_a templates: the gate and the model agree (≥ 99%).
+
+    States come from short random walks in the emulator (each step one the gate allows); the actions
+    checked are half random (action, objects) tuples and half actions the model calls applicable.
+    """
+    from sim.emulator import Emulator
+
     rng = random.Random(7)
     names = list_scenes()
     scenes = [names[i] for i in sorted(rng.sample(range(len(names)), 20))]
     agree = total = 0
     misses: list[str] = []
-    for name in scenes:
-        md = load_scene_metadata(name)
-        sdt.load_scene(md)
-        box = sdt.scene()
+    for scene in scenes:
+        emu = Emulator()
+        emu.reset(scene)
+        md = emu.last_event.metadata
         pickable = [o["objectId"] for o in md["objects"] if o.get("pickupable")]
         if not pickable:
             continue
         target = rng.choice(pickable)
-        task = compile_task(sdt, Goal.build({"o": target.split("|", 1)[0]}, [Held("o")]), extra_objects=rng.sample(
-            sorted(box.object_triples), min(6, len(box.object_triples))))
-        acts = [a for a in task.actions if not any(x in task.placeholders for x in a.args)]
-        for a in rng.sample(acts, min(25, len(acts))):
+        extra = rng.sample(sorted(o["objectId"] for o in md["objects"]), min(8, len(md["objects"])))
+        for step in range(4):
+            sdt.load_scene(emu.last_event.metadata)
+            task = compile_task(sdt, Goal.build({"o": target.split("|", 1)[0]}, [Held("o")]), extra_objects=extra)
+            objs = [x for x in task.ids if x not in task.placeholders]
+            arity = {a.name: len(a.args) for a in task.actions}
+            ground = {(a.name, a.args): a for a in task.actions}
+            applicable = [a for a in task.actions if holds(a.pre, task.init) and not any(x in task.placeholders for x in a.args)]
+            picks = []
+            for _ in range(8):
+                name = rng.choice(sorted(arity))
+                if len(objs) >= arity[name]:
+                    picks.append((name, tuple(rng.sample(objs, arity[name]))))
+            picks += [(a.name, a.args) for a in rng.sample(applicable, min(8, len(applicable)))]
+            for name, args in picks:
+                ids = [task.ids[x] for x in args]
+                gate = sdt.check(name, *ids).valid
+                g = ground.get((name, args))
+                model = holds(g.pre, task.init) if g is not None else False
+                total += 1
+                if gate == model:
+                    agree += 1
+                elif len(misses) < 5:
+                    misses.append(f"{scene} step {step} {name} {ids}: C_a {gate}, model {model}")
+            if not applicable:
+                break
+            a = rng.choice(applicable)  # move the world on with a step the gate allows
             ids = [task.ids[x] for x in a.args]
-            gate = sdt.check(a.name, *ids).valid
-            model = holds(a.pre, task.init)
-            total += 1
-            if gate == model:
-                agree += 1
-            elif len(misses) < 5:
-                misses.append(f"{name} {a.name} {ids}: C_a {gate}, model {model}")
+            kwargs = {"objectId": ids[-1]} if ids else {}
+            emu.step(dict(action=a.name, forceAction=True, **kwargs))
     rate = agree / total
     print(f"C_a vs planning model: {agree}/{total} = {rate:.1%} agree")
-    assert total >= 300
+    assert total >= 600
     assert rate >= 0.99, misses

@@ -30,11 +30,13 @@ from typing import Any, Iterable, Mapping, Sequence
 from rdflib import Literal, URIRef
 from rdflib.namespace import RDF
 
+from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
+
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, ObjectVar, State
 from planner.knowledge import Knowledge, local
 from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, substitute
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
-                                  norm, written_properties)
+                                  norm, template_properties, written_properties)
 
 SDT = lambda n: URIRef(SDT_NS + n)  # noqa: E731  (one namespace, read like a prefix)
 PRODUCED = SDT("producedState")  # planning history: (object, producedState, State) once a rule produced it
@@ -85,6 +87,16 @@ class Task:
     placeholders: dict[Any, Any] = field(default_factory=dict)  # placeholder IRI → source IRI
     dynamic: frozenset = frozenset()
     notes: list[str] = field(default_factory=list)
+    atoms: list[Atom] = field(default_factory=list)  # atom id → (subject, property, value); states hold ids
+    atom_ids: dict[Atom, int] = field(default_factory=dict)
+
+    def atom(self, i: int) -> Atom:
+        return self.atoms[i]
+
+    def ids_of(self, triples: Iterable[Atom]) -> frozenset:
+        """The ids of the atoms of ``triples`` that the task knows (others cannot matter to it)."""
+        get = self.atom_ids.get
+        return frozenset(i for i in (get(t) for t in triples) if i is not None)
 
     def apply(self, action: GroundAction, state: frozenset) -> frozenset:
         """The state after ``action`` (applicable in ``state``), with the world's rules applied."""
@@ -141,18 +153,29 @@ def action_models(sdt: Any, policies: frozenset[str] = frozenset()) -> list[Acti
     return out
 
 
-_TBOX_CACHE: dict[int, tuple[Any, StaticFacts]] = {}
+_TBOX_CACHE: dict[tuple[int, int], StaticFacts] = {}
+_GROUND_CACHE: dict[Any, tuple[GroundAction, ...]] = {}
 
 
-def _tbox_facts(sdt: Any) -> StaticFacts:
-    key = id(sdt)
+def _tbox_facts(sdt: Any, models: Sequence[ActionModel]) -> StaticFacts:
+    """The TBox and closure triples over the properties the templates use (cached per SDT and TBox)."""
+    props: set[Any] = set()
+    for m in models:
+        for t in m.templates:
+            props |= template_properties(t)
+        props |= template_properties(m.effect, update=True)
+    key = (id(sdt), hash((id(getattr(sdt, "closure", None)), frozenset(props))))
     hit = _TBOX_CACHE.get(key)
-    if hit is not None and hit[0] is sdt.tbox:
-        return hit[1]
+    if hit is not None:
+        return hit
     f = StaticFacts()
-    f.extend(sdt.tbox)
-    f.extend(sdt.closure.triples())
-    _TBOX_CACHE[key] = (sdt.tbox, f)
+    values = " ".join(f"<{p}>" for p in sorted(props, key=str))
+    if values:
+        graphs = f"<{TBOX_GRAPH}> <{INFERRED_GRAPH}>"  # never a scene: instance facts come from the live ABox
+        _, rows = sdt.select_terms(f"SELECT ?s ?p ?o WHERE {{ VALUES ?g {{ {graphs} }} VALUES ?p {{ {values} }} GRAPH ?g {{ ?s ?p ?o }} }}")
+        f.extend((s_, p_, o_) for s_, p_, o_ in rows if s_ is not None)
+    _TBOX_CACHE.clear()  # one SDT at a time: a reload or another SDT replaces it
+    _TBOX_CACHE[key] = f
     return f
 
 
@@ -258,7 +281,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     ids: dict[Any, str] = {box.iri(o): o for o in sorted(want)}
     types: dict[Any, str] = {box.iri(o): box.types.get(o, o.split("|", 1)[0]) for o in want}
     agent = box.agent_uri
-    static = _tbox_facts(sdt).copy()
+    static = _tbox_facts(sdt, models).copy()
     init: set[Atom] = set()
     for oid in want:
         for s, p, o in box.object_triples[oid]:
@@ -303,6 +326,12 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     task = Task(init_f, FALSE, [], [], ids, types, agent, placeholders, frozenset(dynamic))
     objs = sorted(ids, key=str)
     tool_rules = [r for r in knowledge.rules() if r.performed_by and r.tools]
+    # ground actions depend on the objects and the static facts only, never on the state: reuse them
+    cache_key = (id(sdt), id(box), tuple(sorted(ids.items(), key=lambda kv: str(kv[0]))), policies, len(models))
+    cached = _GROUND_CACHE.get(cache_key)
+    if cached is not None:
+        task.actions = list(cached)
+        models = []
     for m in models:
         for args in _arg_tuples(m.arity, objs):
             params = {"agent": agent, "object": args[0] if args else None, "target": args[1] if len(args) > 1 else None}
@@ -322,12 +351,49 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
                     pre = conj([pre, atom((p, SLICE_OF, placeholders[p]))])
             effects += _tool_rule_effects(m.name, args, tool_rules, knowledge, types, agent, sem, objs)
             task.actions.append(GroundAction(m.name, tuple(args), pre, tuple(effects)))
+    if cached is None:
+        _GROUND_CACHE.clear()  # keep one episode's actions: the next compile is almost always the same objects
+        _GROUND_CACHE[cache_key] = tuple(task.actions)
     rules = _ground_rules(knowledge, static, types, objs, sem, goal, box)
     task.rules = [r for r in rules if r.trigger is True]
     task.actions = _attach_activated_rules(task.actions, [r for r in rules if r.trigger is not True])
     task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
     if task.goal is False:
         raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
+    return intern(task)
+
+
+def intern(task: Task) -> Task:
+    """Number the atoms: states become sets of small ints, which hash and compare fast."""
+    ids: dict[Atom, int] = {}
+    table: list[Atom] = []
+
+    def n(a: Atom) -> int:
+        i = ids.get(a)
+        if i is None:
+            i = ids[a] = len(table)
+            table.append(a)
+        return i
+
+    def f(x: Formula) -> Formula:
+        if x is True or x is False:
+            return x
+        k = x[0]
+        if k == "atom":
+            return ("atom", n(x[1]))
+        if k == "not":
+            return ("not", f(x[1]))
+        return (k, tuple(f(y) for y in x[1]))
+
+    def ce(e: CondEffect) -> CondEffect:
+        return CondEffect(f(e.cond), frozenset(n(a) for a in e.add), frozenset(n(a) for a in e.delete))
+
+    task.init = frozenset(n(a) for a in task.init)
+    task.goal = f(task.goal)
+    task.actions = [GroundAction(a.name, a.args, f(a.pre), tuple(ce(e) for e in a.effects)) for a in task.actions]
+    task.rules = [GroundRule(r.name, f(r.cond), f(r.trigger), frozenset(n(a) for a in r.add), frozenset(n(a) for a in r.delete))
+                  for r in task.rules]
+    task.atoms, task.atom_ids = table, ids
     return task
 
 

@@ -42,6 +42,7 @@ class SearchPlanner:
         self.produced = frozenset(produced)
         self.history: set = set()
         self.task: Task | None = None
+        self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
         self.calls = 0
 
@@ -50,11 +51,15 @@ class SearchPlanner:
         task = compile_task(self.sdt, goal, policies=getattr(self.sdt, "policies", frozenset()), history=self.history,
                             produced=self.produced)
         self.timings["compile"] += time.perf_counter() - t0
-        self.task = task
+        self.task, self.goal = task, goal
         return task
 
     def satisfied(self, goal: Goal) -> bool:
         """The model's verdict on the goal in the current state (with the episode's history)."""
+        if self.task is not None and self.goal == goal:
+            atoms = self.current_atoms()  # recompiles when the world made new objects
+            if atoms is not None and self.task is not None:
+                return holds(self.task.goal, atoms)
         task = self.compile(goal)
         return holds(task.goal, task.init)
 
@@ -77,7 +82,7 @@ class SearchPlanner:
         if a is None:
             return
         after = task.apply(a, before) if holds(a.pre, before) else before
-        self.history |= {x for x in after if x[1] == PRODUCED}
+        self.history |= {t for t in (task.atom(i) for i in after) if t[1] == PRODUCED}
 
     def current_atoms(self) -> frozenset | None:
         """The dynamic atoms of the last task's objects in the SDT's current scene (plus history)."""
@@ -85,6 +90,9 @@ class SearchPlanner:
         if task is None:
             return None
         box = self.sdt.scene()
+        if self.goal is not None and len(box.object_triples) != getattr(task, "_scene_size", len(box.object_triples)):
+            task = self.compile(self.goal)  # the world made objects (pieces): the model must see them
+        task._scene_size = len(box.object_triples)  # type: ignore[attr-defined]
         out = set(self.history)
         for iri, oid in task.ids.items():
             for s, p, o in box.object_triples.get(oid, ()):
@@ -93,8 +101,7 @@ class SearchPlanner:
         for s, p, o in box.agent:
             if p in task.dynamic:
                 out.add((s, p, _norm(o)))
-        inst = set(task.ids) | {task.agent}
-        return frozenset(x for x in out if x[0] in inst)
+        return task.ids_of(out)
 
 
 def _norm(o: Any) -> Any:

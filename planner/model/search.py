@@ -94,11 +94,13 @@ def complements(task: Task) -> dict[Any, Any]:
     for r in task.rules:
         possible |= r.add
     out = {}
-    for s, p, o in possible:
+    table = task.atoms
+    for i in possible:
+        s, p, o = table[i] if table else i
         if isinstance(o, Literal) and isinstance(o.toPython(), bool):
-            other = (s, p, Literal(not o.toPython()))
-            if other in possible:
-                out[other] = (s, p, o)
+            other = task.atom_ids.get((s, p, Literal(not o.toPython()))) if table else (s, p, Literal(not o.toPython()))
+            if other is not None and other in possible:
+                out[other] = i
     return out
 
 
@@ -220,12 +222,17 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
     parent: dict[frozenset, tuple[frozenset | None, GroundAction | None]] = {task.init: (None, None)}
     tie = itertools.count()
     index = {id(a): k for k, a in enumerate(task.actions)}
-    helpful_of: dict[frozenset, set[int]] = {task.init: helpful}
-    heap = [(WEIGHT * h0, 0, 0, next(tie), task.init)]  # (f, not helpful, g): helpful actions first on ties
+    # lazy evaluation (Fast Downward's lazy search): a successor is queued with its parent's heuristic and
+    # evaluated when it is taken out; the parent's helpful actions go first
+    heap: list[tuple[float, int, int, int, frozenset, float | None, set[int] | None]] = [
+        (WEIGHT * h0, 0, 0, next(tie), task.init, h0, helpful)]
     expanded = generated = 0
     while heap:
-        h, _, g, _, s = heapq.heappop(heap)
-        helpful = helpful_of.pop(s, set())
+        _, _, g, _, s, h, helpful = heapq.heappop(heap)
+        if helpful is None:  # not evaluated yet
+            h, helpful = rel.h(s)
+            if h == float("inf"):
+                continue
         expanded += 1
         if expanded > max_expansions or time.perf_counter() - t0 > max_seconds:
             raise SearchFailed(f"no plan within the search budget ({expanded - 1} states, "
@@ -251,7 +258,7 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
                     states.append(prev)  # type: ignore[arg-type]
                     cur = prev  # type: ignore[assignment]
                 return SearchResult(plan[::-1], expanded, generated, time.perf_counter() - t0, states=states[::-1])
-            h2, helpful_of[s2] = rel.h(s2)
-            if h2 < float("inf"):  # weighted A* (g + 2h): short plans, still greedy enough to be fast
-                heapq.heappush(heap, (WEIGHT * h2 + (g + 1), 0 if index[id(a)] in helpful else 1, g + 1, next(tie), s2))
+            pref = 0 if index[id(a)] in helpful else 1
+            # weighted A* order (g + 2h) on the parent's h; a helpful action's successor is taken before the others
+            heapq.heappush(heap, (WEIGHT * (h - (1 if pref == 0 else 0)) + (g + 1) + pref, pref, g + 1, next(tie), s2, None, None))
     raise SearchFailed("the goal is unreachable from the current state: every reachable state was explored", "unreachable")

@@ -16,6 +16,8 @@ evaluated against the state before the action, as PDDL effects are). Anything el
 """
 from __future__ import annotations
 
+import functools
+import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Iterator, Mapping, Sequence
 
@@ -40,9 +42,14 @@ class UnsupportedTemplate(ValueError):
 def norm(term: Any) -> Any:
     """One canonical form per RDF term (``"true"^^xsd:boolean`` and ``true`` are the same literal)."""
     if isinstance(term, Literal):
-        v = term.toPython()
-        return Literal(v) if isinstance(v, (bool, int, float, str)) else term
+        return _norm_literal(term)
     return term
+
+
+@functools.lru_cache(maxsize=65536)
+def _norm_literal(term: Literal) -> Literal:
+    v = term.toPython()
+    return Literal(v) if isinstance(v, (bool, int, float, str)) else term
 
 
 @dataclass
@@ -247,6 +254,18 @@ def _ground(t: tuple[Any, Any, Any], b: Mapping[Variable, Any], template: str) -
     if any(x is None for x in g):
         raise UnsupportedTemplate(f"effect triple {t} has a variable its WHERE clause does not bind: {template.strip()[:120]}")
     return g  # type: ignore[return-value]
+
+
+_PNAME = re.compile(r"\b(" + "|".join(PREFIXES) + r"):([A-Za-z_][\w-]*)")
+_IRI = re.compile(r"<([^<>\s]+)>")
+
+
+def template_properties(template: str, update: bool = False) -> set[Any]:
+    """Every IRI a template names (a superset of its properties: what the static index must hold)."""
+    out: set[Any] = {RDF.type}
+    out.update(URIRef(PREFIXES[m.group(1)] + m.group(2)) for m in _PNAME.finditer(template))
+    out.update(URIRef(m.group(1)) for m in _IRI.finditer(template))
+    return out
 
 
 def written_properties(template: str) -> set[Any]:
