@@ -344,9 +344,9 @@ def commit(directory: str | Path, changes: Mapping[str, str | None], *, what: st
         owl = (owl_text if ready else owl_document(new_texts)).encode("utf-8")  # type: ignore[union-attr]
         if _file_sha(d / OWL_FILE) != _sha(owl):
             payload[OWL_FILE] = owl
+    save_base(d, new_texts, digest)  # lets a later import of this sdt.owl merge three-way
     if not payload:
         return CommitResult([], digest, d)
-    save_base(d, new_texts, digest)  # lets a later import of this sdt.owl merge three-way
     meta = _ensure_meta(d)
     txid = uuid.uuid4().hex[:12]
     staging = meta / f"staging-{txid}"

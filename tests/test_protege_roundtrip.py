@@ -188,3 +188,156 @@ def test_owlready2_sees_the_imported_class(onto: Path, tmp_path: Path) -> None:
     assert thermos is not None and "thermos" in [str(x) for x in thermos.label]
     world.close()
     assert URIRef(str(THERMOS)) == THERMOS
+
+
+# ---------------------------------------------------------------------------------- sdt.owl is derived state
+
+
+def _synonym(word: str):  # type: ignore[no-untyped-def]
+    from rdflib.namespace import SKOS
+
+    return lambda g: g.add((SDT.Bowl, SKOS.altLabel, Literal(word, lang="en")))
+
+
+def _has_thermos_and_synonym(onto: Path, word: str) -> bool:
+    from rdflib.namespace import SKOS
+
+    g = load_tbox(onto)
+    return (THERMOS, RDFS.subClassOf, SDT.ThorObject) in g and Literal(word, lang="en") in set(g.objects(SDT.Bowl, SKOS.altLabel))
+
+
+def test_an_api_edit_then_a_protege_round_trip_of_the_exported_owl_keeps_both(onto: Path, tmp_path: Path) -> None:
+    from sdt_kg.edits import OntologyEditor
+
+    OntologyEditor(onto, reasoner="none").add_class("Thermos", description="A vacuum flask.", affordances=["Pickupable"])
+    exported = Graph().parse(onto / "sdt.owl", format="xml")  # the API edit regenerated it, in the same transaction
+    assert (THERMOS, RDFS.subClassOf, SDT.ThorObject) in exported
+    saved = tmp_path / "protege.owl"
+    g = Graph().parse(onto / "sdt.owl", format="xml")
+    _synonym("salad dish")(g)
+    g.serialize(saved, format="xml")
+    report = import_ontology_file(saved, onto, reasoner="none")
+    assert report.written and (report.added, report.removed) == (1, 0), report.text()
+    assert _has_thermos_and_synonym(onto, "salad dish")
+
+
+def test_a_stale_owl_opened_before_an_api_edit_merges_three_way_and_reverts_nothing(onto: Path, tmp_path: Path) -> None:
+    from sdt_kg.edits import OntologyEditor
+
+    opened = Graph().parse(onto / "sdt.owl", format="xml")  # Protégé opens sdt.owl ...
+    OntologyEditor(onto, reasoner="none").add_class("Thermos", description="A vacuum flask.", affordances=["Pickupable"])
+    _synonym("salad dish")(opened)  # ... the user edits and saves the file made before the API edit
+    saved = tmp_path / "stale.owl"
+    opened.serialize(saved, format="xml")
+    report = import_ontology_file(saved, onto, reasoner="none")
+    assert report.merged and (report.added, report.removed) == (1, 0), report.text()
+    assert _has_thermos_and_synonym(onto, "salad dish")
+
+
+def test_a_hand_edit_to_the_turtle_survives_a_round_trip_of_the_older_owl(onto: Path, tmp_path: Path) -> None:
+    from sdt_kg.validate import validate
+
+    opened = Graph().parse(onto / "sdt.owl", format="xml")
+    path = onto / "sdt-objects.ttl"
+    path.write_text(path.read_text(encoding="utf-8") + '\nsdt:Mug skos:altLabel "tankard"@en .\n', encoding="utf-8")
+    report = validate(onto, reasoner="none")
+    assert report.owl_in_step is False and not report.conforms and "sdt.owl is stale" in report.text()
+    _synonym("salad dish")(opened)
+    saved = tmp_path / "older.owl"
+    opened.serialize(saved, format="xml")
+    import_ontology_file(saved, onto, reasoner="none")
+    from rdflib.namespace import SKOS
+
+    assert Literal("tankard", lang="en") in set(load_tbox(onto).objects(SDT.Mug, SKOS.altLabel))
+    assert validate(onto, reasoner="none").owl_in_step is True
+
+
+def test_a_stale_owl_whose_base_is_unknown_is_refused_naming_what_it_would_revert(onto: Path, tmp_path: Path) -> None:
+    from sdt_kg.edits import OntologyEditor
+    from sdt_kg.transaction import EDIT_DIR, EditConflict
+
+    opened = Graph().parse(onto / "sdt.owl", format="xml")
+    OntologyEditor(onto, reasoner="none").add_class("Thermos", description="A vacuum flask.")
+    shutil.rmtree(onto / EDIT_DIR / "bases")  # e.g. a fresh clone: the base is not kept
+    _synonym("salad dish")(opened)
+    saved = tmp_path / "stale.owl"
+    opened.serialize(saved, format="xml")
+    before = {f.name: f.read_bytes() for f in onto.iterdir() if f.is_file()}
+    with pytest.raises(EditConflict, match="would revert") as err:
+        import_ontology_file(saved, onto, reasoner="none")
+    assert any("sdt:Thermos" in t for t in err.value.triples)
+    assert {f.name: f.read_bytes() for f in onto.iterdir() if f.is_file()} == before
+
+
+def test_validate_reports_an_owl_out_of_step(onto: Path) -> None:
+    from sdt_kg.validate import validate
+
+    assert validate(onto, reasoner="none").owl_in_step is True
+    (onto / "sdt-rules.ttl").write_text((onto / "sdt-rules.ttl").read_text(encoding="utf-8") + "\n", encoding="utf-8")
+    report = validate(onto, reasoner="none")
+    assert report.owl_in_step is False and not report.conforms and "STALE" in report.text()
+
+
+# ---------------------------------------------------------------------------------- hostile and odd files
+
+
+def test_a_billion_laughs_file_is_refused_at_once(onto: Path, tmp_path: Path) -> None:
+    import time
+
+    lol = ['<!ENTITY a "aaaaaaaaaa">'] + [f'<!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">' for i in range(8)]
+    bomb = tmp_path / "laughs.owl"
+    bomb.write_text('<?xml version="1.0"?>\n<!DOCTYPE rdf:RDF [\n' + "\n".join(lol) + "\n]>\n"
+                    '<rdf:RDF xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#" '
+                    'xmlns:rdfs="http://www.w3.org/2000/01/rdf-schema#">'
+                    '<rdf:Description rdf:about="urn:x"><rdfs:label>&i;</rdfs:label></rdf:Description></rdf:RDF>\n')
+    assert bomb.stat().st_size < 1500
+    t0 = time.monotonic()
+    with pytest.raises(SDTError, match="nested entity expansion"):
+        import_ontology_file(bomb, onto, reasoner="none")
+    assert time.monotonic() - t0 < 5
+
+
+def test_protege_style_entities_are_still_read(tmp_path: Path) -> None:
+    f = tmp_path / "entities.owl"
+    f.write_text('<?xml version="1.0"?>\n<!DOCTYPE rdf:RDF [\n  <!ENTITY sdt "https://w3id.org/sdt-planner/ontology#" >\n'
+                 '  <!ENTITY rdfs "http://www.w3.org/2000/01/rdf-schema#" >\n]>\n'
+                 '<rdf:RDF xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#" xmlns:rdfs="&rdfs;">'
+                 '<rdf:Description rdf:about="&sdt;Mug"><rdfs:label>mug</rdfs:label></rdf:Description></rdf:RDF>\n')
+    assert (SDT.Mug, RDFS.label, Literal("mug")) in read_ontology_file(f)
+
+
+def test_size_and_time_are_bounded(tmp_path: Path) -> None:
+    f = tmp_path / "big.owl"
+    f.write_text(to_rdfxml(export_graph(load_tbox(ONTOLOGY_DIR))), encoding="utf-8")
+    with pytest.raises(SDTError, match="over the import limit"):
+        read_ontology_file(f, max_bytes=1000)
+    with pytest.raises(SDTError, match="took longer than"):
+        read_ontology_file(f, timeout_s=0.01)
+
+
+def test_ntriples_are_read_as_ntriples_and_a_misnamed_file_is_refused(tmp_path: Path) -> None:
+    nt = tmp_path / "edit.nt"
+    nt.write_text(f"<{SDT.Mug}> <{RDFS.label}> \"mug\"@en .\n", encoding="utf-8")
+    assert (SDT.Mug, RDFS.label, Literal("mug", lang="en")) in read_ontology_file(nt)
+    as_owl = tmp_path / "edit.owl"  # the same bytes under an .owl name: still N-Triples, by content
+    as_owl.write_bytes(nt.read_bytes())
+    assert len(read_ontology_file(as_owl)) == 1
+    xml_nt = tmp_path / "xml.nt"
+    xml_nt.write_text('<?xml version="1.0"?><rdf:RDF xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#"/>')
+    with pytest.raises(SDTError, match="the name says N-Triples but the content is RDF/XML"):
+        read_ontology_file(xml_nt)
+
+
+def test_reasoner_none_still_refuses_an_inconsistent_import(onto: Path, tmp_path: Path) -> None:
+    def contradiction(g: Graph) -> None:
+        _thermos_edit(g)
+        g.add((THERMOS, RDFS.subClassOf, SDT.Mug))
+        g.add((THERMOS, OWL.disjointWith, SDT.Mug))
+
+    saved = tmp_path / "contradiction.owl"
+    _protege_save(onto, saved, contradiction, "rdflib")
+    before = {f.name: f.read_bytes() for f in onto.iterdir() if f.is_file()}
+    with pytest.raises(EditRefused, match="inconsistent") as err:
+        import_ontology_file(saved, onto, reasoner="none")
+    assert "Thermos is under both Mug and Thermos, which are disjoint" in str(err.value)
+    assert {f.name: f.read_bytes() for f in onto.iterdir() if f.is_file()} == before
