@@ -257,20 +257,35 @@ class OfflineReader:
         return out
 
     def _states_from_places(self, st: list[_Text], obj: _Cls, resolve: Any, knowledge: Any) -> list[str]:
-        """States of rules whose place the object is put into in a step and then leaves for another receptacle."""
+        """The state of the best rule at a place the object is put into in a step and then leaves for another receptacle.
+
+        The put step must be about the object (it names the object or says "it"), not about a tool.
+        """
+        tools = {t for r in knowledge.rules() for t in r.tools}
+        me = {obj.cls, knowledge.slices_into(obj.cls)}
+
+        def about_object(t: _Text) -> bool:
+            named = {resolve(m).source_of or resolve(m).cls for m in t.mentions if m.kind == "class"}
+            named |= {resolve(m).cls for m in t.mentions if m.kind == "class"}
+            return (bool(named & me) or "it" in t.toks) and not (named & tools and obj.cls not in tools)
+
         targets = [(i, c) for i, c in self._put_targets(st, resolve) if c.cls != obj.cls and "Receptacle" in knowledge.affords(c.cls)]
+        on = knowledge.state_named("isToggled", True)
+        best: dict[tuple[str, ...], Any] = {}
+        for rule in knowledge.rules():  # one rule per place: the best sdt:priority that applies to the object
+            if rule.placed_in and rule.produces and knowledge.rule_applies(rule, obj.cls):
+                cur = best.get(rule.placed_in)
+                if cur is None or rule.priority > cur.priority:
+                    best[rule.placed_in] = rule
         out = []
-        for rule in knowledge.rules():
-            if not rule.placed_in or not rule.produces or not knowledge.rule_applies(rule, obj.cls):
+        for rule in best.values():
+            at = [i for i, c in targets if c.cls in rule.placed_in and about_object(st[i])]
+            if not at:
                 continue
-            at = [i for i, c in targets if c.cls in rule.placed_in]
             # an activated rule needs a step that switches something on ("turn on the water") from the put on
-            on = knowledge.state_named("isToggled", True)
-            active = not rule.activated_by or any(m.kind == "state" and m.names[0] == on for t in st[at[0]:] for m in t.mentions) if at else False
-            if at and active and any(i > at[0] and c.cls not in rule.placed_in for i, c in targets):
-                s = knowledge.rules_producing(rule.produces[0], obj.cls)[0].produces[0]
-                if s not in out:
-                    out.append(s)
+            active = not rule.activated_by or any(m.kind == "state" and m.names[0] == on for t in st[at[0]:] for m in t.mentions)
+            if active and any(i > at[0] and c.cls not in rule.placed_in for i, c in targets) and rule.produces[0] not in out:
+                out.append(rule.produces[0])
         return out
 
     def _container_from_steps(self, st: list[_Text], obj: _Cls, resolve: Any, knowledge: Any) -> _Cls | None:
@@ -461,12 +476,15 @@ def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_
         if "Receptacle" not in knowledge.affords(p.cls):
             continue
         for x in cands:
-            if x.cls == p.cls or not knowledge.accepts(p.cls, x.cls):
+            if x.cls == p.cls:
                 continue
             nxt = p.mention.end
+            # "a cup with a knife in it" says the cup holds it, whatever the SDT's sensible placements are
             if x.mention.start > p.mention.start and nxt < len(toks) and toks[nxt] in CONTAINER_MARKERS \
-                    and x.mention.start - nxt <= 3:
+                    and x.mention.start - nxt <= 6:
                 return p, x
+            if not knowledge.accepts(p.cls, x.cls):
+                continue
             if x.mention.end <= p.mention.start and p.mention.start - x.mention.end <= 3 and \
                     any(toks[i] in PLACING for i in range(x.mention.end, p.mention.start)):
                 return p, x
