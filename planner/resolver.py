@@ -108,6 +108,13 @@ def _local(iri: Any) -> str:
     return str(iri).rsplit("#", 1)[-1]
 
 
+def _has_object_effect(sdt: Any, action: str) -> bool:
+    try:
+        return any(e.on == "object" for e in sdt.action(action).effects)
+    except Exception:  # noqa: BLE001 - an action the SDT does not know has no effect
+        return False
+
+
 def enabling_steps(sdt: Any, refused: dict[str, Any], valid: list[dict[str, Any]]) -> list[ActionPair]:
     """Valid steps on a refused step's object whose ontology effect changes what its failed C_a part tests.
 
@@ -115,6 +122,10 @@ def enabling_steps(sdt: Any, refused: dict[str, Any], valid: list[dict[str, Any]
     tests ``sdt:isToggled``); ToggleObjectOff Microwave is valid and has the effect
     ``isToggled false`` on its object, so it enables the opening.
     """
+    same = [d for d in valid if d.get("object") == refused.get("object") and d.get("target") is None
+            and d["action"] != refused["action"] and _has_object_effect(sdt, d["action"])]
+    if not same:  # nothing could enable it: its failing parts need not be computed (a lazy check stays unrun)
+        return []
     check = refused.get("check")
     failed = set(getattr(check, "failed_parts", ()) or ())
     try:
@@ -125,9 +136,7 @@ def enabling_steps(sdt: Any, refused: dict[str, Any], valid: list[dict[str, Any]
     if not asks:
         return []
     out = []
-    for d in valid:
-        if d.get("object") != refused.get("object") or d.get("target") is not None or d["action"] == refused["action"]:
-            continue
+    for d in same:
         try:
             effects = sdt.action(d["action"]).effects
         except Exception:  # noqa: BLE001
@@ -167,7 +176,8 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
     :func:`enabling_steps`), so one resolver iteration runs e.g. ToggleObjectOff, OpenObject, PickupObject.
     """
     objects = [o for o in (failed.object_id, failed.target_id, scene.agent.holds) if o]
-    graph = sdt.action_search_graph(list(dict.fromkeys(objects)), include_invalid=True)
+    # refused steps are decided by their single ASK; a refusal is explained only where read below
+    graph = sdt.action_search_graph(list(dict.fromkeys(objects)), include_invalid=True, explain="lazy")
     ftype = scene.objects[failed.target_id].object_type if failed.target_id in scene.objects else None
     out: list[list[ActionPair]] = []
     seen: set[tuple] = set()

@@ -46,6 +46,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: the relations between objects that are added as edges (ABox property → edge key)
 RELATIONS = {"inReceptacle": SDT.inReceptacle, "controls": SDT.controls, "sliceOf": SDT.sliceOf}
+_OUT_LINKS = frozenset(RELATIONS.values())  # rdflib Namespace attribute lookups are slow in loops
+_IN_LINKS = frozenset({SDT.controls, SDT.sliceOf})
 
 
 def action_search_graph(
@@ -56,13 +58,23 @@ def action_search_graph(
     graph: str | None = None,
     include_related: bool = True,
     include_invalid: bool = False,
+    explain: str = "all",
 ) -> nx.MultiDiGraph:
     """Build the ActionSearch Graph for ``objects`` (objectIds or type names) in a scene.
 
     ``actions`` defaults to every action of the ontology. Two-argument actions are
     grounded with every object of the graph as target. ``include_invalid`` also adds
     the failing steps (``valid=False``, with their explanation) for inspection.
+
+    ``explain="lazy"`` decides every step by the action's single compiled ASK first
+    (:meth:`SDT.holds`; pair steps in bulk by :meth:`SDT.holds_pairs`) and runs C_a's
+    part-by-part explanation of a refused step only when something reads it: such a node has
+    ``explanation=None``, ``explained=False`` and a :class:`LazyCheck` as ``check``, which runs
+    :meth:`SDT.check` on first use (on the scene as it is then: read it before the next sync).
+    A search that reads few refusals (the failure resolver) saves most of its queries this way.
     """
+    if explain not in ("all", "lazy"):
+        raise ValueError(f"explain must be 'all' or 'lazy', not {explain!r}")
     box = sdt.scene(graph)
     names = list(actions) if actions is not None else sorted(sdt.actions)
     specs = [sdt.action(a) for a in names]
@@ -78,22 +90,60 @@ def action_search_graph(
     for oid in nodes:
         g.add_node(("object", oid), kind="object", type=box.types[oid], seed=oid in seeds)
     _relation_edges(box, g, nodes)
+    lazy = explain == "lazy"
+    name = box.graph_name
     for spec in specs:
         if spec.arity == 0:
-            r = sdt.check(spec.name, graph=box.graph_name)
-            _add_step(g, spec, r, None, None, include_invalid)
-            continue
-        for oid in nodes:
-            if spec.arity == 1:
-                r = sdt.check(spec.name, oid, graph=box.graph_name)
-                _add_step(g, spec, r, oid, None, include_invalid)
-            else:
-                for tid in nodes:
-                    if tid == oid:
-                        continue
-                    r = sdt.check(spec.name, oid, tid, graph=box.graph_name)
-                    _add_step(g, spec, r, oid, tid, include_invalid)
+            grounded: list[tuple[str | None, str | None]] = [(None, None)]
+        elif spec.arity == 1:
+            grounded = [(oid, None) for oid in nodes]
+        else:
+            grounded = [(oid, tid) for oid in nodes for tid in nodes if tid != oid]
+        if lazy and spec.arity >= 2:
+            ok = sdt.holds_pairs(spec.name, grounded, graph=name)  # type: ignore[arg-type]
+        for oid, tid in grounded:
+            if lazy:
+                holds = (oid, tid) in ok if spec.arity >= 2 else sdt.holds(spec.name, oid, tid, graph=name)
+                if not holds:
+                    if include_invalid:
+                        _add_unexplained(g, spec, LazyCheck(sdt, spec.name, oid, tid, name), oid, tid)
+                    continue
+            r = sdt.check(spec.name, oid, tid, graph=name) if spec.arity else sdt.check(spec.name, graph=name)
+            _add_step(g, spec, r, oid, tid, include_invalid)
     return g
+
+
+class LazyCheck:
+    """The :class:`~sdt_kg.conditions.CheckResult` of a step whose single ASK failed, computed on first use."""
+
+    __slots__ = ("_sdt", "_args", "_result")
+    valid = False
+
+    def __init__(self, sdt: "SDTType", action: str, object_id: str | None, target_id: str | None, graph: str) -> None:
+        self._sdt = sdt
+        self._args = (action, object_id, target_id, graph)
+        self._result = None
+
+    def result(self):  # type: ignore[no-untyped-def]
+        """The full check (part by part, with the explanation); computed once."""
+        if self._result is None:
+            action, o, t, graph = self._args
+            self._result = self._sdt.check(action, o, t, graph=graph) if o is not None else self._sdt.check(action, graph=graph)
+        return self._result
+
+    def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
+        return getattr(self.result(), name)
+
+    def __bool__(self) -> bool:
+        return False
+
+    def __eq__(self, other: object) -> bool:
+        return self.result() == (other.result() if isinstance(other, LazyCheck) else other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"LazyCheck{self._args[:3]}" if self._result is None else repr(self._result)
 
 
 def valid_steps(g: nx.MultiDiGraph) -> list[tuple[str, str | None, str | None]]:
@@ -112,13 +162,14 @@ def _related(box, seeds: list[str]) -> list[str]:  # type: ignore[no-untyped-def
 
     for oid in seeds:
         for s, p, o in box.object_triples.get(oid, ()):
-            if p in (SDT.inReceptacle, SDT.controls, SDT.sliceOf):
+            if p in _OUT_LINKS:
                 add(object_id_of(o))
+        me = box.iri(oid)
         for other, ts in box.object_triples.items():  # inbound: who controls me, my pieces
             if other == oid:
                 continue
             for s, p, o in ts:
-                if p in (SDT.controls, SDT.sliceOf) and object_id_of(o) == oid:
+                if o == me and p in _IN_LINKS:
                     add(other)
         t = box.types[oid]
         for other, ot in sorted(box.types.items()):
@@ -146,6 +197,19 @@ def _relation_edges(box, g: nx.MultiDiGraph, nodes: list[str]) -> None:  # type:
                     g.add_edge(("object", a), ("object", b), key="sameType", relation="sameType")
 
 
+def _add_unexplained(g: nx.MultiDiGraph, spec, check: LazyCheck, oid, tid) -> None:  # type: ignore[no-untyped-def]
+    node = ("step", spec.name, oid, tid)
+    g.add_node(node, kind="step", action=spec.name, object=oid, target=tid, valid=False, check=check,
+               explanation=None, explained=False, recovery=spec.kind == "RecoveryAction")
+    if oid is None:
+        g.add_node(("agent",), kind="agent")
+        g.add_edge(("agent",), node, key="action", relation="action")
+    else:
+        g.add_edge(("object", oid), node, key="action", relation="action")
+    if tid is not None:
+        g.add_edge(("object", tid), node, key="target", relation="target")
+
+
 def _add_step(g: nx.MultiDiGraph, spec, r, oid, tid, include_invalid: bool) -> None:  # type: ignore[no-untyped-def]
     if getattr(r, "no_op", False):  # valid but changes nothing (sdt:noOpWhen): never a recovery step
         return
@@ -153,7 +217,7 @@ def _add_step(g: nx.MultiDiGraph, spec, r, oid, tid, include_invalid: bool) -> N
         return
     node = ("step", spec.name, oid, tid)
     g.add_node(node, kind="step", action=spec.name, object=oid, target=tid, valid=r.valid, check=r,
-               explanation=r.explanation, recovery=spec.kind == "RecoveryAction")
+               explanation=r.explanation, explained=True, recovery=spec.kind == "RecoveryAction")
     if oid is None:
         g.add_node(("agent",), kind="agent")
         g.add_edge(("agent",), node, key="action", relation="action")

@@ -44,6 +44,7 @@ from .transaction import settle
 log = logging.getLogger("sdt_kg")
 
 _SLICE_FORM = re.compile(r"^(?P<type>[A-Za-z]+)(?P<x>[+-]?\d+\.\d+)\|(?P<y>[+-]?\d+\.\d+)\|(?P<z>[+-]?\d+\.\d+)\|(?P<piece>[A-Za-z]+)-(?P<n>\d+)$")
+_ASK_BODY = re.compile(r"^\s*ASK\s*(?:WHERE\s*)?\{(.*)\}\s*$", re.S | re.I)
 MAX_CANDIDATES = 400  # type-name checks try at most this many (object, target) pairs
 
 
@@ -407,6 +408,44 @@ class SDT:
             "target_type": box.types.get(t, "") if t else "",
         }
         return evaluate(self.store, spec, bindings, context, o, t, self.policies)
+
+    def holds(self, action: str, object_id: str | None = None, target_id: str | None = None,
+              graph: str | None = None) -> bool:
+        """C_a's verdict alone: the action's single compiled ASK on exact objectIds, no explanation.
+
+        For searches that drop refused steps (the ActionSearch Graph's pair steps); :meth:`check`
+        gives the explanation and the failing parts.
+        """
+        spec = self.action(action)
+        box = self._scenes[self._graph(graph)]
+        bindings: dict[str, Node] = {"agent": box.agent_uri}
+        if object_id is not None:
+            bindings["object"] = box.iri(object_id)
+        if target_id is not None:
+            bindings["target"] = box.iri(target_id)
+        return self.store.ask(spec.combined_with(self.policies), bindings)
+
+    def holds_pairs(self, action: str, pairs: Iterable[tuple[str, str]], graph: str | None = None) -> set[tuple[str, str]]:
+        """The (object, target) pairs for which C_a holds: :meth:`holds` for many pairs, in few queries.
+
+        The parts of the conjunction that are plain patterns (no EXISTS) are asked once for all
+        pairs, joined with a VALUES table (for a plain pattern that is the same as substituting the
+        values); only the pairs that pass them get the exact per-pair :meth:`holds`.
+        """
+        spec = self.action(action)
+        box = self._scenes[self._graph(graph)]
+        pairs = list(dict.fromkeys(pairs))
+        plain = [p.ask for p in spec.parts_with(self.policies) if "EXISTS" not in p.ask.upper()]
+        bodies = [_ASK_BODY.match(a) for a in plain]
+        if len(pairs) > 1 and bodies and all(bodies):
+            by_iri = {(box.iri(o), box.iri(t)): (o, t) for o, t in pairs}
+            agent = box.agent_uri.n3()
+            rows = " ".join(f"({agent} {oi.n3()} {ti.n3()})" for oi, ti in by_iri)
+            q = ("SELECT DISTINCT ?object ?target WHERE { VALUES (?agent ?object ?target) { " + rows + " } "
+                 + " ".join("{ " + b.group(1) + " }" for b in bodies if b) + " }")
+            _, res = self.store.select(q)
+            pairs = [by_iri[(r[0], r[1])] for r in res if (r[0], r[1]) in by_iri]
+        return {(o, t) for o, t in pairs if self.holds(action, o, t, graph)}
 
     def action_search_graph(self, objects: Sequence[str], actions: Sequence[str] | None = None,
                             graph: str | None = None, **options: Any):  # type: ignore[no-untyped-def]

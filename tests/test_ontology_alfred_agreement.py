@@ -34,9 +34,32 @@ CAN_CONTAIN_Q = PREFIX + """SELECT ?rt ?ot WHERE {
   ?oc rdfs:subClassOf* ?o ; sdt:thorType ?ot }"""
 
 
+class _OxigraphTBox:
+    """The merged TBox in pyoxigraph, with rdflib's ``Graph.query`` interface for these tests.
+
+    The same SPARQL over the same triples; Oxigraph evaluates the ``rdfs:subClassOf*`` paths in
+    milliseconds where rdflib's engine takes minutes.
+    """
+
+    def __init__(self, g: Graph) -> None:
+        from rdflib import URIRef
+
+        from sdt_kg.store import OxigraphStore
+
+        self.store = OxigraphStore()
+        self.store.add(URIRef("urn:sdt-test:tbox"), g)
+
+    def query(self, q: str, initBindings: dict | None = None) -> list:
+        from collections import namedtuple
+
+        names, rows = self.store.select(q, initBindings)
+        row = namedtuple("Row", names)  # type: ignore[misc]
+        return [row(*r) for r in rows]
+
+
 @pytest.fixture(scope="module")
-def tbox() -> Graph:
-    return load_tbox()
+def tbox() -> _OxigraphTBox:
+    return _OxigraphTBox(load_tbox())
 
 
 def _sdt_members(g: Graph, disposition: str) -> set[str]:

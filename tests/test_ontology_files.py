@@ -8,9 +8,9 @@ import xml.etree.ElementTree as ET
 import pytest
 from pyshacl import validate
 from rdflib import Graph, Literal, URIRef
-from rdflib.compare import isomorphic
 from rdflib.namespace import OWL, RDF, RDFS
 
+from sdt_kg.canonical import canonical_ntriples
 from sdt_kg.owl_export import ONTOLOGY_DIR, export_graph, load_tbox, same_graph, tbox_files, to_rdfxml
 from sdt_kg.turtle import read_header, serialize_sorted
 
@@ -87,7 +87,7 @@ def test_catalog_maps_every_module_iri_to_an_existing_local_file(tbox):
 def test_owl_export_reimports_isomorphic_to_the_merged_turtle(tbox):
     exported = export_graph(tbox)
     back = Graph().parse(data=to_rdfxml(exported), format="xml")
-    assert isomorphic(back, exported)
+    assert canonical_ntriples(back) == canonical_ntriples(exported)  # isomorphism, by RDFC-1.0 canonical form
     # Only module headers/imports are folded away; every other Turtle triple survives.
     top = URIRef("https://w3id.org/sdt-planner/ontology")
     modules = set(tbox.subjects(RDF.type, OWL.Ontology)) - {top}

@@ -65,3 +65,86 @@ def test_recovery_actions_hang_off_the_agent(sdt: SDT) -> None:
     md = load_scene_metadata("FloorPlan1")
     g = sdt.action_search_graph([find(md, "Mug")["objectId"]], actions=["Crouch", "LookDown"], graph="FloorPlan1")
     assert ("step", "Crouch", None, None) in g and g.has_edge(("agent",), ("step", "Crouch", None, None))
+
+
+def test_lazy_explanations_give_the_same_graph_and_explain_a_refusal_when_read(sdt: SDT) -> None:
+    md = hold(load_scene_metadata("FloorPlan1"), find(load_scene_metadata("FloorPlan1"), "Apple")["objectId"])
+    sdt.load_scene(md, graph="held-apple")
+    seeds = [find(md, "Apple")["objectId"], find(md, "Fridge")["objectId"], find(md, "Drawer")["objectId"]]
+    full = sdt.action_search_graph(seeds, graph="held-apple", include_invalid=True)
+    lean = sdt.action_search_graph(seeds, graph="held-apple", include_invalid=True, explain="lazy")
+    assert set(full.nodes) == set(lean.nodes) and set(full.edges(keys=True)) == set(lean.edges(keys=True))
+    refused = {"pair": 0, "unary": 0}
+    for n, d in full.nodes(data=True):
+        e = lean.nodes[n]
+        assert e["kind"] == d["kind"] and e.get("valid") == d.get("valid")
+        if d["kind"] != "step":
+            continue
+        if d["valid"]:
+            assert e["check"] == d["check"] and e["explanation"] == d["explanation"] == ""
+            continue
+        refused["pair" if d["target"] is not None else "unary"] += 1
+        assert e["explanation"] is None and e["explained"] is False and d["explained"] is True
+        assert not e["check"].valid and not e["check"]
+        assert e["check"].failed_parts == d["check"].failed_parts  # computed now, on first read
+        assert e["check"].explanation == d["explanation"] and e["check"] == d["check"]
+    assert refused["pair"] > 10 and refused["unary"] > 3 and valid_steps(full) == valid_steps(lean)
+    with pytest.raises(ValueError, match="explain"):
+        sdt.action_search_graph(seeds, graph="held-apple", explain="some")
+
+
+def test_holds_is_the_verdict_of_check(sdt: SDT) -> None:
+    md = hold(load_scene_metadata("FloorPlan1"), find(load_scene_metadata("FloorPlan1"), "Apple")["objectId"])
+    sdt.load_scene(md, graph="held-apple")
+    apple = find(md, "Apple")["objectId"]
+    for o in md["objects"][:40]:
+        oid = o["objectId"]
+        if oid != apple:
+            assert sdt.holds("PutObject", apple, oid, graph="held-apple") == sdt.check("PutObject", apple, oid, graph="held-apple").valid
+
+
+def _trace(ep) -> dict:  # type: ignore[no-untyped-def]
+    d = ep.to_dict()
+    d.pop("timings", None)
+    d.pop("wall_time", None)
+    return d
+
+
+def test_resolver_episodes_are_identical_with_lazy_explanations(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The 14 paper tasks with the paper's faults: the same episodes when every step is explained."""
+    from planner.solver import default_sdt, solve
+    from sim.alfred.tasks import iter_paper_tasks
+
+    shared = default_sdt()
+    tasks = list(iter_paper_tasks())
+    lean = [_trace(solve(t, goal="oracle", faults="paper", sdt=shared)) for t in tasks]
+    original = SDT.action_search_graph
+
+    def explain_all(self, objects, actions=None, graph=None, **options):  # type: ignore[no-untyped-def]
+        options["explain"] = "all"
+        return original(self, objects, actions, graph=graph, **options)
+
+    monkeypatch.setattr(SDT, "action_search_graph", explain_all)
+    full = [_trace(solve(t, goal="oracle", faults="paper", sdt=shared)) for t in tasks]
+    assert len(tasks) == 14
+    assert any(e["failures"] for e in full), "the faults must exercise the resolver"
+    for t, a, b in zip(tasks, lean, full):
+        assert a == b, f"paper task {t.paper_task_id}"
+
+
+@pytest.mark.parametrize("scene", ["FloorPlan1", "FloorPlan201"])
+def test_pairs_decided_in_one_query_equal_one_ask_per_pair(sdt: SDT, scene: str) -> None:
+    md = load_scene_metadata(scene)
+    held = next(o for o in md["objects"] if o.get("pickupable"))["objectId"]
+    md = hold(md, held)
+    sdt.load_scene(md, graph="pairs")
+    ids = [o["objectId"] for o in md["objects"]]
+    pairs = [(held, t) for t in ids if t != held] + [(ids[1], ids[2]), (ids[3], held)]
+    one_query = sdt.holds_pairs("PutObject", pairs, graph="pairs")
+    assert one_query == {p for p in pairs if sdt.holds("PutObject", *p, graph="pairs")}
+    assert one_query and one_query != set(pairs)
+    sdt.policies = frozenset({"AlfredKnifePolicy"})  # an action policy changes the conjunction, not the equality
+    try:
+        assert sdt.holds_pairs("PutObject", pairs, graph="pairs") == {p for p in pairs if sdt.holds("PutObject", *p, graph="pairs")}
+    finally:
+        sdt.policies = frozenset()
