@@ -21,7 +21,7 @@ def digest(directory: Path) -> dict[str, str]:
 
 @pytest.fixture()
 def onto(tmp_path: Path) -> Path:
-    return Path(shutil.copytree(ONTOLOGY_DIR, tmp_path / "onto"))
+    return Path(shutil.copytree(ONTOLOGY_DIR, tmp_path / "onto", ignore=shutil.ignore_patterns("__pycache__", ".sdt-edit")))
 
 
 def test_new_class_is_saved_and_usable_by_queries_and_ca(onto: Path) -> None:
@@ -107,3 +107,111 @@ def test_editing_an_action_template_changes_the_condition_without_code(onto: Pat
     relaxed = SDT.load(reasoner="none", ontology_dir=onto)
     relaxed.load_scene(md)
     assert relaxed.check("PickupObject", mug).valid
+
+
+# ---------------------------------------------------------------------------------- where edits land
+
+
+def _installed_copy(tmp_path: Path) -> Path:
+    """An ontology folder laid out as `pip install .` leaves it (a site-packages copy, no checkout around it)."""
+    return Path(shutil.copytree(ONTOLOGY_DIR, tmp_path / "venv/lib/python3.11/site-packages/ontology",
+                                ignore=shutil.ignore_patterns("__pycache__", ".sdt-edit")))
+
+
+def _protege_edit(onto_dir: Path, out: Path) -> Path:
+    from rdflib import BNode, Graph, Literal
+    from rdflib.namespace import OWL, RDF, RDFS
+
+    from sdt_kg.namespaces import SDT as NS
+
+    g = Graph().parse(onto_dir / "sdt.owl", format="xml")
+    r = BNode()
+    for t in [(NS.Thermos, RDF.type, OWL.Class), (NS.Thermos, RDFS.subClassOf, NS.ThorObject),
+              (NS.Thermos, RDFS.label, Literal("thermos", lang="en")),
+              (NS.Thermos, RDFS.comment, Literal("A vacuum flask.", lang="en")),
+              (NS.Thermos, NS.thorType, Literal("Thermos")), (NS.Thermos, RDFS.subClassOf, r),
+              (r, RDF.type, OWL.Restriction), (r, OWL.onProperty, NS.hasDisposition), (r, OWL.someValuesFrom, NS.Pickupable)]:
+        g.add(t)
+    g.serialize(out, format="xml")
+    return out
+
+
+def _onto_import(*argv: str) -> int:
+    import argparse
+
+    from sdt_kg.protege import register_cli
+
+    parser = argparse.ArgumentParser()
+    register_cli(parser.add_subparsers())
+    args = parser.parse_args(["import", *argv])
+    return args.func(args)
+
+
+def test_an_installed_copy_is_refused_with_the_two_ways_out(tmp_path: Path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    import ontology
+    from sdt_kg.transaction import InstalledCopyError
+
+    installed = _installed_copy(tmp_path)
+    before = digest(installed)
+    with pytest.raises(InstalledCopyError, match=r"pip install -e \.") as err:
+        OntologyEditor(installed, reasoner="none")
+    assert "--dir" in str(err.value)
+    monkeypatch.setattr(ontology, "ONTOLOGY_DIR", installed)  # this process as a non-editable install sees it
+    monkeypatch.chdir(tmp_path)  # and the user is not in a checkout
+    saved = _protege_edit(installed, tmp_path / "edited.owl")
+    assert _onto_import(str(saved), "--reasoner", "none") == 1
+    msg = capsys.readouterr().err
+    assert "installed copy" in msg and "pip install -e ." in msg and "--dir" in msg and str(installed) in msg
+    assert digest(installed) == before
+    own = Path(shutil.copytree(installed, tmp_path / "mine"))  # the second way out: --dir
+    assert _onto_import(str(saved), "--reasoner", "none", "--dir", str(own)) == 0
+    assert f"wrote {own.resolve() / 'sdt-objects.ttl'}" in capsys.readouterr().err
+
+
+def test_in_an_editable_checkout_git_diff_shows_exactly_the_edit(tmp_path: Path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    import subprocess
+
+    from sdt_kg.owl_export import write_owl
+
+    repo = tmp_path / "clone"
+    shutil.copytree(ONTOLOGY_DIR, repo / "ontology", ignore=shutil.ignore_patterns("__pycache__", ".sdt-edit"))
+    shutil.copy(ONTOLOGY_DIR.parent / "pyproject.toml", repo / "pyproject.toml")
+    write_owl(repo / "ontology")
+
+    def git(*a: str) -> str:
+        return subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@example.org", *a], cwd=repo,
+                              check=True, capture_output=True, text=True).stdout
+
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-q", "-m", "clone")
+    saved = _protege_edit(repo / "ontology", tmp_path / "edited.owl")
+    monkeypatch.chdir(repo / "ontology")  # anywhere inside the checkout
+    assert _onto_import(str(saved), "--reasoner", "none") == 0
+    err = capsys.readouterr().err
+    assert f"wrote {(repo / 'ontology' / 'sdt-objects.ttl').resolve()}" in err
+    assert git("status", "--porcelain").split() == ["M", "ontology/sdt-objects.ttl", "M", "ontology/sdt.owl"]
+    diff = git("diff", "-U0", "ontology/sdt-objects.ttl").splitlines()
+    changes = [ln for ln in diff if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
+    assert changes and all(ln.startswith("+") for ln in changes)  # only the edit, added
+    assert changes[0].startswith("+sdt:Thermos") and any("vacuum flask" in ln for ln in changes)
+    from ontology import source_dir
+
+    assert source_dir() == (repo / "ontology").resolve()
+
+
+def test_reasoner_none_still_refuses_an_explicit_contradiction(onto: Path) -> None:
+    before = digest(onto)
+    with pytest.raises(EditRefused, match="structural check") as e:
+        OntologyEditor(onto, reasoner="none").add_class("SelfDenyingMug", parent="Mug", description="x",
+                                                        disjoint_with=["Mug"])
+    assert "SelfDenyingMug is under both Mug and SelfDenyingMug, which are disjoint" in str(e.value)
+    assert digest(onto) == before
+
+
+def test_an_api_edit_regenerates_sdt_owl_in_the_same_transaction(onto: Path) -> None:
+    from sdt_kg.transaction import owl_source_digest, turtle_digest
+
+    result = OntologyEditor(onto, reasoner="none").add_class("Thermos", description="A vacuum flask.")
+    assert [p.name for p in result.paths] == ["sdt-objects.ttl", "sdt.owl"] and all(p.is_absolute() for p in result.paths)
+    assert owl_source_digest(onto) == turtle_digest(onto)
