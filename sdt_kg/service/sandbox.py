@@ -139,6 +139,7 @@ class Sandbox:
     def _child(self, w: int, fn: Callable[[], Any]) -> None:
         code = 1
         try:
+            os.environ["RUST_BACKTRACE"] = "0"  # an allocation failure says one line, not a backtrace
             for s in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(s, signal.SIG_DFL)  # the parent's handlers (uvicorn's) must not run here
             try:

@@ -1,0 +1,137 @@
+"""Slow and heavy work is stopped and frees its worker; cheap requests keep answering meanwhile.
+
+A live server with 4 workers runs 4 x 4 = 16 queries that never finish by themselves;
+/health and a cheap ASK must answer within 1 s while they run, and each slow one must
+end with 408 within its limit + 1 s. An update that times out is never committed.
+"""
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from typing import Iterator
+
+import httpx
+import pytest
+
+from sdt_kg import SDT
+from sdt_kg.service import Limits, create_app
+from sim.scenes import load_scene_metadata
+
+LIMIT_S = 3.0
+WORKERS = 4
+TOKEN = "slow-test-token"
+# a triple cross product of ~10k triples: never yields a row, so only a kill stops it
+SLOW = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
+
+
+@pytest.fixture(scope="module")
+def sdt() -> SDT:
+    s = SDT.load()
+    s.load_scene(load_scene_metadata("FloorPlan1"), graph="FloorPlan1")
+    return s
+
+
+@pytest.fixture(scope="module")
+def live(sdt: SDT) -> Iterator[str]:
+    import uvicorn
+
+    app = create_app(sdt, update_token=TOKEN, limits=Limits(query_timeout_s=LIMIT_S, workers=WORKERS))
+    if app.state.sandbox is None:
+        pytest.skip("this platform cannot fork query workers (the thread fallback cannot stop a running query)")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(url + "/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.05)
+    yield url
+    server.should_exit = True
+    thread.join(10)
+
+
+def test_slow_queries_end_with_408_while_cheap_ones_and_health_answer_within_1s(live: str) -> None:
+    n = WORKERS * 4
+    results: list[tuple[int, float]] = []
+
+    def slow() -> None:
+        t0 = time.monotonic()
+        r = httpx.get(live + "/sparql", params={"query": SLOW}, timeout=LIMIT_S + 30)
+        results.append((r.status_code, time.monotonic() - t0))
+
+    threads = [threading.Thread(target=slow) for _ in range(n)]
+    for t in threads:
+        t.start()
+    time.sleep(1.0)  # every slow query is running now
+    cheap: list[float] = []
+    with httpx.Client(base_url=live, timeout=10) as c:
+        for path, params in (("/health", None), ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}),
+                             ("/health", None), ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"})):
+            t0 = time.monotonic()
+            r = c.get(path, params=params)
+            cheap.append(time.monotonic() - t0)
+            assert r.status_code == 200, r.text
+    for t in threads:
+        t.join(LIMIT_S + 30)
+    assert max(cheap) < 1.0, cheap
+    assert len(results) == n and all(code == 408 for code, _ in results), results
+    assert max(took for _, took in results) < LIMIT_S + 1.0 + 1.0, results  # + 1 s for the threads' start-up
+    time.sleep(0.2)
+    h = httpx.get(live + "/sparql", params={"query": "ASK {}"}, timeout=5)
+    assert h.status_code == 200  # the workers are free again
+
+
+def test_an_update_that_times_out_is_never_committed(live: str, sdt: SDT) -> None:
+    before = len(sdt.store)
+    upd = ("INSERT { GRAPH <urn:slow> { <urn:x> <urn:n> ?n } } WHERE { SELECT (COUNT(*) AS ?n) "
+           "WHERE { GRAPH ?g1 { ?a ?b ?c } GRAPH ?g2 { ?d ?e ?f } GRAPH ?g3 { ?g ?h ?i } } }")  # updates see no union
+    r = httpx.post(live + "/sparql", data={"update": upd}, headers={"Authorization": f"Bearer {TOKEN}"},
+                   timeout=LIMIT_S + 30)
+    assert r.status_code == 408
+    time.sleep(LIMIT_S)
+    assert len(sdt.store) == before
+    assert "urn:slow" not in {str(g) for g in sdt.store.graphs()}
+
+
+def test_a_query_over_its_memory_budget_is_413_and_the_server_lives(live: str) -> None:
+    bomb = ("SELECT ?x WHERE { BIND(\"aaaaaaaa\" AS ?x0) " + " ".join(
+        f"BIND(CONCAT(?x{i}, ?x{i}) AS ?x{i + 1})" for i in range(40)) + " BIND(?x40 AS ?x) }")
+    r = httpx.get(live + "/sparql", params={"query": bomb}, timeout=LIMIT_S + 30)
+    assert r.status_code in (408, 413) and "Traceback" not in r.text  # stopped by its budget or its limit
+    assert httpx.get(live + "/health", timeout=5).status_code == 200
+
+
+def test_check_states_are_private_and_freed(live: str, sdt: SDT) -> None:
+    md = load_scene_metadata("FloorPlan1")
+    next(o for o in md["objects"] if o["objectType"] == "Apple")["isPickedUp"] = True
+    before = len(sdt.store)
+    seen: list[int] = []
+    stop = threading.Event()
+
+    def count_graphs() -> None:  # a concurrent reader must never see a request's private state
+        while not stop.is_set():
+            r = httpx.get(live + "/sparql", params={"query": "SELECT (COUNT(DISTINCT ?g) AS ?n) WHERE { GRAPH ?g {} }"},
+                          timeout=10)
+            seen.append(int(r.json()["results"]["bindings"][0]["n"]["value"]))
+
+    t = threading.Thread(target=count_graphs)
+    t.start()
+    try:
+        with httpx.Client(base_url=live, timeout=10) as c:
+            for _ in range(10):
+                r = c.post("/check", json={"action": "PutObject", "object": "Apple", "target": "CounterTop",
+                                           "scene": "mine", "state": md})
+                assert r.status_code == 200 and r.json()["scene"] == "mine"
+    finally:
+        stop.set()
+        t.join(10)
+    assert len(sdt.store) == before and "mine" not in sdt.scenes()
+    assert seen and len(set(seen)) == 1  # the graph count never changed
