@@ -90,3 +90,21 @@ def test_the_unknown_action_error_lists_every_valid_action(capsys: pytest.Captur
     assert "unknown action 'Fly'" in err
     for action in ("PickupObject", "PutObject", "OpenObject", "SliceObject", "GoToObject", "Crouch"):
         assert action in err
+
+
+@pytest.mark.parametrize("argv", [["plan", "Put a chilled apple on the counter", "--scene", "FloorPlan1", "--proposer",
+                                   "claude"],
+                                  ["eval", "--proposer", "claude"],
+                                  ["plan", "x", "--scene", "FloorPlan1", "--proposer", "noisy:0.2:claude"]],
+                         ids=["plan", "eval", "noisy-claude"])
+def test_a_missing_api_key_is_reported_before_the_sdk_or_the_sdt_loads(argv: list[str]) -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom planner.cli import main\n"
+            f"rc = main({argv!r})\n"
+            "print(rc, *[m in sys.modules for m in ('anthropic', 'pyoxigraph', 'sim.emulator')])")  # SDK, store, world
+    env = {k: v for k, v in __import__("os").environ.items() if k != "ANTHROPIC_API_KEY"}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120, cwd=ROOT)
+    assert p.stdout.split() == ["2", "False", "False", "False"], (p.stdout, p.stderr)
+    assert p.stderr.count("\n") == 1 and "ANTHROPIC_API_KEY is not set" in p.stderr
