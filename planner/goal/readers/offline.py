@@ -40,8 +40,10 @@ CONTAINER_MARKERS = frozenset("with containing holding holds contains".split()) 
 PUT_MARKERS = frozenset("put place set leave drop move bring carry return take toss throw insert".split())
 PLACE_VERBS = frozenset("put place set drop insert leave toss throw".split())  # a step that puts something down
 PLACING = frozenset("in into inside on onto".split())  # "a spoon in a bowl": the bowl holds it
+_GRAMMAR_WORDS = "and then".split()
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
+_GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
 
 
 @dataclass(frozen=True)
@@ -519,8 +521,7 @@ def _present_first(cands: list[_Cls], types: set[str] | None) -> list[_Cls]:
 def _no_object_note(instruction: str, lex: Lexicon, knowledge: Any, types: set[str] | None) -> str:
     """Which words the ontology did not know, their closest labels, and what the scene offers."""
     known = {w for key in lex.index for w in key}
-    grammar = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | set(NUMBERS) | {"and", "then"}
-    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known and w not in grammar]
+    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known and w not in _GRAMMAR]
     label_words = sorted({lab.phrase for labs in lex.index.values() for lab in labs if lab.kind == "class"})
     hints = []
     for w in unknown:  # only misspellings are worth naming; most unknown words are verbs and articles
