@@ -131,7 +131,8 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
                                       max_steps=max_steps)
         if chosen:
             fctx = dataclasses.replace(fctx, destination_ids=[chosen])
-    sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
+    if not names or fctx is None:  # with faults aimed already, the scene is built once, after them
+        sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
     if names:
         if fctx is None:  # free text: aim the faults at the parsed goal's objects
             from planner.goal import parse_goal
