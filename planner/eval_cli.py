@@ -132,6 +132,9 @@ def run(args: argparse.Namespace, solve_fn: Any = None) -> int:
     from planner.proposers.base import ProposerError
 
     try:
+        from planner.proposers import check_proposer_env
+
+        check_proposer_env(args.proposer)  # a missing API key fails first, before anything loads
         config = config_from_args(args)
         check_output_path(args.json_out, "--json")
         check_output_path(args.plot, "--plot")

@@ -66,3 +66,27 @@ def test_onto_validate_and_export(capsys, tmp_path: Path) -> None:
     from rdflib import Graph
 
     assert rc == 0 and len(Graph().parse(target, format="xml")) > 1000
+
+
+def test_check_holding_and_open_set_up_the_state(capsys) -> None:
+    rc, _, _ = run(capsys, "check", "PutObject", "Apple", "Fridge", "--scene", "FloorPlan1")
+    assert rc == 1  # nothing held
+    rc, out, _ = run(capsys, "check", "PutObject", "Apple", "Fridge", "--scene", "FloorPlan1", "--holding", "Apple")
+    assert rc == 1 and "is closed" in out  # held now; the fridge is still closed
+    rc, out, _ = run(capsys, "check", "PutObject", "Apple", "Fridge", "--scene", "FloorPlan1", "--holding", "Apple",
+                     "--open", "Fridge")
+    assert rc == 0 and out.startswith("valid: PutObject Apple|")
+
+
+def test_check_on_switches_an_appliance_on(capsys) -> None:
+    rc, out, _ = run(capsys, "check", "ToggleObjectOn", "Microwave", "--scene", "FloorPlan1")
+    assert rc == 0
+    rc, out, _ = run(capsys, "check", "ToggleObjectOn", "Microwave", "--scene", "FloorPlan1", "--on", "Microwave")
+    assert rc == 1 and "already on" in out
+
+
+def test_check_state_options_refuse_what_the_metadata_forbids(capsys) -> None:
+    rc, _, err = run(capsys, "check", "PutObject", "Apple", "Fridge", "--scene", "FloorPlan1", "--holding", "Fridge")
+    assert rc == 2 and "cannot be picked up" in err
+    rc, _, err = run(capsys, "check", "OpenObject", "Fridge", "--scene", "FloorPlan1", "--open", "Apple")
+    assert rc == 2 and "cannot be opened" in err
