@@ -407,12 +407,18 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
 _WORKER: dict[str, Any] = {}
 
 
+def _preload() -> None:
+    """What every episode needs once per process: the SDT (a snapshot load) and the resolver's networkx."""
+    import sdt_kg.action_graph  # noqa: F401 - imports networkx (~0.5 s), else paid at a worker's first failure
+    from planner.solver import default_sdt
+
+    default_sdt()
+
+
 def _worker_init(config: EvalConfig, items: Sequence[Any], solve_fn: SolveFn | None, preload: bool) -> None:
     _WORKER.update(config=config, items=items, solve_fn=solve_fn)
     if preload:  # spawn start: load the SDT once per worker, not per episode
-        from planner.solver import default_sdt
-
-        default_sdt()
+        _preload()
 
 
 def _worker_run(job: Job) -> dict[str, Any]:
@@ -431,9 +437,7 @@ def run_jobs(config: EvalConfig, items: Sequence[Any], jobs: Sequence[Job], solv
         return [r for r in records if r is not None]
     fork = "fork" in multiprocessing.get_all_start_methods() and sys.platform.startswith("linux")
     if fork and solve_fn is None:  # load the SDT here once; forked workers share it copy-on-write
-        from planner.solver import default_sdt
-
-        default_sdt()
+        _preload()
     ctx = multiprocessing.get_context("fork" if fork else "spawn")
     with ProcessPoolExecutor(max_workers=config.workers, mp_context=ctx, initializer=_worker_init,
                              initargs=(config, list(items), solve_fn, not fork and solve_fn is None)) as pool:
