@@ -26,7 +26,8 @@ class PlanRequest(BaseModel):
     paper_task: int | None = Field(None, ge=1, description="the paper's Table-1 task number (1-14)")
     alfred_task: str | None = Field(None, description="ALFRED valid_seen task key <task>/<trial> or trial id")
     repeat_idx: int = Field(0, ge=0, description="annotation index of an ALFRED task")
-    proposer: str = Field("symbolic", description="symbolic | scripted | claude (needs a key) | noisy:...")
+    proposer: str = Field("symbolic", description="symbolic | scripted | claude (needs a key) | noisy:P[:NAME] "
+                                                  "(the CLI's --proposer syntax, planner.proposers.parse_proposer_spec)")
     faults: str | list[str] | None = Field(None, description="fault names, a comma list, 'paper' or null")
     setup: str = Field("replanner", description="planner | resolver | replanner (the paper's ablation)")
     goal: str = Field("nl", description="nl (parse the instruction) | oracle (ALFRED pddl_params)")
@@ -129,7 +130,7 @@ def plan_router(context: Any = None) -> APIRouter:
             raise ServiceError(501, f"planning is not available in this installation: {exc}") from exc
         try:
             task, kwargs = _task(req)
-            proposer = get_proposer(req.proposer)
+            proposer = get_proposer(req.proposer, seed=req.seed)  # noisy:P[:NAME] is seeded like the CLI's
         except ProposerError as exc:  # e.g. an LLM proposer without its API key
             raise ServiceError(422, f"proposer {req.proposer!r} is not usable here: {exc}") from exc
         except (ValueError, KeyError, IndexError) as exc:
