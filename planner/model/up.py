@@ -182,12 +182,57 @@ class UPTask:
         return ActionInstance(self.problem.action(self.names[id(a)]))
 
 
-def to_up_problem(task: Task, name: str = "sdt_task") -> Any:
-    """The task as a ``unified_planning.model.Problem`` (see the module docstring for the encoding)."""
-    return build(task, name).problem
+def to_up_problem(task: Task, name: str = "sdt_task", *, for_planners: bool = False) -> Any:
+    """The task as a ``unified_planning.model.Problem`` (see the module docstring for the encoding).
+
+    ``for_planners``: state a precondition whose disjunctive normal form is large by its violation
+    (:func:`split_precondition`), so that Fast Downward's translator does not split it into
+    exponentially many operators; the two problems have the same valid plans.
+    """
+    return build(task, name, for_planners=for_planners).problem
 
 
-def build(task: Task, name: str = "sdt_task") -> UPTask:
+MAX_PRE_DNF = 16  # disjuncts Fast Downward may split one precondition into before its violation is stated instead
+
+
+def dnf_size(f: Formula, positive: bool = True, cap: int = 1 << 20) -> int:
+    """How many disjuncts the negation normal form of ``f`` (or of ``¬f``) has in DNF (capped)."""
+    if f is True or f is False:
+        return 1
+    k = f[0]
+    if k == "atom":
+        return 1
+    if k == "not":
+        return dnf_size(f[1], not positive, cap)
+    if (k == "and") == positive:  # a conjunction multiplies
+        n = 1
+        for x in f[1]:
+            n = min(cap, n * dnf_size(x, positive, cap))
+        return n
+    return min(cap, sum(dnf_size(x, positive, cap) for x in f[1]))
+
+
+def split_precondition(pre: Formula, bound: int = MAX_PRE_DNF) -> tuple[Formula, Formula]:
+    """``pre`` as (kept, violated): ``pre ≡ kept ∧ ¬violated``, ``kept``'s DNF within ``bound`` where it can be.
+
+    The conjuncts with the smallest DNF stay preconditions; each other conjunct moves to ``violated``,
+    when its negation's DNF is the smaller of the two.
+    """
+    parts = list(pre[1]) if isinstance(pre, tuple) and pre[0] == "and" else [pre]
+    kept: list[Formula] = []
+    violated: list[Formula] = []
+    size = 1
+    for p in sorted(parts, key=lambda x: (dnf_size(x), str(x))):
+        n = dnf_size(p)
+        if size * n <= bound or dnf_size(p, positive=False) >= n:
+            kept.append(p)
+            size *= n
+        else:
+            violated.append(neg(p))
+    return conj(kept), disj(violated)
+
+
+def build(task: Task, name: str = "sdt_task", *, for_planners: bool = False) -> UPTask:
     from unified_planning.model import Fluent, InstantaneousAction, Problem
 
     env = _env()
@@ -222,11 +267,21 @@ def build(task: Task, name: str = "sdt_task") -> UPTask:
 
     for x in sorted(task.init, key=str):  # a fixed fluent order: the same task gives the same PDDL
         fluent(x)
+    violated = None  # the flag an action sets where its precondition did not hold (for_planners only)
+    split = {id(a): split_precondition(a.pre) if for_planners else (a.pre, FALSE) for a in task.actions}
+    if any(v is not False for _, v in split.values()):
+        violated = Fluent(names("precondition_violated"), bool_t, environment=env)
+        problem.add_fluent(violated, default_initial_value=False)
     actions: dict[str, GroundAction] = {}
     for a in task.actions:
         ua = InstantaneousAction(names(_clean("__".join([a.name, *(_term_name(task, x) for x in a.args)]))), _env=env)
-        if a.pre is not True:
-            ua.add_precondition(expr(a.pre))
+        pre, bad = split[id(a)]
+        if violated is not None:
+            ua.add_precondition(em.Not(em.FluentExp(violated)))  # nothing follows a violated precondition
+        if pre is not True:
+            ua.add_precondition(expr(pre))
+        if bad is not False:
+            ua.add_effect(violated, em.TRUE(), expr(bad))
         for x, f in sorted(post_values(task, a, rules_for(task, a)).items(), key=lambda kv: str(kv[0])):
             make_true = substitute(f, {x: False})  # where it held already, adding it changes nothing
             make_false = neg(substitute(f, {x: True}))
@@ -240,18 +295,20 @@ def build(task: Task, name: str = "sdt_task") -> UPTask:
         problem.set_initial_value(fluents[x], True)
     if task.goal is not True:
         problem.add_goal(expr(task.goal))
+    if violated is not None:
+        problem.add_goal(em.Not(em.FluentExp(violated)))
     return UPTask(task, problem, fluents, actions)
 
 
-_CACHE: list[tuple[Task, UPTask]] = []
+_CACHE: list[tuple[Task, bool, UPTask]] = []
 
 
-def _built(task: Task) -> UPTask:
-    for t, u in _CACHE:
-        if t is task:
+def _built(task: Task, for_planners: bool) -> UPTask:
+    for t, mode, u in _CACHE:
+        if t is task and mode == for_planners:
             return u
-    u = build(task)
-    _CACHE.insert(0, (task, u))
+    u = build(task, for_planners=for_planners)
+    _CACHE.insert(0, (task, for_planners, u))
     del _CACHE[8:]
     return u
 
@@ -265,7 +322,7 @@ def solve_with_up(task: Task, engine_name: str = "fast-downward", *, max_seconds
     t0 = time.perf_counter()
     if holds(task.goal, task.init):
         return SearchResult([], 0, 0, time.perf_counter() - t0, engine=engine_name, states=[task.init])
-    u = _built(task)
+    u = _built(task, True)
     _env()
     params = {"fast_downward_translate_options": FD_TRANSLATE_OPTIONS} if engine_name.startswith("fast-downward") else {}
     with ups.OneshotPlanner(name=engine_name, params=params) as planner:
@@ -310,7 +367,7 @@ def validate_plan(task: Task, plan_actions: Sequence[GroundAction]) -> bool:
     from unified_planning.engines import ValidationResultStatus
     from unified_planning.plans import SequentialPlan
 
-    u = _built(task)
+    u = _built(task, False)  # the faithful statement: preconditions as they are
     plan = SequentialPlan([u.instance(a) for a in plan_actions], environment=u.problem.environment)
     with ups.PlanValidator(name="sequential_plan_validator") as validator:
         return validator.validate(u.problem, plan).status == ValidationResultStatus.VALID
@@ -318,13 +375,47 @@ def validate_plan(task: Task, plan_actions: Sequence[GroundAction]) -> bool:
 
 # ------------------------------------------------------------------------------------ PDDL out
 def write_pddl(task: Task, directory: str | Path, name: str = "sdt_task") -> tuple[Path, Path]:
-    """``domain.pddl`` and ``problem.pddl`` for ``task`` in ``directory`` (created), by ``PDDLWriter``."""
+    """``domain.pddl`` and ``problem.pddl`` for ``task`` in ``directory`` (created), by ``PDDLWriter``.
+
+    The problem is the planner-friendly statement (``to_up_problem(..., for_planners=True)``).
+    """
     from unified_planning.io import PDDLWriter
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    writer = PDDLWriter(build(task, name).problem)
+    writer = PDDLWriter(build(task, name, for_planners=True).problem)
     domain, problem = out / "domain.pddl", out / "problem.pddl"
     writer.write_domain(str(domain))
     writer.write_problem(str(problem))
     return domain, problem
+
+
+def run_fast_downward(domain: str | Path, problem: str | Path, *, timeout: float = 60.0) -> list[str]:
+    """The plan (PDDL action names) that the Fast Downward build shipped in ``up_fast_downward`` finds for two PDDL files."""
+    import importlib.resources
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp, importlib.resources.as_file(
+            importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")) as driver:
+        plan_file = Path(tmp) / "plan"
+        cmd = [sys.executable, str(driver), "--plan-file", str(plan_file), "--alias", "lama-first",
+               str(Path(domain).resolve()), str(Path(problem).resolve()), "--translate-options", *FD_TRANSLATE_OPTIONS]
+        done = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=timeout)
+        if not plan_file.exists():
+            tail = (done.stdout + done.stderr).strip().splitlines()[-3:]
+            raise SearchFailed(f"Fast Downward found no plan (exit {done.returncode}): {' | '.join(tail)}",
+                               "unreachable" if done.returncode in (10, 11, 12) else "budget")
+        return [line.strip()[1:-1].split()[0] for line in plan_file.read_text().splitlines()
+                if line.startswith("(")]
+
+
+def pddl_action_names(task: Task, name: str = "sdt_task") -> dict[str, GroundAction]:
+    """The name each ground action has in :func:`write_pddl`'s files, so a plan from any PDDL planner maps back."""
+    from unified_planning.io import PDDLWriter
+
+    u = build(task, name, for_planners=True)
+    writer = PDDLWriter(u.problem)
+    writer.get_domain()  # the writer fixes its names while it writes
+    return {writer.get_pddl_name(u.problem.action(n)): a for n, a in u.actions.items()}
