@@ -234,26 +234,24 @@ def per_task_table(results: Mapping[str, Any], wide: bool = False) -> Any:
     t = Table(title=f"Per task — setup {primary} ({SETUP_LABELS[primary]}), suite {cfg['suite']}, "
                     f"faults {cfg['faults']}, goal {cfg['goal']}, proposer {cfg['proposer']}",
               title_justify="left", show_lines=False, pad_edge=False)
+    # Narrow without the paper's columns: the failure reason takes the room of the gate and ablation columns.
+    compact = not wide and not has_paper
     t.add_column("#", justify="right", no_wrap=True, min_width=2)
-    t.add_column("Instruction", max_width=60 if wide else 38, overflow="ellipsis", no_wrap=True)
-    if has_paper and not wide:  # ours / the paper's, one column per Table 1 column
-        for name in ("No.\nFail.", "Iter./\nFail.", "Repl.\nIter.", "Succ."):
-            t.add_column(name, justify="center", header_style="bold cyan", no_wrap=True)
-    else:
-        for name in ("No.\nFail.", "Iter./\nFail.", "Repl.\nIter.", "Succ."):  # the paper's Table 1 columns
-            t.add_column(name, justify="center", header_style="bold cyan", no_wrap=True)
+    t.add_column("Instruction", max_width=60 if wide else 30 if compact else 38, overflow="ellipsis", no_wrap=True)
+    for name in ("No.\nFail.", "Iter./\nFail.", "Repl.\nIter.", "Succ."):  # the paper's Table 1 columns
+        t.add_column(name, justify="center", header_style="bold cyan", no_wrap=True)
     if wide:
         for name in ("State\ncheck", "Goal\ncond.", "Gate\nrej.", "LLM\ncalls", "Tokens\nin/out", "Wall\ns"):
             t.add_column(name, justify="right", no_wrap=True)
-    else:
+    elif not compact:
         t.add_column("Gate\nrej.", justify="right", no_wrap=True)
-    if len(setups) > 1:
+    if len(setups) > 1 and not compact:
         t.add_column("Abl.\n" + "/".join(s[:2] for s in setups), justify="center", no_wrap=True)
     if has_paper and wide:  # the paper's own numbers, a separate column group
         for name in ("paper\nNo.F.", "paper\nIt./F.", "paper\nRepl.", "paper\nSucc."):
             t.add_column(name, justify="center", header_style="bold magenta", no_wrap=True)
     elif not has_paper:
-        t.add_column("Failure reason", max_width=60 if wide else 28, overflow="ellipsis", no_wrap=True)
+        t.add_column("Failure reason", max_width=60 if wide else 28, overflow="fold")
     for i, r in enumerate(rows, 1):
         m = r["metrics"]
         pp = r.get("paper") or {}
@@ -268,9 +266,9 @@ def per_task_table(results: Mapping[str, Any], wide: bool = False) -> Any:
         if wide:
             cells += [_MARK[m["state_success"]], f"{m['goal_condition_rate']:.2f}", str(m["gate_rejections"]),
                       str(m["llm_calls"]), f"{m['input_tokens']}/{m['output_tokens']}", f"{m['wall_time']:.2f}"]
-        else:
+        elif not compact:
             cells.append(str(m["gate_rejections"]))
-        if len(setups) > 1:
+        if len(setups) > 1 and not compact:
             cells.append(" ".join(_MARK[by_setup[(r["key"], s)]["metrics"]["success"]] if (r["key"], s) in by_setup else "–"
                                   for s in setups))
         if has_paper and wide:
@@ -283,7 +281,9 @@ def per_task_table(results: Mapping[str, Any], wide: bool = False) -> Any:
         t.caption = ("paper: the paper's reported Table 1 numbers (paper_table1_tasks.json), not measured here"
                      if wide else "Table 1 columns: ours / the paper's reported number (not measured here); "
                                   "--wide: every column")
-        t.caption_justify = "left"
+    elif not wide:
+        t.caption = "--wide: every column (gate rejections, ablation, LLM calls, tokens, wall time)"
+    t.caption_justify = "left"
     return t
 
 

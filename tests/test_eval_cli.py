@@ -181,3 +181,23 @@ def test_progress_bars_draw_only_on_a_terminal(terminal: bool, tmp_path: Path, m
             assert err.endswith("\x1b[1A\x1b[2K")  # transient: the finished bar's line is erased
     else:
         assert eval_err == "" and replay_err == ""
+
+
+def test_default_tables_fit_100_columns_without_the_papers_numbers(tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    import io
+
+    from planner.eval_cli import print_report, report_console
+
+    _fake_eval(tmp_path, capsys)
+    res = json.loads((tmp_path / "r.json").read_text())
+    for t in res["tasks"]:  # as on valid_seen or an ALFRED directory: no paper row, long failure reasons
+        t["paper"], t["failure_reason"] = None, "unresolved execution failure: not_visible, then the object moved"
+    res["summary"]["paper"] = None
+    buf = io.StringIO()
+    print_report(res, report_console(file=buf))
+    out = buf.getvalue()
+    assert max(len(line.rstrip()) for line in out.splitlines()) <= 100
+    assert "Failure reason" in out and "not_visible" in out and "--wide" in out
+    header = next(line for line in out.splitlines() if "Instruction" in line)
+    assert "#" in header and "…" not in header
