@@ -61,29 +61,21 @@ def _tbox(d: Path) -> Graph:
     return g
 
 
-def test_two_api_edits_at_once_both_land(onto: Path, tmp_path: Path) -> None:
-    results = _at_once(
-        tmp_path,
-        lambda: OntologyEditor(onto, reasoner="none").add_class("Thermos", description="A vacuum flask.",
-                                                                affordances=["Pickupable"]),
-        lambda: OntologyEditor(onto, reasoner="none").add_class("IceBox", description="A portable cooler.",
-                                                                affordances=["Receptacle"]))
-    assert results == [{"ok": True}, {"ok": True}]
-    g = _tbox(onto)
-    assert (SDT.Thermos, RDFS.subClassOf, SDT.ThorObject) in g and (SDT.IceBox, RDFS.subClassOf, SDT.ThorObject) in g
-    assert owl_source_digest(onto) == turtle_digest(onto)
+def test_three_api_edits_at_once_land_on_top_of_each_other_or_are_refused_with_the_reason(onto: Path, tmp_path: Path) -> None:
+    def add(name: str, description: str):  # type: ignore[no-untyped-def]
+        return lambda: OntologyEditor(onto, reasoner="none").add_class(name, description=description,
+                                                                       affordances=["Pickupable"])
 
-
-def test_the_same_class_added_twice_at_once_lands_once_and_the_other_is_refused(onto: Path, tmp_path: Path) -> None:
-    results = _at_once(
-        tmp_path,
-        lambda: OntologyEditor(onto, reasoner="none").add_class("Thermos", description="A vacuum flask."),
-        lambda: OntologyEditor(onto, reasoner="none").add_class("Thermos", description="A flask for soup."))
-    assert sorted(r["ok"] for r in results) == [False, True]
+    results = _at_once(tmp_path, add("Thermos", "A vacuum flask."), add("IceBox", "A portable cooler."),
+                       add("Thermos", "A flask for soup."))
+    assert results[1] == {"ok": True}  # a different class: applied on top of whichever came first
+    assert sorted(r["ok"] for r in (results[0], results[2])) == [False, True]
     refused = next(r for r in results if not r["ok"])
     assert refused["type"] == "EditRefused" and "sdt:Thermos already exists" in refused["message"]
-    comments = {str(c) for c in _tbox(onto).objects(SDT.Thermos, RDFS.comment)}
-    assert len(comments) == 1  # exactly one of the two, whole
+    g = _tbox(onto)
+    assert (SDT.Thermos, RDFS.subClassOf, SDT.ThorObject) in g and (SDT.IceBox, RDFS.subClassOf, SDT.ThorObject) in g
+    assert len(set(g.objects(SDT.Thermos, RDFS.comment))) == 1  # exactly one of the two Thermos edits, whole
+    assert owl_source_digest(onto) == turtle_digest(onto)
 
 
 def _protege_file(onto: Path, path: Path, edit: Callable[[Graph], None]) -> Path:
