@@ -91,9 +91,12 @@ def test_the_steps_name_the_object_the_summary_leaves_out(k):
 def test_the_steps_decide_an_ambiguous_head_noun(k):
     scene = types("FloorPlan1")
     assert {"Knife", "ButterKnife"} <= scene
-    steps = ["Pick up the butter knife.", "Rinse the butter knife in the sink.", "Put the butter knife in the drawer."]
-    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=steps).goal.object_type == "ButterKnife"
-    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene).goal.object_type == "Knife"
+    # alone, "knife" is what ALFRED's train annotators meant most often where both were there: the ButterKnife
+    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene).goal.object_type == "ButterKnife"
+    steps = ["Pick up the bread knife.", "Rinse the bread knife in the sink.", "Put the knife in the drawer."]
+    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=steps).goal.object_type == "Knife"
+    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=["Pick up the butter knife."]).goal.object_type \
+        == "ButterKnife"
 
 
 def test_a_state_the_steps_carry_out(k):

@@ -145,6 +145,7 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
 
     lex = Lexicon.of(knowledge)
     amb: dict[str, Counter[str]] = defaultdict(Counter)
+    both: dict[str, Counter[str]] = defaultdict(Counter)
     for it in items:
         tg = targets(it["pddl_params"])
         present = scene_types.get(it["floor_plan"], set())
@@ -165,6 +166,11 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
         for ms in texts:
             for m, key in ms:
                 hit = own(m) & tg
+                # where the scene has several classes the phrase can name, which one was meant
+                rivals = {c for c in (own(m) | set(lex.head_matches(m.phrase, present, knowledge))) if c in present}
+                meant_here = rivals & tg
+                if len(rivals) > 1 and len(meant_here) == 1:
+                    both[key][meant_here.pop()] += 1
                 if hit:
                     for n in hit:
                         amb[key][n] += 1
@@ -179,7 +185,8 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             out[p] = dict(sorted((k, v) for k, v in c.items() if v >= max(2, 0.05 * sum(c.values())) or k in own))
     return {"source": SOURCE, "folds": FOLDS, "held_out_fold": HELD_OUT,
             "fold_rule": "zlib.crc32(task name) % folds; the held-out fold is never mined",
-            "ambiguous_phrases": out}
+            "ambiguous_phrases": out,
+            "when_rivals_present": {p: dict(sorted(c.items())) for p, c in sorted(both.items()) if sum(c.values()) >= 3}}
 
 
 def load_statistics() -> dict[str, Any]:

@@ -82,6 +82,14 @@ def _stats() -> dict[str, dict[str, int]]:
     return load_statistics().get("ambiguous_phrases", {})
 
 
+@functools.lru_cache(maxsize=8)
+def _rival_stats() -> dict[str, dict[str, int]]:
+    """Which class a phrase meant where the scene had several it can name (train folds 1-4)."""
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("when_rivals_present", {})
+
+
 class OfflineReader:
     """The default reader; ``steps=True`` reads ALFRED's high_descs when a caller passes them."""
 
@@ -346,7 +354,9 @@ class OfflineReader:
         head = phrase.split()[-1]
         in_steps = {n for t in steps for m in t.mentions if m.kind == "class" and len(m.names) == 1 and head in m.phrase.split()
                     and len(m.phrase.split()) > len(phrase.split()) for n in m.names}  # a step saying it more precisely
-        stats = _stats().get(phrase, {}) if self.use_statistics else {}
+        # furniture words ("table") keep the overall counts: per-rival counts mix rooms with different tables
+        small = all("Pickupable" in knowledge.affords(c) or "Receptacle" not in knowledge.affords(c) for c in cands)
+        stats = ((_rival_stats().get(phrase) if small else None) or _stats().get(phrase, {})) if self.use_statistics else {}
         comments = knowledge.classes()
 
         def overlap(c: str) -> int:
