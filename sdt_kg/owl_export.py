@@ -194,7 +194,7 @@ def to_rdfxml(graph: Graph) -> str:
     return _XmlWriter(graph).write()
 
 
-def owl_document(texts: "Mapping[str, str]") -> str:
+def owl_document(texts: Mapping[str, str]) -> str:
     """The RDF/XML ``sdt.owl`` of the Turtle modules ``texts`` (``{name: text}``), carrying their digest."""
     from rdflib.namespace import RDFS
 
