@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, ObjectVar, State
+from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 
 _READER = {"parse_goal", "stem", "words", "Lexicon", "Mention", "GoalParse", "transform_state", "compare_goals",
            "accuracy_report", "read_goal", "ReadFailure", "UnreadableGoal", "goal_frame", "miss_class"}
 _ORACLE = {"goal_from_pddl"}
 
-__all__ = ["Condition", "Goal", "GoalError", "Held", "InReceptacle", "ObjectVar", "State", *sorted(_READER | _ORACLE)]
+__all__ = ["Condition", "Goal", "GoalError", "Held", "InReceptacle", "Near", "ObjectVar", "State", *sorted(_READER | _ORACLE)]
 
 
 def __getattr__(name: str) -> Any:

@@ -9,6 +9,7 @@ pencils in a drawer" is two ``Pencil`` variables in one ``Drawer`` variable.
   ``sdt:stateProperty`` / ``sdt:stateValue`` in the ontology.
 * :class:`InReceptacle` — the object is in or on the receptacle (``sdt:inReceptacle``).
 * :class:`Held` — the agent holds the object.
+* :class:`Near` — the agent is at the object, so it is in view (ALFRED's lamp must be visible).
 
 ``Sliced`` on a class that slices into pieces is read the way ALFRED reads it: the
 conditions hold for a piece (see :func:`planner.goal.check.pieces_form`).
@@ -80,7 +81,20 @@ class Held:
         return f"held({self.var})"
 
 
-Condition = Union[State, InReceptacle, Held]
+@dataclass(frozen=True)
+class Near:
+    """The agent is at the object (in view of it), e.g. the lamp a held object is examined under."""
+
+    var: str
+
+    def vars(self) -> tuple[str, ...]:
+        return (self.var,)
+
+    def __str__(self) -> str:
+        return f"near({self.var})"
+
+
+Condition = Union[State, InReceptacle, Held, Near]
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -242,6 +256,8 @@ def _cond_dict(c: Condition) -> dict[str, Any]:
         return {"kind": "state", "object": c.var, "state": c.state}
     if isinstance(c, InReceptacle):
         return {"kind": "in", "object": c.var, "receptacle": c.receptacle}
+    if isinstance(c, Near):
+        return {"kind": "near", "object": c.var}
     return {"kind": "held", "object": c.var}
 
 
@@ -256,6 +272,8 @@ def _cond_from(d: Any) -> Condition:
             return InReceptacle(str(d["object"]), str(d["receptacle"]))
         if kind == "held":
             return Held(str(d["object"]))
+        if kind == "near":
+            return Near(str(d["object"]))
     except KeyError as exc:
         raise GoalError(f"goal condition {dict(d)!r} lacks {exc.args[0]!r}") from None
-    raise GoalError(f"unknown goal condition kind {kind!r}: use 'state', 'in' or 'held'")
+    raise GoalError(f"unknown goal condition kind {kind!r}: use 'state', 'in', 'held' or 'near'")

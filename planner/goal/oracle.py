@@ -8,13 +8,13 @@ the ontology's state labels, so "heat" means whatever state the ontology labels 
 >>> print(goal_structure("pick_two_obj_and_place", {"object_target": "CD", "parent_target": "Drawer"}, []))
 ∃ o1:CD, o2:CD, r:Drawer . in(o1, r) ∧ in(o2, r)
 >>> print(goal_structure("look_at_obj_in_light", {"object_target": "Book", "toggle_target": "DeskLamp"}, [], light_state="On"))
-∃ o:Book, l:DeskLamp . held(o) ∧ On(l)
+∃ o:Book, l:DeskLamp . held(o) ∧ On(l) ∧ near(l)
 """
 from __future__ import annotations
 
 from typing import Any, Mapping, Sequence
 
-from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, ObjectVar, State
+from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 
 TASK_TYPES = ("pick_and_place_simple", "pick_clean_then_place_in_recep", "pick_heat_then_place_in_recep",
               "pick_cool_then_place_in_recep", "pick_two_obj_and_place", "look_at_obj_in_light",
@@ -39,7 +39,7 @@ def goal_structure(task_type: str, pddl_params: Mapping[str, Any], states: Seque
         if not lamp or not light_state:
             raise GoalError("look_at_obj_in_light needs toggle_target and the ontology's 'on' state")
         variables = [ObjectVar("o", obj), ObjectVar("l", lamp)]
-        conds = [*(State("o", s) for s in st), Held("o"), State("l", light_state)]
+        conds = [*(State("o", s) for s in st), Held("o"), State("l", light_state), Near("l")]  # ALFRED: the lamp in view
     elif task_type == "pick_and_place_with_movable_recep":
         mrecep = str(pddl_params.get("mrecep_target") or "")
         if not mrecep or not parent:
@@ -59,7 +59,10 @@ def goal_structure(task_type: str, pddl_params: Mapping[str, Any], states: Seque
 def goal_from_pddl(pddl_params: Mapping[str, Any], task_type: str, knowledge: Any) -> Goal:
     """The oracle goal of an ALFRED task: its structure, and the state named in its task type's words."""
     from planner.goal.reader import Lexicon, transform_state
+    from sim.alfred.ids import thor_type
 
+    # ALFRED 2.1.0 type names that 5.0.0 renamed (Glassbottle → Bottle), as its goal check reads them
+    pddl_params = {k: thor_type(v) if k.endswith("_target") and isinstance(v, str) and v else v for k, v in pddl_params.items()}
     lex = Lexicon.of(knowledge)
     words = task_type.replace("_", " ")
     states: list[str] = []

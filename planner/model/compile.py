@@ -32,7 +32,7 @@ from rdflib.namespace import RDF
 
 from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 
-from planner.goal.language import Goal, GoalError, Held, InReceptacle, ObjectVar, State
+from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
 from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, substitute
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
@@ -44,6 +44,7 @@ PIECE_OF = SDT("pieceOf")
 SLICE_OF = SDT("sliceOf")
 IN = SDT("inReceptacle")
 HOLDS = SDT("holds")
+NEAR = SDT("isNear")
 TOGGLED = SDT("isToggled")
 OPEN = SDT("isOpen")
 
@@ -332,6 +333,8 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     if cached is not None:
         task.actions = list(cached)
         models = []
+    implicit = {local(r["a"]) for r in sdt.select("SELECT ?a WHERE { ?a sdt:implicitBefore true }")}
+    walks = [m for m in models if local(sdt.actions[m.name].iri) in implicit]
     for m in models:
         for args in _arg_tuples(m.arity, objs):
             params = {"agent": agent, "object": args[0] if args else None, "target": args[1] if len(args) > 1 else None}
@@ -350,6 +353,9 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
                 if p in placeholders:
                     pre = conj([pre, atom((p, SLICE_OF, placeholders[p]))])
             effects += _tool_rule_effects(m.name, args, tool_rules, knowledge, types, agent, sem, objs)
+            if args and m not in walks:  # the executor walks to the action's last object first (sdt:implicitBefore)
+                for w in walks:
+                    effects += compile_update(w.effect, {"agent": agent, "object": args[-1]}, dom)
             task.actions.append(GroundAction(m.name, tuple(args), pre, tuple(effects)))
     if cached is None:
         _GROUND_CACHE.clear()  # keep one episode's actions: the next compile is almost always the same objects
@@ -564,6 +570,8 @@ def goal_formula(goal: Goal, knowledge: Knowledge, types: Mapping[Any, str], age
                 parts.append(atom((b[c.var], IN, b[c.receptacle])))
             elif isinstance(c, Held):
                 parts.append(atom((agent, HOLDS, b[c.var])))
+            elif isinstance(c, Near):
+                parts.append(atom((agent, NEAR, b[c.var])))
         f = conj(parts)
         if f is not False:
             alts.append(f)

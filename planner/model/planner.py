@@ -15,7 +15,9 @@ from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
 from planner.goal.language import Goal
-from planner.model.compile import PRODUCED, GroundAction, Task, compile_task
+from planner.model.compile import NEAR, PRODUCED, GroundAction, Task, compile_task
+
+TRACKED = frozenset({PRODUCED, NEAR})  # model-only facts: the ABox never asserts them
 from planner.model.formula import holds
 from planner.model.engines import get_engine
 from planner.types import ActionPair, Triplet
@@ -82,7 +84,9 @@ class SearchPlanner:
         if a is None:
             return
         after = task.apply(a, before) if holds(a.pre, before) else before
-        self.history |= {t for t in (task.atom(i) for i in after) if t[1] == PRODUCED}
+        # what the world does not report (rules' history, where the agent stands) is kept as the model predicts it
+        kept = {t for t in self.history if t not in task.atom_ids}  # facts about objects outside this task stay
+        self.history = kept | {t for t in (task.atom(i) for i in after) if t[1] in TRACKED}
 
     def current_atoms(self) -> frozenset | None:
         """The dynamic atoms of the last task's objects in the SDT's current scene (plus history)."""

@@ -29,7 +29,7 @@ from planner.model.formula import Formula, holds
 
 _GOAL = ("__goal__", "", "")
 MAX_DNF = 64
-WEIGHT = 2.0  # of the heuristic in f = g + WEIGHT·h
+WEIGHT = 5.0  # of the heuristic in f = g + WEIGHT·h (measured on valid_seen: 2 stalls on plateaus, 5 does not)
 
 
 class SearchFailed(RuntimeError):
@@ -259,6 +259,6 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
                     cur = prev  # type: ignore[assignment]
                 return SearchResult(plan[::-1], expanded, generated, time.perf_counter() - t0, states=states[::-1])
             pref = 0 if index[id(a)] in helpful else 1
-            # weighted A* order (g + 2h) on the parent's h; a helpful action's successor is taken before the others
+            # weighted A* order (g + WEIGHT·h) on the parent's h; a helpful action's successor is taken before the others
             heapq.heappush(heap, (WEIGHT * (h - (1 if pref == 0 else 0)) + (g + 1) + pref, pref, g + 1, next(tie), s2, None, None))
     raise SearchFailed("the goal is unreachable from the current state: every reachable state was explored", "unreachable")
