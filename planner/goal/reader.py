@@ -1,13 +1,14 @@
-"""Task → :class:`~planner.types.Goal`, using only the ontology's words.
+"""Instruction → :class:`~planner.goal.language.Goal`: the shared pieces every goal reader uses.
 
-The instruction is matched against the ``rdfs:label``/``skos:altLabel`` of the object
-classes and of the ``sdt:ObjectState`` individuals (read from the SDT by
-:class:`planner.knowledge.Knowledge`); nothing here knows a word of English beyond a
-plural/past-tense suffix stripper. Which mention is the object and which the
-destination is decided from the SDT too: the object is the first pickupable class that
-is not the tool of a rule producing a required state; the destination is the first
-receptacle mentioned that is neither the object nor the container of a rule producing a
-required state.
+* :class:`Lexicon` — the ontology's ``rdfs:label``/``skos:altLabel`` of object classes and
+  ``sdt:ObjectState`` individuals, indexed by stemmed word sequences (nothing here knows a word
+  of English beyond a plural/past-tense suffix stripper).
+* :func:`parse_goal` — read with a reader (:mod:`planner.goal.readers`; the offline one by
+  default), then validate the reading (:func:`planner.goal.validate.validate_goal`). ``steps``
+  passes step-by-step instructions (ALFRED's ``high_descs``). No goal comes with a typed
+  :class:`ReadFailure` and notes naming what was not understood.
+* :func:`compare_goals` / :func:`accuracy_report` — goal-parse accuracy against the ALFRED oracle,
+  with the misses classified (:func:`miss_class`).
 
 >>> from planner.goal import stem
 >>> [stem(w) for w in ("chilled", "rinsed", "rinse", "slices", "cutting", "knife")]
