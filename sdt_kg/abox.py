@@ -74,7 +74,7 @@ _ROUND = 4  # metres/degrees: drop physics jitter below 0.1 mm so sync does not 
 
 @functools.lru_cache(maxsize=65536)
 def _num_cached(v: float) -> Literal:
-    return Literal(v, datatype=XSD.double)
+    return Literal(v, datatype=_DOUBLE)
 
 
 def _num(v: Any) -> Literal:
@@ -83,6 +83,11 @@ def _num(v: Any) -> Literal:
 
 
 _TRUE, _FALSE = Literal(True), Literal(False)
+# rdflib Namespace attribute access builds a new URIRef each time: the hot path uses these constants
+_DOUBLE = XSD.double
+_P_ID, _P_TYPE, _P_OBJTYPE, _P_SLICE = SDT.objectId, RDF.type, SDT.objectType, SDT.sliceOf
+_P_OPENNESS, _P_DISTANCE, _P_HOLDS = SDT.openness, SDT.distance, SDT.holds
+_P_POS = (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ))
 
 
 @functools.lru_cache(maxsize=65536)
@@ -137,11 +142,11 @@ class FieldGroup:
 
 def _identity(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> list[Triple]:
     oid = obj["objectId"]
-    out = [(s, SDT.objectId, _str_lit(oid)), (s, SDT.objectType, _str_lit(obj["objectType"]))]
-    out += [(s, RDF.type, c) for c in instance_types(obj, types_of)]
+    out = [(s, _P_ID, _str_lit(oid)), (s, _P_OBJTYPE, _str_lit(obj["objectType"]))]
+    out += [(s, _P_TYPE, c) for c in instance_types(obj, types_of)]
     m = _PIECE.match(oid)
     if m and m.group("type") == obj["objectType"]:  # `<src>|AppleSliced_0` is a piece of <src>
-        out.append((s, SDT.sliceOf, iri(m.group("src"))))
+        out.append((s, _P_SLICE, iri(m.group("src"))))
     return out
 
 
@@ -171,18 +176,18 @@ def _link_group(key: str, prop: URIRef) -> FieldGroup:
 
 
 def _openness(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> tuple[Triple, ...]:
-    return ((s, SDT.openness, _num(obj["openness"])),) if obj.get("openable") and obj.get("openness") is not None else ()
+    return ((s, _P_OPENNESS, _num(obj["openness"])),) if obj.get("openable") and obj.get("openness") is not None else ()
 
 
 def _distance(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> tuple[Triple, ...]:
-    return ((s, SDT.distance, _num(obj["distance"])),) if obj.get("distance") is not None else ()
+    return ((s, _P_DISTANCE, _num(obj["distance"])),) if obj.get("distance") is not None else ()
 
 
 def _position(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) -> list[Triple]:
     pos = obj.get("position")
     if not (type(pos) is dict or isinstance(pos, Mapping)):
         return []
-    return [(s, prop, _num(pos[axis])) for axis, prop in (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ))
+    return [(s, prop, _num(pos[axis])) for axis, prop in _P_POS
             if pos.get(axis) is not None]
 
 
@@ -241,7 +246,7 @@ def agent_triples(metadata: Mapping[str, Any], graph_name: str) -> set[Triple]:
         if agent.get("cameraHorizon") is not None:
             out.add((a, SDT.cameraHorizon, _num(agent["cameraHorizon"])))
         pos = agent.get("position") or {}
-        for axis, prop in (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ)):
+        for axis, prop in _P_POS:
             if pos.get(axis) is not None:
                 out.add((a, prop, _num(pos[axis])))
         rot = agent.get("rotation") or {}
@@ -264,7 +269,7 @@ def _snapshot(obj: Mapping[str, Any]) -> list[Any]:
         v = out[i]
         if type(v) is list:
             out[i] = tuple(v)
-        elif v is not _ABSENT and v is not None and isinstance(v, Mapping):
+        elif type(v) is dict or (v is not _ABSENT and v is not None and isinstance(v, Mapping)):
             out[i] = tuple(v.items())
     return out
 
@@ -375,4 +380,4 @@ class SceneABox:
 
     def held(self) -> list[str]:
         """objectIds the agent holds."""
-        return sorted(object_id_of(o) for _, p, o in self.agent if p == SDT.holds)
+        return sorted(object_id_of(o) for _, p, o in self.agent if p == _P_HOLDS)
