@@ -41,6 +41,7 @@ PUT_MARKERS = frozenset("put place set leave drop move bring carry return take t
 PLACE_VERBS = frozenset("put place set drop insert leave toss throw".split())  # a step that puts something down
 PLACING = frozenset("in into inside on onto".split())  # "a spoon in a bowl": the bowl holds it
 _GRAMMAR_WORDS = "and then".split()
+LANDMARK_MARKERS = frozenset("next near beside besides by side front left right under below underneath beneath behind above between".split())
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
 _GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
@@ -178,10 +179,18 @@ class OfflineReader:
                 dest_pool = []
             else:
                 dest_pool, mrecep = [mrecep], None  # no second receptacle: the container is the destination
+        landmarks = [c for c in dest_pool if _landmark(toks, c.mention)]
+        if landmarks and len(landmarks) < len(dest_pool):  # "on the counter next to the sink": the sink only locates it
+            dest_pool = [c for c in dest_pool if c not in landmarks]
         dest = self._destination(dest_pool, toks, types)
         if dest is None:
             dest_fallback = [c for c in recs if c not in sources and (mrecep is None or c.cls != mrecep.cls)]
             dest = dest_fallback[-1] if dest_fallback else None
+        if dest is not None and st and light is None and dest in landmarks:  # "under the sink": the steps say where
+            better = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
+            if better is not None and better.cls != dest.cls:
+                notes.append(f"destination {better.cls} read from the step instructions ({dest.cls} only locates it)")
+                dest = better
         if dest is None and st and light is None:
             dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
             if dest is not None:
@@ -293,7 +302,8 @@ class OfflineReader:
             if not at:
                 continue
             # an activated rule needs a step that switches something on ("turn on the water") from the put on
-            active = not rule.activated_by or any(m.kind == "state" and m.names[0] == on for t in st[at[0]:] for m in t.mentions)
+            active = not rule.activated_by or any(m.kind == "state" and m.names[0] == on and m.phrase not in PREPOSITIONS
+                                                  for t in st[at[0]:] for m in t.mentions)  # "turn on", not "on a pan"
             if active and any(i > at[0] and c.cls not in rule.placed_in for i, c in targets) and rule.produces[0] not in out:
                 out.append(rule.produces[0])
         return out
@@ -476,6 +486,16 @@ def _is_light(cls: str, knowledge: Any, activators: set[str]) -> bool:
     aff = knowledge.affords(cls)
     return "Toggleable" in aff and "Receptacle" not in aff and "Pickupable" not in aff and cls not in activators \
         and "Openable" not in aff
+
+
+def _landmark(toks: list[str], m: Mention) -> bool:
+    """Whether the mention only locates the place: "next to the sink", "under the sink", "in front of the toaster"."""
+    i = m.start - 1
+    while i >= 0 and toks[i] in DETERMINERS:
+        i -= 1
+    if i >= 0 and toks[i] in ("to", "of"):
+        i -= 1
+    return i >= 0 and toks[i] in LANDMARK_MARKERS
 
 
 def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_Cls, _Cls] | None:
