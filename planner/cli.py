@@ -6,6 +6,7 @@ direction stays ontology → sdt_kg → planner → sim:
 * ``sdt_kg.cli``   — ``sdt query``, ``sdt check``, ``sdt onto validate|export|import``
 * ``sim.cli``      — ``sdt replay``
 * ``planner.plan_cli`` — ``sdt plan``
+* ``planner.pddl_cli`` — ``sdt onto export --format pddl`` (a format added to sdt_kg's ``onto export``)
 * ``planner.eval_cli`` — ``sdt eval``
 * ``planner.serve_cli`` — ``sdt serve``
 * ``planner.fidelity`` — ``sdt fidelity``
@@ -24,6 +25,7 @@ _SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sdt_kg.cli",
     "sim.cli",
     "planner.plan_cli",
+    "planner.pddl_cli",
     "planner.eval_cli",
     "planner.serve_cli",
     "planner.fidelity",

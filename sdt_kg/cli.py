@@ -58,10 +58,12 @@ def register(subparsers: Any, context: Any) -> None:
     v.add_argument("--scene", default=None, help="also validate this scene's ABox against the ABox shapes")
     v.set_defaults(func=lambda a: _validate(a, context))
     e = osub.add_parser("export", help="export the merged ontology as RDF/XML (owl) or sorted Turtle (ttl)")
-    e.add_argument("--format", choices=["owl", "ttl"], default="owl")
+    formats = ["owl", "ttl"]  # add_export_format appends the formats other packages add (the planner's pddl)
+    e.add_argument("--format", choices=formats, default="owl")
     e.add_argument("-o", "--output", type=Path, default=None, help="file to write (default: stdout)")
     e.add_argument("--dir", type=Path, default=None, help="ontology folder (default: the packaged one)")
     e.set_defaults(func=_export)
+    register.export_parser, register.export_formats = e, formats  # type: ignore[attr-defined]
     o.set_defaults(func=lambda a: (o.print_help(), 2)[1])
     # sub-subcommands registered by other packages (e.g. "onto import") can use this parser
     register.onto_subparsers = osub  # type: ignore[attr-defined]
@@ -265,7 +267,22 @@ def _validate(args: argparse.Namespace, context: Any) -> int:
     return 0 if report.conforms else 1
 
 
+_EXPORT_HANDLERS: dict[str, Any] = {}  # format -> handler(args) -> exit code, added by other packages
+
+
+def add_export_format(name: str, handler: Any, configure: Any = None) -> None:
+    """Add ``sdt onto export --format NAME`` to the parser :func:`register` built last (sdt_kg never imports
+    the package that adds it); ``configure(parser)`` adds the format's own options."""
+    if name not in register.export_formats:  # type: ignore[attr-defined]
+        register.export_formats.append(name)  # type: ignore[attr-defined]
+        if configure is not None:
+            configure(register.export_parser)  # type: ignore[attr-defined]
+    _EXPORT_HANDLERS[name] = handler
+
+
 def _export(args: argparse.Namespace) -> int:
+    if args.format in _EXPORT_HANDLERS:
+        return int(_EXPORT_HANDLERS[args.format](args))
     from ontology import source_dir
     from rdflib import Graph
 

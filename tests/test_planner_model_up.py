@@ -173,3 +173,27 @@ def test_exported_pddl_round_trips_through_pddl_reader(tmp_path):
     parsed = PDDLReader().parse_problem(str(domain), str(problem))
     assert len(parsed.actions) == len(task.actions) and len(parsed.goals) == 1
     assert {a.name for a in parsed.actions} == set(up.pddl_action_names(task))
+
+
+def test_onto_export_format_pddl_writes_files_fast_downward_solves(tmp_path, capsys):
+    from planner.cli import main
+
+    out = tmp_path / "heat"
+    assert main(["onto", "export", "--format", "pddl", "--alfred", ONE_PER_TYPE["pick_heat_then_place_in_recep"],
+                 "-o", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().err
+    plan = up.run_fast_downward(out / "domain.pddl", out / "problem.pddl")
+    assert any(n.startswith("toggleobjecton__microwave") for n in plan)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--scene", "FloorPlan1", "--goal", "{bad"], "--goal is not JSON"),
+    (["--scene", "FloorPlan1"], "needs both --scene S and --goal GOAL"),
+    (["--goal", '{"object_type": "Apple", "states": ["Cold"]}'], "needs both --scene S and --goal GOAL"),
+])
+def test_onto_export_format_pddl_bad_input_exits_2_saying_what_is_expected(tmp_path, capsys, argv, says):
+    from planner.cli import main
+
+    assert main(["onto", "export", "--format", "pddl", *argv, "-o", str(tmp_path)]) == 2
+    assert says in capsys.readouterr().err
+    assert not (tmp_path / "domain.pddl").exists()
