@@ -75,6 +75,12 @@ class World:
             self._insert(raw)
         for oid, o in self.objects.items():  # infer direct parents from the recorded parentReceptacles
             self.parent[oid] = self._infer_direct_parent(o)
+        for oid in self.objects:  # overlapping trigger boxes can still list each other: break any cycle
+            p, seen = self.parent.get(oid), 0
+            while p is not None and p != oid and seen < len(self.objects):
+                p, seen = self.parent.get(p), seen + 1
+            if p == oid:
+                self.parent[oid] = None
         for oid, p in self.parent.items():
             if p is not None:
                 self.children.setdefault(p, []).append(oid)
@@ -113,8 +119,12 @@ class World:
         if not cands or o.get("isPickedUp"):
             return None
         if not o["pickupable"]:
-            # Fixed furniture overlapping a cabinet's trigger box is not inside it (a fridge next to a drawer).
-            cands = [p for p in cands if self.objects[p]["objectType"] not in self.facts.must_be_open] or cands
+            # Fixed furniture overlapping a cabinet's trigger box is not inside it (a fridge next to a drawer),
+            # nor inside a pickupable object whose trigger box it overlaps (FloorPlan9's CounterTop lists a Plate).
+            cands = [p for p in cands if self.objects[p]["objectType"] not in self.facts.must_be_open
+                     and not self.objects[p]["pickupable"]] or [p for p in cands if not self.objects[p]["pickupable"]]
+            if not cands:
+                return None
         if len(cands) == 1:
             return cands[0]
         non_floor = [p for p in cands if self.objects[p]["objectType"] != "Floor"] or cands
