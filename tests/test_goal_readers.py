@@ -105,6 +105,13 @@ def test_a_state_the_steps_carry_out(k):
     assert parse_goal("Put an apple on the counter.", k, types("FloorPlan1"), steps=steps).goal.states == ["Cold"]
 
 
+def test_a_landmark_only_locates_the_destination(k):
+    g = parse_goal("Put a spoon on the counter next to the sink.", k, types("FloorPlan1")).goal
+    assert g.destination_type == "CounterTop"
+    steps = ["Pick up the plunger.", "Open the cabinet under the sink and put the plunger in the cabinet."]
+    assert parse_goal("Put the plunger under the sink.", k, types("FloorPlan401"), steps=steps).goal.destination_type == "Cabinet"
+
+
 def test_a_word_names_the_class_the_scene_has(k):
     g = parse_goal("Place a cell phone on a chair.", k, (types("FloorPlan201") - {"Chair"}) | {"ArmChair"}).goal
     assert g.destination_type == "ArmChair"
