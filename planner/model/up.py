@@ -13,6 +13,12 @@
   in ``Task.settle``'s order, and for three rounds where one rule's effect feeds another's condition;
 * the goal formula as the goal.
 
+For planners (``for_planners=True``: Fast Downward, the PDDL files) a precondition whose DNF is large
+("not inside any closed drawer" over fourteen drawers is 2^14 disjuncts, which Fast Downward's
+translator would split into as many operators) is stated by its violation instead: the action sets
+``precondition_violated`` where it did not hold, every action and the goal require it false, so the
+valid plans are the same. The plan validator checks the faithful statement.
+
 :func:`solve_with_up` runs a Unified Planning ``OneshotPlanner`` (Fast Downward by default) and
 maps its plan back to the task's ground actions; the plan is replayed with ``Task.apply``, so a
 disagreement between the two models is an error, not a silent wrong plan. :func:`validate_plan`
@@ -138,7 +144,7 @@ def post_values(task: Task, action: GroundAction, rules: Sequence[GroundRule] | 
     return {x: f for x, f in val.items() if f != atom(x)}
 
 
-def rules_for(task: Task, action: GroundAction) -> list[GroundRule]:
+def rules_for(task: Task, action: GroundAction, unsettled: bool | None = None) -> list[GroundRule]:
     """The world rules ``action`` can set off: its effects touch what a rule reads or writes (closed over rule chains).
 
     Where the initial state is not settled (a rule's condition holds and its effect is missing), the
@@ -146,7 +152,7 @@ def rules_for(task: Task, action: GroundAction) -> list[GroundRule]:
     """
     if not task.rules:
         return []
-    if _unsettled_init(task):
+    if _unsettled_init(task) if unsettled is None else unsettled:
         return list(task.rules)
     touched = set().union(*(ce.add | ce.delete for ce in action.effects)) if action.effects else set()
     chosen: set[int] = set()
@@ -273,6 +279,7 @@ def build(task: Task, name: str = "sdt_task", *, for_planners: bool = False) -> 
         violated = Fluent(names("precondition_violated"), bool_t, environment=env)
         problem.add_fluent(violated, default_initial_value=False)
     actions: dict[str, GroundAction] = {}
+    unsettled = bool(task.rules) and _unsettled_init(task)
     for a in task.actions:
         ua = InstantaneousAction(names(_clean("__".join([a.name, *(_term_name(task, x) for x in a.args)]))), _env=env)
         pre, bad = split[id(a)]
@@ -282,7 +289,7 @@ def build(task: Task, name: str = "sdt_task", *, for_planners: bool = False) -> 
             ua.add_precondition(expr(pre))
         if bad is not False:
             ua.add_effect(violated, em.TRUE(), expr(bad))
-        for x, f in sorted(post_values(task, a, rules_for(task, a)).items(), key=lambda kv: str(kv[0])):
+        for x, f in sorted(post_values(task, a, rules_for(task, a, unsettled)).items(), key=lambda kv: str(kv[0])):
             make_true = substitute(f, {x: False})  # where it held already, adding it changes nothing
             make_false = neg(substitute(f, {x: True}))
             if make_true is not False:
@@ -324,7 +331,7 @@ def solve_with_up(task: Task, engine_name: str = "fast-downward", *, max_seconds
         return SearchResult([], 0, 0, time.perf_counter() - t0, engine=engine_name, states=[task.init])
     u = _built(task, True)
     _env()
-    params = {"fast_downward_translate_options": FD_TRANSLATE_OPTIONS} if engine_name.startswith("fast-downward") else {}
+    params = {"fast_downward_translate_options": FD_TRANSLATE_OPTIONS} if engine_name == "fast-downward" else {}
     with ups.OneshotPlanner(name=engine_name, params=params) as planner:
         result = planner.solve(u.problem, timeout=max_seconds)
     if result.status in (Status.UNSOLVABLE_PROVEN, Status.UNSOLVABLE_INCOMPLETELY):
