@@ -197,3 +197,8 @@ def test_onto_export_format_pddl_bad_input_exits_2_saying_what_is_expected(tmp_p
     assert main(["onto", "export", "--format", "pddl", *argv, "-o", str(tmp_path)]) == 2
     assert says in capsys.readouterr().err
     assert not (tmp_path / "domain.pddl").exists()
+
+
+def test_engine_without_conditional_effects_is_refused_naming_what_it_lacks():
+    with pytest.raises(ValueError, match="CONDITIONAL_EFFECTS"):
+        up.solve_with_up(_toy([COOL]), "fast-downward-opt")

@@ -333,6 +333,10 @@ def solve_with_up(task: Task, engine_name: str = "fast-downward", *, max_seconds
     _env()
     params = {"fast_downward_translate_options": FD_TRANSLATE_OPTIONS} if engine_name == "fast-downward" else {}
     with ups.OneshotPlanner(name=engine_name, params=params) as planner:
+        if not planner.supports(u.problem.kind):  # e.g. fast-downward-opt: LM-cut has no conditional effects
+            missing = [f for f in u.problem.kind.features if f not in planner.supported_kind().features]
+            raise ValueError(f"engine {engine_name!r} cannot solve this task: it lacks {', '.join(sorted(missing))}; "
+                             "fast-downward can")
         result = planner.solve(u.problem, timeout=max_seconds)
     if result.status in (Status.UNSOLVABLE_PROVEN, Status.UNSOLVABLE_INCOMPLETELY):
         raise SearchFailed(f"{engine_name}: the goal is unreachable from the current state", "unreachable")
