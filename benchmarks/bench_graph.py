@@ -158,9 +158,9 @@ def report(r: dict[str, Any]) -> str:
                    f"{s['all_objects_ms']:17.1f} {s['all_objects_floor_ms']:9.3f} {s['all_objects_nodes']:5d}/{s['all_objects_edges']:<6d}")
     out.append(f"  median over scenes, graph for one failing object: {r['one_object_median_ms']:.2f} ms")
     out.append("the resolver's graph (agent holding each object; refused steps kept), median per scene:")
-    out.append(f"  {'scene':12s} {'pair steps by one ASK':>22s} {'baseline: all explained':>24s} {'speed-up':>9s}")
+    out.append(f"  {'scene':12s} {'refusals explained lazily':>25s} {'baseline: all explained':>24s} {'speed-up':>9s}")
     for s in r["scenes"]:
-        out.append(f"  {s['scene']:12s} {s['resolver_graph_lazy_ms']:19.1f} ms {s['resolver_graph_all_ms']:21.1f} ms "
+        out.append(f"  {s['scene']:12s} {s['resolver_graph_lazy_ms']:22.1f} ms {s['resolver_graph_all_ms']:21.1f} ms "
                    f"{s['resolver_graph_all_ms'] / s['resolver_graph_lazy_ms']:8.1f}x")
     p = r.get("paper_episodes")
     if p:

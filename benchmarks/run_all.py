@@ -38,7 +38,7 @@ ROOT = HERE.parent
 BENCHES: tuple[tuple[str, str, list[str], list[str], bool], ...] = (
     ("load", "bench_load.py", ["--n", "15"], ["--n", "3"], True),
     ("ca", "bench_ca.py", ["--n", "3000"], ["--n", "300"], False),
-    ("graph", "bench_graph.py", [], ["--per-object", "3", "--scenes", "FloorPlan1,FloorPlan201"], True),
+    ("graph", "bench_graph.py", ["--paper-tasks", "14"], ["--per-object", "3", "--scenes", "FloorPlan1,FloorPlan201", "--paper-tasks", "2"], True),
     ("sync", "bench_sync.py", ["--cycles", "20"], ["--cycles", "3"], True),
     ("emulator", "bench_emulator.py", ["--n", "2000"], ["--n", "200"], False),
     ("episode", "bench_episode.py", [], ["--limit", "4"], True),
