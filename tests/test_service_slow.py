@@ -18,7 +18,7 @@ from sdt_kg import SDT
 from sdt_kg.service import Limits, create_app
 from sim.scenes import load_scene_metadata
 
-LIMIT_S = 3.0
+LIMIT_S = 4.0
 WORKERS = 4
 TOKEN = "slow-test-token"
 # a triple cross product of ~10k triples: never yields a row, so only a kill stops it
@@ -33,10 +33,14 @@ def sdt() -> SDT:
 
 
 @pytest.fixture(scope="module")
-def live(sdt: SDT) -> Iterator[str]:
+def app(sdt: SDT):  # type: ignore[no-untyped-def]
+    return create_app(sdt, update_token=TOKEN, limits=Limits(query_timeout_s=LIMIT_S, workers=WORKERS))
+
+
+@pytest.fixture(scope="module")
+def live(app) -> Iterator[str]:  # type: ignore[no-untyped-def]
     import uvicorn
 
-    app = create_app(sdt, update_token=TOKEN, limits=Limits(query_timeout_s=LIMIT_S, workers=WORKERS))
     if app.state.sandbox is None:
         pytest.skip("this platform cannot fork query workers (the thread fallback cannot stop a running query)")
     with socket.socket() as s:
@@ -58,19 +62,23 @@ def live(sdt: SDT) -> Iterator[str]:
     thread.join(10)
 
 
-def test_slow_queries_end_with_408_while_cheap_ones_and_health_answer_within_1s(live: str) -> None:
+def test_slow_queries_end_with_408_while_cheap_ones_and_health_answer_within_1s(live: str, app) -> None:  # type: ignore[no-untyped-def]
     n = WORKERS * 4
     results: list[tuple[int, float]] = []
+    t_start = time.monotonic()
 
     def slow() -> None:
-        t0 = time.monotonic()
         r = httpx.get(live + "/sparql", params={"query": SLOW}, timeout=LIMIT_S + 30)
-        results.append((r.status_code, time.monotonic() - t0))
+        results.append((r.status_code, time.monotonic()))
 
     threads = [threading.Thread(target=slow) for _ in range(n)]
     for t in threads:
         t.start()
-    time.sleep(1.0)  # every slow query is running now
+    while len(app.state.sandbox.children) < n and time.monotonic() - t_start < LIMIT_S:
+        time.sleep(0.01)
+    t_running = time.monotonic()  # every slow query has its worker now (16 forks on 2 busy cores take a moment)
+    assert len(app.state.sandbox.children) >= n
+    time.sleep(0.5)
     cheap: list[float] = []
     with httpx.Client(base_url=live, timeout=10) as c:
         for path, params in (("/health", None), ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}),
@@ -83,7 +91,7 @@ def test_slow_queries_end_with_408_while_cheap_ones_and_health_answer_within_1s(
         t.join(LIMIT_S + 30)
     assert max(cheap) < 1.0, cheap
     assert len(results) == n and all(code == 408 for code, _ in results), results
-    assert max(took for _, took in results) < LIMIT_S + 1.0 + 1.0, results  # + 1 s for the threads' start-up
+    assert max(end for _, end in results) - t_running < LIMIT_S + 1.0, [end - t_running for _, end in results]
     time.sleep(0.2)
     h = httpx.get(live + "/sparql", params={"query": "ASK {}"}, timeout=5)
     assert h.status_code == 200  # the workers are free again

@@ -29,6 +29,7 @@ import json
 import logging
 import re
 import threading
+import time
 import traceback
 import uuid
 from dataclasses import dataclass
@@ -443,6 +444,13 @@ def create_app(
     sandbox = Sandbox(max_children=limits.max_children, memory_bytes=limits.memory_bytes, fork_lock=lock,
                       to_payload=error_payload) if fork else None
     threads = _Threads(limits.workers)
+    if sandbox is not None:  # registered before the first fork: pooled workers run it by name
+        sandbox.register("answer", lambda *a: _answer(store, *a))
+
+    def store_changed() -> None:
+        """Pooled query workers copied the store at their fork: after a write they are replaced."""
+        if sandbox is not None:
+            sandbox.bump()
 
     def isolated(fn: Callable[[], Any]) -> Any:
         """Run ``fn`` where its time limit can stop it: a forked child, else a thread."""
@@ -458,6 +466,8 @@ def create_app(
         lim = anyio.to_thread.current_default_thread_limiter()
         lim.total_tokens = max(lim.total_tokens, limits.max_children + limits.workers + 16)
         yield
+        if sandbox is not None:
+            sandbox.close()
 
     app = FastAPI(title=title, version="0.1.0", docs_url=None, redoc_url=None, lifespan=lifespan,
                   description="SPARQL 1.1 Protocol endpoint and C_a checks over the Semantic Digital Twin of AI2-THOR.")
@@ -467,6 +477,7 @@ def create_app(
     app.state.scene_loader = scene_loader
     app.state.scene_names = scene_names
     app.state.sandbox = sandbox
+    app.state.store_changed = store_changed  # call after writing to the served SDT directly
     tokens_for_read = tuple(t for t in (read_token, update_token) if t) if read_token else ()
     app.add_middleware(_Guard, limit=limits.max_request_bytes, read_tokens=tokens_for_read)
 
@@ -530,6 +541,7 @@ def create_app(
                 old, _ = recent.popitem(last=False)
                 if old not in pinned and old != sdt.default_graph and old in sdt.scenes():
                     sdt.drop_scene(old)
+            store_changed()
             return name
 
     app.state.ensure_scene = ensure_scene
@@ -548,6 +560,7 @@ def create_app(
         return out[0], out[1]
 
     def answer_query(request: Request, query: str, params: Mapping[str, list[str]]) -> Response:
+        started = time.monotonic()
         if len(query) > limits.max_query_chars:
             raise ServiceError(413, f"query too long ({len(query)} characters > limit {limits.max_query_chars})")
         guard_query(query, allowed)  # refused here, before a worker is spent on it
@@ -561,7 +574,11 @@ def create_app(
         accept = request.headers.get("accept")
         kind = "results" if form in ("SELECT", "ASK") else "graph"
         fmt = negotiate(kind, accept, fmt_param)
-        body = isolated(lambda: _answer(store, form, query, dgu, ngu, fmt, limits.max_results, allowed))
+        args = (form, query, dgu, ngu, fmt, limits.max_results, allowed)
+        if sandbox is not None:
+            body = sandbox.run_pooled("answer", args, limits.query_timeout_s, started)
+        else:
+            body = threads.run(lambda: _answer(store, *args), limits.query_timeout_s)
         media = RESULT_CONTENT_TYPE[fmt] if kind == "results" else GRAPH_CONTENT_TYPE[fmt]
         return Response(body, media_type=media)
 
@@ -584,10 +601,13 @@ def create_app(
             # one that times out is never committed later
             isolated(lambda: store.update(update))
         with lock:
-            if sandbox is None:
-                threads.run(lambda: store.update(update), limits.query_timeout_s)
-            else:
-                store.update(update)
+            try:
+                if sandbox is None:
+                    threads.run(lambda: store.update(update), limits.query_timeout_s)
+                else:
+                    store.update(update)
+            finally:
+                store_changed()
         return Response(status_code=204)
 
     get_params = [
