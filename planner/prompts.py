@@ -131,9 +131,9 @@ GOAL_LANGUAGE_PROPERTIES: dict[str, Any] = {
     "objects": {"type": "object", "additionalProperties": {"type": "string"},
                 "description": "variable name -> AI2-THOR type; distinct variables are distinct objects, "
                                "e.g. {\"o1\": \"Pencil\", \"o2\": \"Pencil\", \"r\": \"Drawer\"}"},
-    "conditions": {"type": "array", "description": "all must hold at the end",
+    "conditions": {"type": "array", "description": "all must hold at the end; near: the robot is at the object (a lamp in view)",
                    "items": {"type": "object", "properties": {
-                       "kind": {"type": "string", "enum": ["state", "in", "held"]},
+                       "kind": {"type": "string", "enum": ["state", "in", "held", "near"]},
                        "object": {"type": "string", "description": "a variable of objects"},
                        "state": {"type": "string", "description": "for kind=state: an SDT state, e.g. Cold, Sliced, On"},
                        "receptacle": {"type": "string", "description": "for kind=in: the variable it is in or on"}},

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from planner.goal import Goal, GoalError, Held, InReceptacle, State
+from planner.goal.language import Near
 from planner.goal.oracle import goal_from_pddl
 from planner.goal.reader import GoalParse, ReadFailure, UnreadableGoal, compare_goals, miss_class, parse_goal, read_goal
 from planner.goal.readers import get_reader, reader_names, register_reader
@@ -37,7 +38,7 @@ def test_a_plural_object_noun_counts_as_two(k):
 
 def test_examine_under_the_lamp_is_holding_it_while_the_lamp_is_on(k):
     g = parse_goal("examine the book under the lamp", k, types("FloorPlan301")).goal
-    assert g == Goal.build({"o": "Book", "l": "DeskLamp"}, [Held("o"), State("l", "On")])
+    assert g == Goal.build({"o": "Book", "l": "DeskLamp"}, [Held("o"), State("l", "On"), Near("l")])
 
 
 def test_the_light_of_a_lamp_is_the_lamp_the_scene_has(k):
@@ -85,7 +86,7 @@ def test_the_steps_name_the_object_the_summary_leaves_out(k):
     steps = ["Turn left and face the dresser.", "Pick up the alarm clock from the dresser.", "Turn the lamp on."]
     assert parse_goal("Turn on the desk lamp.", k, types("FloorPlan301")).goal.object_type == "DeskLamp"
     g = parse_goal("Turn on the desk lamp.", k, types("FloorPlan301"), steps=steps).goal
-    assert g == Goal.build({"o": "AlarmClock", "l": "DeskLamp"}, [Held("o"), State("l", "On")])
+    assert g == Goal.build({"o": "AlarmClock", "l": "DeskLamp"}, [Held("o"), State("l", "On"), Near("l")])
 
 
 def test_the_steps_decide_an_ambiguous_head_noun(k):

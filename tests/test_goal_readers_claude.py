@@ -73,6 +73,6 @@ def test_the_plan_tools_goal_takes_the_full_goal_language():
                "conditions": [{"kind": "in", "object": "o", "receptacle": "m"}, {"kind": "in", "object": "m", "receptacle": "r"}]}
     goal, _ = parse_plan({"goal": movable, "triplets": [["PickupObject", "Potato", 0]]}, require_goal=True, allow_empty=False)
     assert goal == Goal.build({"o": "Potato", "m": "Bowl", "r": "Fridge"}, [InReceptacle("o", "m"), InReceptacle("m", "r")])
-    with pytest.raises(ValueError, match="'goal': unknown goal condition kind 'near'"):
-        parse_plan({"goal": {"objects": {"o": "Potato"}, "conditions": [{"kind": "near", "object": "o"}]}, "triplets": [["PickupObject", "Potato", 0]]},
+    with pytest.raises(ValueError, match="'goal': unknown goal condition kind 'under'"):
+        parse_plan({"goal": {"objects": {"o": "Potato"}, "conditions": [{"kind": "under", "object": "o"}]}, "triplets": [["PickupObject", "Potato", 0]]},
                    require_goal=True, allow_empty=False)

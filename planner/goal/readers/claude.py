@@ -39,9 +39,10 @@ You read a household robot's task into a goal for its planner. A goal is a set o
 variables (distinct variables are distinct objects) and conditions that must all hold at the end:
 - {"kind": "state", "object": v, "state": S}: v is in state S (one of the SDT states listed below);
 - {"kind": "in", "object": v, "receptacle": r}: v is in or on r;
-- {"kind": "held", "object": v}: the robot holds v.
+- {"kind": "held", "object": v}: the robot holds v;
+- {"kind": "near", "object": v}: the robot is at v, so v is in view.
 "Put two pencils in a drawer": objects {"o1": "Pencil", "o2": "Pencil", "r": "Drawer"}, both in r. \
-"Examine the book under the lamp": the book held and the lamp On. "Put a spoon in a bowl and the bowl \
+"Examine the book under the lamp": the book held, the lamp On and near. "Put a spoon in a bowl and the bowl \
 on the table": spoon in bowl, bowl in table. A sliced object is the whole type with state Sliced. \
 Use only AI2-THOR type names; prefer the types present in the scene. Always answer with the tool."""
 

@@ -29,7 +29,7 @@ import functools
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
-from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, ObjectVar, State
+from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
 
 # English grammar, not vocabulary: these words carry no object or state meaning.
@@ -440,7 +440,7 @@ class OfflineReader:
         if light is not None:
             on = knowledge.state_named("isToggled", True)
             objects["l"] = light
-            conds += [Held(names[0]), State("l", on)]
+            conds += [Held(names[0]), State("l", on), Near("l")]  # held while the lamp is on, in view
             return Goal.build(objects, conds)
         if mrecep is not None:
             objects["m"] = mrecep
