@@ -7,7 +7,8 @@ all in the same run:
 * ``SceneABox.delta`` (field level: rebuilds only the field groups whose metadata keys changed);
 * the baseline *object-level delta* (the algorithm before field groups: any changed key of an
   object recomputes all of that object's triples), on the same metadata, checked to give the
-  same triples to add and remove at every step;
+  same triples to add and remove at every step (the two run in alternating order, since the
+  first pays for the step's new literals);
 * ``sdt.sync`` end to end (delta + store update) against a full ABox rebuild (``sdt.load_scene``).
 
 Navigation steps (``GoToObject``: every object's ``distance`` and many ``visible`` flags change)
@@ -110,12 +111,15 @@ def run(scene: str = "FloorPlan30", cycles: int = 20) -> dict[str, Any]:
         for a in cycle:
             kind = "nav" if a["action"] == "GoToObject" else "other"
             md = emu.step(a).metadata
-            t0 = time.perf_counter()
-            d_field = field.delta(md)
-            t_field[kind].append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            d_obj = objlevel.delta(md)
-            t_obj[kind].append(time.perf_counter() - t0)
+            # alternate which delta runs first: the first one pays for building the step's new literals
+            # (the ABox caches them), so a fixed order would favour the second
+            order = ((field, t_field), (objlevel, t_obj)) if len(full) % 2 == 0 else ((objlevel, t_obj), (field, t_field))
+            got = {}
+            for box, times in order:
+                t0 = time.perf_counter()
+                got[id(box)] = box.delta(md)
+                times[kind].append(time.perf_counter() - t0)
+            d_field, d_obj = got[id(field)], got[id(objlevel)]
             if d_field != d_obj:
                 raise AssertionError(f"field-level and object-level deltas differ after {a}")
             t0 = time.perf_counter()
