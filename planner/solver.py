@@ -21,7 +21,6 @@ from planner.goal import goal_from_pddl
 from planner.knowledge import Knowledge, scene_from_metadata
 from planner.proposers import get_proposer
 from planner.proposers.base import Proposer
-from planner.replanner import check_goal
 
 EPISODE_GRAPH = "episode"
 
@@ -158,7 +157,9 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
         ep.success = checks["alfred"].satisfied
         ep.goal_condition_rate = checks["alfred"].fraction
     elif runner.goal is not None:
-        st = check_goal(runner.goal, scene_from_metadata(md), knowledge)
+        from planner.goal.check import check_goal_state
+
+        st = check_goal_state(runner.goal, scene_from_metadata(md), knowledge)
         ep.checks = {"state": {"check": "state", "satisfied": st.satisfied, "conditions_met": len(st.met),
                                "conditions_total": len(st.met) + len(st.unmet), "details": st.met + st.unmet}}
         ep.success = st.satisfied

@@ -581,4 +581,12 @@ def goal_formula(goal: Goal, knowledge: Knowledge, types: Mapping[Any, str], age
 
 
 def _why_unreachable(goal: Goal, knowledge: Knowledge, types: Mapping[Any, str]) -> str:
-    return f"no assignment of the scene's objects can state {goal}"
+    """Say which variables the scene cannot fill with distinct objects."""
+    parts = []
+    for t in goal.types():
+        need = goal.count(t)
+        have = sum(1 for x in types.values() if _is_a(knowledge, x, t))
+        if have < need:
+            parts.append(f"the goal needs {need} distinct {t} objects and the scene has {have}")
+    why = "; ".join(parts) or "no assignment of distinct scene objects meets every condition"
+    return f"{why} (goal: {goal})"
