@@ -79,13 +79,17 @@ def _load(url: str, clients: int, duration: float, seed: int) -> dict[str, Any]:
     lat: list[float] = []
     errors: dict[str, int] = {}
     lock = threading.Lock()
-    stop_at = time.monotonic() + duration
+    # clients are made before the clock starts: an httpx client costs tens of ms of CPU to create
+    conns = [httpx.Client(base_url=url, timeout=30) for _ in range(clients)]
+    ready = threading.Barrier(clients + 1)
+    stop_at = 0.0
 
     def client(i: int) -> None:
         rnd = random.Random(seed * 1000 + i)
         mine: list[float] = []
         bad: dict[str, int] = {}
-        with httpx.Client(base_url=url, timeout=30) as c:
+        ready.wait()
+        with conns[i] as c:
             while time.monotonic() < stop_at:
                 _, method, kw = rnd.choice(MIX)
                 t0 = time.perf_counter()
@@ -103,9 +107,11 @@ def _load(url: str, clients: int, duration: float, seed: int) -> dict[str, Any]:
                 errors[k] = errors.get(k, 0) + v
 
     threads = [threading.Thread(target=client, args=(i,)) for i in range(clients)]
-    t0 = time.monotonic()
     for t in threads:
         t.start()
+    t0 = time.monotonic()
+    stop_at = t0 + duration
+    ready.wait()
     for t in threads:
         t.join()
     wall = time.monotonic() - t0

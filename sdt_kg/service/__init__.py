@@ -442,7 +442,7 @@ def create_app(
     store.allowed_service_hosts = allowed
     fork = forkable() and isinstance(store, (OxigraphStore, RdflibStore))
     sandbox = Sandbox(max_children=limits.max_children, memory_bytes=limits.memory_bytes, fork_lock=lock,
-                      to_payload=error_payload) if fork else None
+                      to_payload=error_payload, idle_max=limits.max_children) if fork else None
     threads = _Threads(limits.workers)
     if sandbox is not None:  # registered before the first fork: pooled workers run it by name
         sandbox.register("answer", lambda *a: _answer(store, *a))

@@ -230,13 +230,15 @@ class Sandbox:
                 os.waitpid(pid, 0)
                 self.children.discard(pid)
                 return "killed", None, reniced
-            if not reniced and time.monotonic() - start > self.renice_after_s:
+            # a worker that has computed for a while yields the CPU to fresh (mostly cheap) requests; CPU time,
+            # not wall time, decides, so a busy machine does not renice (and then retire) every worker
+            if not reniced and time.monotonic() - start > self.renice_after_s and _cpu_s(pid) > self.renice_after_s:
                 reniced = True
-                try:  # a slow worker yields the CPU to fresh (mostly cheap) requests
+                try:
                     os.setpriority(os.PRIO_PROCESS, pid, 19)
                 except OSError:
                     pass
-            ready, _, _ = select.select([r], [], [], left if reniced else min(left, self.renice_after_s))
+            ready, _, _ = select.select([r], [], [], left if reniced else min(left, self.renice_after_s / 2))
             if not ready:
                 continue
             data = os.read(r, 1 << 20)
@@ -361,6 +363,19 @@ class _Worker:
 
     def __init__(self, pid: int, task_w: int, res_r: int, gen: int) -> None:
         self.pid, self.task_w, self.res_r, self.gen, self.reniced, self.tasks = pid, task_w, res_r, gen, False, 0
+
+
+_TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) a child has used so far (0 if unknown)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / _TICK
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 def _write_all(fd: int, data: bytes) -> None:
