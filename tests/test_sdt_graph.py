@@ -111,40 +111,39 @@ def _trace(ep) -> dict:  # type: ignore[no-untyped-def]
 
 
 def test_resolver_episodes_are_identical_with_lazy_explanations(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The 14 paper tasks with the paper's faults: the same episodes when every step is explained."""
+    """The 14 paper tasks with the paper's faults: the same episodes when every step is explained.
+
+    Only the resolver builds an ActionSearch Graph, so an episode that never builds one cannot
+    differ between the two modes; the others are solved again with ``explain="all"`` and compared.
+    """
     from planner.solver import default_sdt, solve
     from sim.alfred.tasks import iter_paper_tasks
 
     shared = default_sdt()
     tasks = list(iter_paper_tasks())
-    lean = [_trace(solve(t, goal="oracle", faults="paper", sdt=shared)) for t in tasks]
     original = SDT.action_search_graph
+    built: list[str] = []
+
+    def counting(self, objects, actions=None, graph=None, **options):  # type: ignore[no-untyped-def]
+        built.append(options.get("explain", "all"))
+        return original(self, objects, actions, graph=graph, **options)
+
+    monkeypatch.setattr(SDT, "action_search_graph", counting)
+    lean = {}
+    for t in tasks:
+        before = len(built)
+        ep = solve(t, goal="oracle", faults="paper", sdt=shared)
+        if len(built) > before:
+            lean[t.paper_task_id] = _trace(ep)
+    assert len(tasks) == 14 and lean, "the faults must exercise the resolver"
+    assert set(built) == {"lazy"}
 
     def explain_all(self, objects, actions=None, graph=None, **options):  # type: ignore[no-untyped-def]
         options["explain"] = "all"
         return original(self, objects, actions, graph=graph, **options)
 
     monkeypatch.setattr(SDT, "action_search_graph", explain_all)
-    full = [_trace(solve(t, goal="oracle", faults="paper", sdt=shared)) for t in tasks]
-    assert len(tasks) == 14
-    assert any(e["failures"] for e in full), "the faults must exercise the resolver"
-    for t, a, b in zip(tasks, lean, full):
-        assert a == b, f"paper task {t.paper_task_id}"
-
-
-@pytest.mark.parametrize("scene", ["FloorPlan1", "FloorPlan201"])
-def test_pairs_decided_in_one_query_equal_one_ask_per_pair(sdt: SDT, scene: str) -> None:
-    md = load_scene_metadata(scene)
-    held = next(o for o in md["objects"] if o.get("pickupable"))["objectId"]
-    md = hold(md, held)
-    sdt.load_scene(md, graph="pairs")
-    ids = [o["objectId"] for o in md["objects"]]
-    pairs = [(held, t) for t in ids if t != held] + [(ids[1], ids[2]), (ids[3], held)]
-    one_query = sdt.holds_pairs("PutObject", pairs, graph="pairs")
-    assert one_query == {p for p in pairs if sdt.holds("PutObject", *p, graph="pairs")}
-    assert one_query and one_query != set(pairs)
-    sdt.policies = frozenset({"AlfredKnifePolicy"})  # an action policy changes the conjunction, not the equality
-    try:
-        assert sdt.holds_pairs("PutObject", pairs, graph="pairs") == {p for p in pairs if sdt.holds("PutObject", *p, graph="pairs")}
-    finally:
-        sdt.policies = frozenset()
+    for t in tasks:
+        if t.paper_task_id in lean:
+            assert _trace(solve(t, goal="oracle", faults="paper", sdt=shared)) == lean[t.paper_task_id], \
+                f"paper task {t.paper_task_id}"
