@@ -372,16 +372,15 @@ def test_navigation_sync_rebuilds_only_distance_and_visibility(sdt: SDT, kitchen
 
 def test_warm_load_from_the_snapshot_equals_a_turtle_load(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from sdt_kg.canonical import same_graph
-    from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
+    from sdt_kg.namespaces import INFERRED_GRAPH
 
     monkeypatch.setenv("SDT_CACHE_DIR", str(tmp_path))
     cold = SDT.load(reasoner="none")  # parses the Turtle and writes the snapshot
     assert len(list(tmp_path.glob("tbox-*.nq"))) == 1
     warm = SDT.load(reasoner="none")
     assert warm._tbox is None, "the warm load parsed Turtle"
-    for g in (TBOX_GRAPH, INFERRED_GRAPH):
-        assert same_graph(warm.store.graph(g), cold.store.graph(g))
-    assert same_graph(warm.tbox, cold.tbox)
+    assert same_graph(warm.tbox, cold.tbox)  # the TBox read back from the store, blank nodes and all
+    assert set(warm.store.triples(INFERRED_GRAPH)) == set(cold.store.triples(INFERRED_GRAPH))  # no blank nodes
     assert warm.actions == cold.actions and warm.label_index() == cold.label_index()
     assert warm.types_of("Fridge") == cold.types_of("Fridge")
 
