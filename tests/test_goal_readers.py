@@ -100,6 +100,12 @@ def test_the_steps_decide_an_ambiguous_head_noun(k):
         == "ButterKnife"
 
 
+def test_two_placements_in_the_steps_count_two_objects(k):
+    steps = ["Pick up the candle.", "Put the candle in the cabinet.", "Pick up the candle on the toilet.", "Put the candle in the cabinet."]
+    assert parse_goal("Put the candle in the cabinet", k, types("FloorPlan401")).goal.count("Candle") == 1
+    assert parse_goal("Put the candle in the cabinet", k, types("FloorPlan401"), steps=steps).goal.count("Candle") == 2
+
+
 def test_a_state_the_steps_carry_out(k):
     steps = ["Pick up the apple.", "Put the apple in the fridge, then take it out.", "Put the apple on the counter."]
     assert parse_goal("Put an apple on the counter.", k, types("FloorPlan1")).goal.states == []

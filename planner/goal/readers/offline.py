@@ -196,6 +196,8 @@ class OfflineReader:
             if dest is not None:
                 notes.append(f"destination {dest.cls} read from the step instructions")
         count = self._count(main, st, obj, knowledge)
+        if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
+            count = self._placements(st, obj, dest, resolve)
 
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
@@ -403,6 +405,18 @@ class OfflineReader:
                 if "Receptacle" in knowledge.affords(c.cls) and not _marked(t.toks, m, SOURCE_MARKERS):
                     return c
         return None
+
+    @staticmethod
+    def _placements(st: list[_Text], obj: _Cls, dest: _Cls, resolve: Any) -> int:
+        """2 when two steps put the object (or "it") down on the destination's class: ALFRED's two-object route."""
+        n = 0
+        for t in st:
+            if not any(w in PLACE_VERBS for w in t.toks):
+                continue
+            named = {resolve(m).cls for m in t.mentions if m.kind == "class"}
+            if dest.cls in named and (obj.cls in named or "it" in t.toks):
+                n += 1
+        return 2 if n >= 2 else 1
 
     @staticmethod
     def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any) -> int:
