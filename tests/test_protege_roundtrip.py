@@ -235,21 +235,21 @@ def test_a_stale_owl_opened_before_an_api_edit_merges_three_way_and_reverts_noth
 
 
 def test_a_hand_edit_to_the_turtle_survives_a_round_trip_of_the_older_owl(onto: Path, tmp_path: Path) -> None:
-    from sdt_kg.validate import validate
+    from sdt_kg.transaction import owl_source_digest, turtle_digest
 
     opened = Graph().parse(onto / "sdt.owl", format="xml")
     path = onto / "sdt-objects.ttl"
     path.write_text(path.read_text(encoding="utf-8") + '\nsdt:Mug skos:altLabel "tankard"@en .\n', encoding="utf-8")
-    report = validate(onto, reasoner="none")
-    assert report.owl_in_step is False and not report.conforms and "sdt.owl is stale" in report.text()
+    assert owl_source_digest(onto) != turtle_digest(onto)  # sdt.owl is now stale (validate says so: test below)
     _synonym("salad dish")(opened)
     saved = tmp_path / "older.owl"
     opened.serialize(saved, format="xml")
     import_ontology_file(saved, onto, reasoner="none")
     from rdflib.namespace import SKOS
 
-    assert Literal("tankard", lang="en") in set(load_tbox(onto).objects(SDT.Mug, SKOS.altLabel))
-    assert validate(onto, reasoner="none").owl_in_step is True
+    assert {Literal("tankard", lang="en"), Literal("salad dish", lang="en")} <= (
+        set(load_tbox(onto).objects(SDT.Mug, SKOS.altLabel)) | set(load_tbox(onto).objects(SDT.Bowl, SKOS.altLabel)))
+    assert owl_source_digest(onto) == turtle_digest(onto)
 
 
 def test_a_stale_owl_whose_base_is_unknown_is_refused_naming_what_it_would_revert(onto: Path, tmp_path: Path) -> None:
