@@ -24,7 +24,7 @@ PDDL_HELP = (
     "\"receptacle\": \"r\"}]}' (kinds: state, in, held, near). "
     "The task is ground (0-ary predicates, one action per action and objects). For Fast Downward on these files add "
     "--translate-options --invariant-generation-max-candidates 0 (invariant synthesis is slow on ground tasks). "
-    "Exit 0 written, 1 the SDT cannot state the goal in this scene, 2 bad input."
+    "Exit 0 written, 1 the SDT cannot state the goal in this scene or no plan can reach it, 2 bad input."
 )
 
 
@@ -78,9 +78,13 @@ def export_pddl(args: argparse.Namespace, context: Any) -> int:
         return _fail(exc, 1)
     except (GoalError, LookupError, ValueError, FileNotFoundError) as exc:
         return _fail(exc)
+    from planner.model.search import SearchFailed
     from planner.model.up import write_pddl
 
-    domain, problem = write_pddl(task, args.output, name)
+    try:
+        domain, problem = write_pddl(task, args.output, name)
+    except SearchFailed as exc:  # nothing to hand a planner: say so rather than write an unsolvable problem
+        return _fail(exc, 1)
     print(f"wrote {domain.resolve()} and {problem.resolve()} ({len(task.actions)} ground actions, "
           f"{len(task.ids)} objects)", file=sys.stderr)
     return 0

@@ -171,8 +171,10 @@ def test_exported_pddl_round_trips_through_pddl_reader(tmp_path):
     task = _toy([COOL])
     domain, problem = up.write_pddl(task, tmp_path)
     parsed = PDDLReader().parse_problem(str(domain), str(problem))
-    assert len(parsed.actions) == len(task.actions) and len(parsed.goals) == 1
-    assert {a.name for a in parsed.actions} == set(up.pddl_action_names(task))
+    assert len(parsed.goals) == 1
+    names = up.pddl_action_names(task)
+    assert {a.name for a in parsed.actions} == set(names)
+    assert sorted(a.name for a in names.values()) == ["Close", "Open", "Put"]  # Shake changes nothing read
 
 
 def test_onto_export_format_pddl_writes_files_fast_downward_solves(tmp_path, capsys):
@@ -202,3 +204,16 @@ def test_onto_export_format_pddl_bad_input_exits_2_saying_what_is_expected(tmp_p
 def test_engine_without_conditional_effects_is_refused_naming_what_it_lacks():
     with pytest.raises(ValueError, match="CONDITIONAL_EFFECTS"):
         up.solve_with_up(_toy([COOL]), "fast-downward-opt")
+
+
+def test_planner_statement_drops_actions_that_can_never_apply_and_maps_plans_to_the_tasks_own_actions():
+    task = _toy([COOL])
+    ghost = ("ghost", "held", True)  # nothing ever adds it
+    task.actions.append(GroundAction("Haunt", ("ghost",), atom(ghost), (CondEffect(TRUE, frozenset({COLD}), frozenset()),)))
+    assert ghost not in up.reachable_atoms(task) and COLD in up.reachable_atoms(task)
+    pruned, origin = up.prune(task)
+    assert [a.name for a in pruned.actions] == ["Put", "Close", "Open", "Shake"]
+    # Shake only changes "wet", which nothing reads: planners do not see it either
+    assert len(up.to_up_problem(task, for_planners=True).actions) == 3 and len(up.to_up_problem(task).actions) == 5
+    plan = up.solve_with_up(task).plan
+    assert all(any(a is b for b in task.actions) for a in plan)

@@ -13,7 +13,8 @@
   in ``Task.settle``'s order, and for three rounds where one rule's effect feeds another's condition;
 * the goal formula as the goal.
 
-For planners (``for_planners=True``: Fast Downward, the PDDL files) a precondition whose DNF is large
+For planners (``for_planners=True``: Fast Downward, the PDDL files) an atom that nothing reads is left
+out (the hand's link to every receptacle it was never in), and a precondition whose DNF is large
 ("not inside any closed drawer" over fourteen drawers is 2^14 disjuncts, which Fast Downward's
 translator would split into as many operators) is stated by its violation instead: the action sets
 ``precondition_violated`` where it did not hold, every action and the goal require it false, so the
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import re
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -38,6 +40,7 @@ from planner.knowledge import local
 from planner.model.compile import GroundAction, GroundRule, Task
 from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, substitute
 from planner.model.search import SearchFailed, SearchResult
+from planner.model.sparql import CondEffect
 
 SETTLE_ROUNDS = 3  # Task.settle's bound on rule rounds
 # Fast Downward's invariant synthesis takes seconds on hundreds of 0-ary fluents and finds nothing a
@@ -241,6 +244,13 @@ def split_precondition(pre: Formula, bound: int = MAX_PRE_DNF) -> tuple[Formula,
 def build(task: Task, name: str = "sdt_task", *, for_planners: bool = False) -> UPTask:
     from unified_planning.model import Fluent, InstantaneousAction, Problem
 
+    original: Task = task
+    origin: dict[int, GroundAction] = {}
+    if for_planners:  # the text PDDLWriter and Fast Downward read grows with every action that can never apply
+        task, origin = prune(task)
+        if task.goal is False:
+            raise SearchFailed("the goal is unreachable: no sequence of the SDT's actions and rules can make it true "
+                               "(even ignoring what actions undo)", "unreachable")
     env = _env()
     em = env.expression_manager
     bool_t = env.type_manager.BoolType()
@@ -271,8 +281,10 @@ def build(task: Task, name: str = "sdt_task", *, for_planners: bool = False) -> 
         parts = [expr(x) for x in f[1]]
         return em.And(parts) if k == "and" else em.Or(parts)
 
+    read = read_atoms(task) if for_planners else None  # for planners, an atom nothing reads is left out
     for x in sorted(task.init, key=str):  # a fixed fluent order: the same task gives the same PDDL
-        fluent(x)
+        if read is None or x in read:
+            fluent(x)
     violated = None  # the flag an action sets where its precondition did not hold (for_planners only)
     split = {id(a): split_precondition(a.pre) if for_planners else (a.pre, FALSE) for a in task.actions}
     if any(v is not False for _, v in split.values()):
@@ -290,21 +302,94 @@ def build(task: Task, name: str = "sdt_task", *, for_planners: bool = False) -> 
         if bad is not False:
             ua.add_effect(violated, em.TRUE(), expr(bad))
         for x, f in sorted(post_values(task, a, rules_for(task, a, unsettled)).items(), key=lambda kv: str(kv[0])):
+            if read is not None and x not in read:
+                continue
             make_true = substitute(f, {x: False})  # where it held already, adding it changes nothing
             make_false = neg(substitute(f, {x: True}))
             if make_true is not False:
                 ua.add_effect(fluent(x), em.TRUE(), expr(make_true))
             if make_false is not False:
                 ua.add_effect(fluent(x), em.FALSE(), expr(make_false))
+        if for_planners and not any(e.fluent.fluent() != violated for e in ua.effects):
+            continue  # it changes nothing anything reads (and PDDL has no action without an effect)
         problem.add_action(ua)
-        actions[ua.name] = a
+        actions[ua.name] = origin.get(id(a), a)
     for x in task.init:
-        problem.set_initial_value(fluents[x], True)
+        if x in fluents:
+            problem.set_initial_value(fluents[x], True)
     if task.goal is not True:
         problem.add_goal(expr(task.goal))
     if violated is not None:
         problem.add_goal(em.Not(em.FluentExp(violated)))
-    return UPTask(task, problem, fluents, actions)
+    return UPTask(original, problem, fluents, actions)
+
+
+def _relaxed(f: Formula, reached: set) -> bool:
+    """``f`` under the delete relaxation: atoms of ``reached`` may hold, negations may hold."""
+    if f is True or f is False:
+        return f
+    k = f[0]
+    if k == "atom":
+        return f[1] in reached
+    if k == "not":
+        return True
+    return all(_relaxed(x, reached) for x in f[1]) if k == "and" else any(_relaxed(x, reached) for x in f[1])
+
+
+def reachable_atoms(task: Task) -> set[Atom]:
+    """The atoms some sequence of actions could make true, ignoring what actions delete (an over-approximation)."""
+    reached = set(task.init)
+    changed = True
+    while changed:
+        changed = False
+        for a in task.actions:
+            if not _relaxed(a.pre, reached):
+                continue
+            for ce in a.effects:
+                if not ce.add <= reached and _relaxed(ce.cond, reached):
+                    reached |= ce.add
+                    changed = True
+        for r in task.rules:
+            if not r.add <= reached and _relaxed(r.cond, reached):
+                reached |= r.add
+                changed = True
+    return reached
+
+
+def prune(task: Task) -> tuple[Task, dict[int, GroundAction]]:
+    """``task`` without what can never happen: atoms never reachable read as false, actions never applicable
+    dropped (Fast Downward's translator does the same, after the PDDL text is written and parsed); with the
+    map from each kept action (by ``id``) to the task's own."""
+    reached = reachable_atoms(task)
+    used = read_atoms(task)
+    false = {x: False for x in used - reached}
+    cut = (lambda f: substitute(f, false)) if false else (lambda f: f)  # noqa: E731
+    kept: list[GroundAction] = []
+    origin: dict[int, GroundAction] = {}
+    for a in task.actions:
+        pre = cut(a.pre)
+        if pre is False or not _relaxed(pre, reached):
+            continue
+        effects = tuple(CondEffect(c, ce.add, ce.delete) for ce in a.effects
+                        if (c := cut(ce.cond)) is not False and _relaxed(c, reached))
+        b = GroundAction(a.name, a.args, pre, effects)
+        kept.append(b)
+        origin[id(b)] = a
+    rules = [GroundRule(r.name, c, cut(r.trigger), r.add, r.delete) for r in task.rules
+             if (c := cut(r.cond)) is not False]
+    return replace(task, actions=kept, rules=rules, goal=cut(task.goal)), origin
+
+
+def read_atoms(task: Task) -> set[Atom]:
+    """The atoms some precondition, effect condition, rule or the goal reads: the others cannot change a plan."""
+    out = {x for x, _ in atoms_of(task.goal)}
+    for a in task.actions:
+        out |= {x for x, _ in atoms_of(a.pre)}
+        for ce in a.effects:
+            out |= {x for x, _ in atoms_of(ce.cond)}
+    for r in task.rules:
+        out |= _rule_atoms(r)
+    return out
 
 
 _CACHE: list[tuple[Task, bool, UPTask]] = []
