@@ -106,6 +106,13 @@ def test_two_placements_in_the_steps_count_two_objects(k):
     assert parse_goal("Put the candle in the cabinet", k, types("FloorPlan401"), steps=steps).goal.count("Candle") == 2
 
 
+def test_the_steps_say_what_a_named_container_carries(k):
+    steps = ["Pick up the remote control.", "Put the remote control in the box on the couch.", "Pick up the box.",
+             "Put the box on the armchair."]
+    g = parse_goal("Put a box in a chair.", k, types("FloorPlan201"), steps=steps).goal
+    assert (g.object_type, g.var("m").type) == ("RemoteControl", "Box")
+
+
 def test_a_state_the_steps_carry_out(k):
     steps = ["Pick up the apple.", "Put the apple in the fridge, then take it out.", "Put the apple on the counter."]
     assert parse_goal("Put an apple on the counter.", k, types("FloorPlan1")).goal.states == []

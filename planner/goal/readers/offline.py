@@ -140,6 +140,11 @@ class OfflineReader:
             container = self._container_from_steps(st, obj, resolve, knowledge)
             if container is not None:
                 notes.append(f"container {container.cls} read from the step instructions")
+            elif "Receptacle" in knowledge.affords(obj.cls):  # "put a box in a chair": the steps put a remote in the box first
+                inner = self._content_from_steps(st, obj, resolve, knowledge)
+                if inner is not None:
+                    notes.append(f"object {inner.cls} in the {obj.cls} read from the step instructions")
+                    container, obj = obj, inner
         if obj.source_of is not None:
             ts = transform_state(knowledge, obj.cls)
             if ts and ts not in states:
@@ -309,6 +314,17 @@ class OfflineReader:
             if active and any(i > at[0] and c.cls not in rule.placed_in for i, c in targets) and rule.produces[0] not in out:
                 out.append(rule.produces[0])
         return out
+
+    def _content_from_steps(self, st: list[_Text], box: _Cls, resolve: Any, knowledge: Any) -> _Cls | None:
+        """A pickupable object a step puts into ``box`` before a later step names the box again (it is carried on)."""
+        for i, c in self._put_targets(st, resolve):
+            if c.cls != box.cls:
+                continue
+            inner = [resolve(m) for m in st[i].mentions if m.kind == "class" and m.end <= c.mention.start]
+            inner = [x for x in inner if x.cls != box.cls and "Pickupable" in knowledge.affords(x.cls)]
+            if inner and any(m.kind == "class" and resolve(m).cls == box.cls for t in st[i + 1:] for m in t.mentions):
+                return inner[-1]
+        return None
 
     def _container_from_steps(self, st: list[_Text], obj: _Cls, resolve: Any, knowledge: Any) -> _Cls | None:
         """A pickupable receptacle the object is put into in one step and that a later step names again (carried on)."""
