@@ -329,13 +329,18 @@ def evaluate(
     ``policies``: local names of the sdt:ActionPolicy individuals switched on (none: the raw world).
     A valid result is marked ``no_op`` when one of the action's sdt:noOpWhen conditions holds.
     """
-    if store.ask(spec.combined_with(policies), bindings):
+    ask = store.ask
+    if store.batches_asks:  # a remote store: every ASK of this check in one round trip
+        qs = [spec.combined_with(policies), *(n.query for n in spec.no_ops), *(p.query for p in spec.parts_with(policies))]
+        known = dict(zip(qs, store.ask_many(qs, bindings)))
+        ask = lambda q, b: known[q] if q in known else store.ask(q, b)  # noqa: E731
+    if ask(spec.combined_with(policies), bindings):
         for n in spec.no_ops:
-            if store.ask(n.query, bindings):
+            if ask(n.query, bindings):
                 return CheckResult(True, "", (), spec.name, object_id, target_id, no_op=True,
                                    note=explain(store, n, bindings, context))
         return CheckResult(True, "", (), spec.name, object_id, target_id)
-    failed = [p for p in spec.parts_with(policies) if not store.ask(p.query, bindings)]
+    failed = [p for p in spec.parts_with(policies) if not ask(p.query, bindings)]
     if not failed:  # cannot happen for a well-formed conjunction; say so rather than guess
         return CheckResult(False, f"{spec.name}: the preconditions do not hold together", (), spec.name, object_id, target_id)
     text = explain(store, failed[0], bindings, context)

@@ -20,10 +20,13 @@ variable is replaced by its term in the query text (see :func:`substitute`), whi
 """
 from __future__ import annotations
 
+import http.client
 import json
 import re
+import socket
+import threading
 from typing import Iterable, Iterator, Mapping
-from urllib.parse import urlsplit
+from urllib.parse import urlencode, urlsplit
 
 import httpx
 from rdflib import BNode, Graph, Literal, URIRef
@@ -131,6 +134,9 @@ class RemoteStore(Store):
         self.scope = scope
         self.union_param = union_param
         self.client = httpx.Client(timeout=timeout, headers=dict(headers or {}), trust_env=False)
+        self.timeout = timeout
+        self.headers = dict(headers or {})
+        self._local = threading.local()  # one keep-alive connection per thread for queries (the hot path)
         self._own: set[str] = set()  # graphs this store wrote: its query dataset when scope == "own"
         self._pending_clear: set[str] = set()  # a clear followed by an add becomes one atomic PUT
 
@@ -141,6 +147,38 @@ class RemoteStore(Store):
         except httpx.HTTPError as exc:  # connection refused, timeout: name the server
             raise SDTError(f"SPARQL server at {url} did not answer the {what}: {exc}") from exc
         return resp
+
+    def _fast_post(self, url: str, body: bytes, params: list[tuple[str, str]], headers: dict[str, str]) -> "_Resp":
+        """POST over a kept-alive http.client connection (about half httpx's cost per request)."""
+        parts = urlsplit(url)
+        path = (parts.path or "/") + ("?" + urlencode(params) if params else "")
+        conns = getattr(self._local, "conns", None)
+        if conns is None:
+            conns = self._local.conns = {}
+        key = (parts.scheme, parts.netloc)
+        for attempt in (0, 1):  # a kept-alive connection the server closed meanwhile: reconnect once
+            conn = conns.get(key)
+            try:
+                if conn is None:
+                    cls = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
+                    conn = conns[key] = cls(parts.netloc, timeout=self.timeout)
+                    conn.connect()
+                    # headers and body go out in two writes: without this, Nagle + delayed ACK add tens of ms
+                    conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                conn.request("POST", path, body=body, headers={**self.headers, **headers})
+                r = conn.getresponse()
+                data = r.read()
+                if r.getheader("connection", "").lower() == "close":
+                    conn.close()
+                    conns.pop(key, None)
+                return _Resp(r.status, data, {k.lower(): v for k, v in r.getheaders()})
+            except (http.client.HTTPException, OSError) as exc:
+                if conn is not None:
+                    conn.close()
+                conns.pop(key, None)
+                if attempt:
+                    raise SDTError(f"SPARQL server at {url} did not answer the query: {exc}") from exc
+        raise AssertionError("unreachable")
 
     def _dataset(self) -> list[tuple[str, str]]:
         if self.scope == "own" and self._own:
@@ -155,8 +193,8 @@ class RemoteStore(Store):
             params = [("union-default-graph", "")] if self.union_param else []
         else:
             params = self._dataset()
-        resp = self._post(self.query_url, "query", content=text.encode("utf-8"), params=params,
-                          headers={"Content-Type": "application/sparql-query", "Accept": accept})
+        resp = self._fast_post(self.query_url, text.encode("utf-8"), params,
+                               {"Content-Type": "application/sparql-query", "Accept": accept})
         if resp.status_code >= 400:
             raise SDTQueryError(query, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
         return resp
@@ -248,6 +286,31 @@ class RemoteStore(Store):
             raise SDTQueryError(query, "expected an ASK query")
         return bool(data["boolean"])
 
+    #: C_a asks every part of a check in one request (see :meth:`ask_many`)
+    batches_asks = True
+
+    def ask_many(self, queries: list[str], bindings: Bindings | None = None) -> list[bool]:
+        """Several ASKs in one HTTP round trip: one SELECT binding ``EXISTS { ... }`` of each.
+
+        Falls back to one request per ASK for a query whose shape the merge cannot hold
+        (its own PREFIX clashing, inline data after the group).
+        """
+        groups: list[str] = []
+        prolog: dict[str, str] = {}
+        for q in queries:
+            split = _ask_group(substitute(q, bindings))
+            if split is None or any(prolog.get(k, v) != v for k, v in split[0].items()):
+                return [self.ask(x, bindings) for x in queries]
+            prolog.update(split[0])
+            groups.append(split[1])
+        if not groups:
+            return []
+        head = "".join(f"PREFIX {k} <{v}>\n" for k, v in prolog.items())
+        body = " ".join(f"BIND(EXISTS {g} AS ?a{i})" for i, g in enumerate(groups))
+        names, rows = self.select(f"{head}SELECT * WHERE {{ {body} }}")
+        row = dict(zip(names, rows[0])) if rows else {}
+        return [bool(row.get(f"a{i}") is not None and row[f"a{i}"].toPython() is True) for i in range(len(groups))]
+
     def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
         resp = self._query(query, bindings, "application/n-triples")
         if "n-triples" not in resp.headers.get("content-type", "") and resp.text.lstrip().startswith("{"):
@@ -271,6 +334,70 @@ class RemoteStore(Store):
 
     def close(self) -> None:
         self.client.close()
+        for conn in getattr(self._local, "conns", {}).values():
+            conn.close()
+
+
+class _Resp:
+    """The little of an HTTP response the store reads."""
+
+    __slots__ = ("status_code", "content", "headers")
+
+    def __init__(self, status: int, content: bytes, headers: dict[str, str]) -> None:
+        self.status_code, self.content, self.headers = status, content, headers
+
+    @property
+    def text(self) -> str:
+        return self.content.decode("utf-8", errors="replace")
+
+
+def _ask_group(query: str) -> tuple[dict[str, str], str] | None:
+    """(PREFIX declarations, the group pattern ``{...}``) of an ASK query, or None if it has more."""
+    toks = list(tokens(query))
+    prefixes: dict[str, str] = {}
+    i = 0
+    words = [(k, t) for k, t in toks]
+    while i < len(words):
+        kind, tok = words[i]
+        if kind in ("space", "comment"):
+            i += 1
+            continue
+        if kind == "word" and tok.upper() == "PREFIX":
+            rest = [(k, t) for k, t in words[i + 1:] if k not in ("space", "comment")][:2]
+            if len(rest) < 2 or rest[1][0] != "iri":
+                return None
+            prefixes[rest[0][1]] = rest[1][1][1:-1]
+            j = i + 1
+            seen = 0
+            while seen < 2:
+                if words[j][0] not in ("space", "comment"):
+                    seen += 1
+                j += 1
+            i = j
+            continue
+        if kind == "word" and tok.upper() == "ASK":
+            break
+        return None
+    else:
+        return None
+    i += 1
+    while i < len(words) and (words[i][0] in ("space", "comment") or
+                              (words[i][0] == "word" and words[i][1].upper() == "WHERE")):
+        i += 1
+    if i >= len(words) or words[i] != ("other", "{"):
+        return None
+    depth = 0
+    for j in range(i, len(words)):
+        k, t = words[j]
+        if k == "other" and t == "{":
+            depth += 1
+        elif k == "other" and t == "}":
+            depth -= 1
+            if depth == 0:
+                if any(k2 not in ("space", "comment") for k2, _ in words[j + 1:]):
+                    return None  # inline data or modifiers after the group
+                return prefixes, "".join(t2 for _, t2 in words[i:j + 1])
+    return None
 
 
 def _term(b: Mapping[str, str] | None) -> Node | None:

@@ -265,6 +265,13 @@ class Store(abc.ABC):
     def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
         """Run a CONSTRUCT (or DESCRIBE) and return an rdflib ``Graph``."""
 
+    #: whether :meth:`ask_many` saves work over asking one by one (a remote store: round trips)
+    batches_asks: bool = False
+
+    def ask_many(self, queries: list[str], bindings: Bindings | None = None) -> list[bool]:
+        """Several ASKs with the same bindings; a remote store answers them in one round trip."""
+        return [self.ask(q, bindings) for q in queries]
+
     def update(self, update: str) -> None:
         """Run a SPARQL Update (guarded like queries); backends without updates refuse."""
         raise SDTError(f"the {self.name} store does not support SPARQL Update")
