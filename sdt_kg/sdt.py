@@ -71,6 +71,11 @@ class SyncStats:
     removed: int
 
 
+# How far a faucet's stream reaches: over the 120 vendored 5.0.0 scenes, a sink's faucet stands at most
+# 0.52 m (x/z) from its SinkBasin, and the other faucets (bathtubs) at least 1.21 m from any SinkBasin.
+FLOW_REACH_M = 0.85
+
+
 class SDT:
     """A Semantic Digital Twin: one store holding the TBox, its closure and scene ABoxes."""
 
@@ -229,8 +234,10 @@ class SDT:
                 if not places:
                     break
                 pa = a["position"]
-                near = min(places, key=lambda o: (math.hypot(o["position"]["x"] - pa["x"], o["position"]["z"] - pa["z"]), o["objectId"]))
-                out.add((box.iri(a["objectId"]), SDT_NS.flowsInto, box.iri(near["objectId"])))
+                dist = lambda o: math.hypot(o["position"]["x"] - pa["x"], o["position"]["z"] - pa["z"])  # noqa: E731
+                near = min(places, key=lambda o: (dist(o), o["objectId"]))
+                if dist(near) <= FLOW_REACH_M:  # a bathtub's faucet does not pour into the sink across the room
+                    out.add((box.iri(a["objectId"]), SDT_NS.flowsInto, box.iri(near["objectId"])))
         return out
 
     def sync(self, metadata: Mapping[str, Any], graph: str | None = None) -> SyncStats:

@@ -34,9 +34,9 @@ from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
-from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, substitute
+from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, positive_dnf, substitute
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
-                                  norm, template_properties, written_properties)
+                                  merge_effects, norm, template_properties, written_properties)
 
 SDT = lambda n: URIRef(SDT_NS + n)  # noqa: E731  (one namespace, read like a prefix)
 PRODUCED = SDT("producedState")  # planning history: (object, producedState, State) once a rule produced it
@@ -90,6 +90,7 @@ class Task:
     notes: list[str] = field(default_factory=list)
     atoms: list[Atom] = field(default_factory=list)  # atom id → (subject, property, value); states hold ids
     atom_ids: dict[Atom, int] = field(default_factory=dict)
+    action_key: Any = None  # equal keys: the same ground actions and rules (the heuristic's operators are reused)
 
     def atom(self, i: int) -> Atom:
         return self.atoms[i]
@@ -282,7 +283,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     ids: dict[Any, str] = {box.iri(o): o for o in sorted(want)}
     types: dict[Any, str] = {box.iri(o): box.types.get(o, o.split("|", 1)[0]) for o in want}
     agent = box.agent_uri
-    static = _tbox_facts(sdt, models).copy()
+    static = _tbox_facts(sdt, models).layer()
     init: set[Atom] = set()
     for oid in want:
         for s, p, o in box.object_triples[oid]:
@@ -315,7 +316,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
             for c in sdt.types_of(piece):
                 static.add(p_iri, RDF.type, c)
     inst = frozenset(ids) | {agent}
-    excluded = frozenset(s for s in static.by_po.get((RDF.type, SDT("ThorObject")), set()) if s not in inst)
+    excluded = frozenset(s for s in static.subjects(RDF.type, SDT("ThorObject")) if s not in inst)
     values: dict[Any, set] = {}
     for st in sem.values():
         values.setdefault(SDT(st.prop), set()).add(norm(Literal(st.value)))
@@ -328,51 +329,62 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     objs = sorted(ids, key=str)
     tool_rules = [r for r in knowledge.rules() if r.performed_by and r.tools]
     # ground actions depend on the objects and the static facts only, never on the state: reuse them
-    cache_key = (id(sdt), id(box), tuple(sorted(ids.items(), key=lambda kv: str(kv[0]))), policies, len(models))
+    cache_key = (id(sdt), id(box), tuple(sorted(ids.items(), key=lambda kv: str(kv[0]))), policies, len(models), goal)
     cached = _GROUND_CACHE.get(cache_key)
     if cached is not None:
-        task.actions = list(cached)
-        models = []
+        actions, rules_i, table, table_ids = cached
+        task.actions, task.rules = list(actions), list(rules_i)
+        task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
+        if task.goal is False:
+            raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
+        task.action_key = cache_key
+        return intern(task, table, table_ids, actions_done=True)
     implicit = {local(r["a"]) for r in sdt.select("SELECT ?a WHERE { ?a sdt:implicitBefore true }")}
     walks = [m for m in models if local(sdt.actions[m.name].iri) in implicit]
-    for m in models:
-        for args in _arg_tuples(m.arity, objs):
-            params = {"agent": agent, "object": args[0] if args else None, "target": args[1] if len(args) > 1 else None}
-            pre = TRUE
-            try:
-                for t in m.templates:
-                    pre = conj([pre, compile_ask(t, params, dom)])
-                    if pre is False:
-                        break
-                if pre is False:
-                    continue
-                effects = compile_update(m.effect, params, dom) if m.effect.strip() else []
-            except UnsupportedTemplate as exc:
-                raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
-            for p in args:  # a placeholder piece takes part only once it exists
-                if p in placeholders:
-                    pre = conj([pre, atom((p, SLICE_OF, placeholders[p]))])
-            effects += _tool_rule_effects(m.name, args, tool_rules, knowledge, types, agent, sem, objs)
-            if args and m not in walks:  # the executor walks to the action's last object first (sdt:implicitBefore)
-                for w in walks:
-                    effects += compile_update(w.effect, {"agent": agent, "object": args[-1]}, dom)
-            task.actions.append(GroundAction(m.name, tuple(args), pre, tuple(effects)))
-    if cached is None:
-        _GROUND_CACHE.clear()  # keep one episode's actions: the next compile is almost always the same objects
-        _GROUND_CACHE[cache_key] = tuple(task.actions)
+    walk_effects: dict[Any, list[CondEffect]] = {}  # per object walked to: the same for every action on it
+    # relaxed reachability (as Fast Downward grounds): an action instance whose precondition needs an atom
+    # no action can ever add (a held Drawer) is dropped; instances deferred for want of an atom are
+    # retried once the atoms the other instances add are known
+    possible: set[Atom] = set(init_f)
+    pending = [(m, args) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs)]
+    for _ in range(4):
+        deferred = []
+        grew = False
+        for m, args in pending:
+            ga = _ground_action(m, args, agent, placeholders, dom, possible, tool_rules, knowledge, types, sem, objs,
+                                walks, walk_effects)
+            if ga is None:
+                continue
+            if ga == "deferred":
+                deferred.append((m, args))
+                continue
+            task.actions.append(ga)
+            for ce in ga.effects:
+                if not ce.add <= possible:
+                    possible |= ce.add
+                    grew = True
+        pending = deferred
+        if not pending or not grew:
+            break
     rules = _ground_rules(knowledge, static, types, objs, sem, goal, box)
     task.rules = [r for r in rules if r.trigger is True]
     task.actions = _attach_activated_rules(task.actions, [r for r in rules if r.trigger is not True])
     task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
     if task.goal is False:
         raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
-    return intern(task)
+    task = intern(task, [], {})
+    _GROUND_CACHE.clear()  # one episode's objects and goal: the next compile is almost always the same
+    _GROUND_CACHE[cache_key] = (tuple(task.actions), tuple(task.rules), task.atoms, task.atom_ids)
+    task.action_key = cache_key
+    return task
 
 
-def intern(task: Task) -> Task:
-    """Number the atoms: states become sets of small ints, which hash and compare fast."""
-    ids: dict[Atom, int] = {}
-    table: list[Atom] = []
+def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bool = False) -> Task:
+    """Number the atoms: states become sets of small ints, which hash and compare fast.
+
+    ``table``/``ids`` may be shared with earlier tasks of the same objects (ids stay stable; new atoms
+    are appended), and ``actions_done`` says the actions and rules are interned already.
+    """
 
     def n(a: Atom) -> int:
         i = ids.get(a)
@@ -396,11 +408,41 @@ def intern(task: Task) -> Task:
 
     task.init = frozenset(n(a) for a in task.init)
     task.goal = f(task.goal)
-    task.actions = [GroundAction(a.name, a.args, f(a.pre), tuple(ce(e) for e in a.effects)) for a in task.actions]
-    task.rules = [GroundRule(r.name, f(r.cond), f(r.trigger), frozenset(n(a) for a in r.add), frozenset(n(a) for a in r.delete))
-                  for r in task.rules]
+    if not actions_done:
+        task.actions = [GroundAction(a.name, a.args, f(a.pre), tuple(ce(e) for e in a.effects)) for a in task.actions]
+        task.rules = [GroundRule(r.name, f(r.cond), f(r.trigger), frozenset(n(a) for a in r.add),
+                                 frozenset(n(a) for a in r.delete)) for r in task.rules]
     task.atoms, task.atom_ids = table, ids
     return task
+
+
+def _ground_action(m: ActionModel, args: tuple, agent: Any, placeholders: Mapping[Any, Any], dom: Domain,
+                   possible: set, tool_rules: Sequence[Any], knowledge: Knowledge, types: Mapping[Any, str],
+                   sem: Mapping[str, Any], objs: Sequence[Any], walks: Sequence[ActionModel],
+                   walk_effects: dict[Any, list[CondEffect]]) -> GroundAction | str | None:
+    """One action instance, None when its precondition can never hold, "deferred" when it needs an atom
+    that nothing known so far adds."""
+    params = {"agent": agent, "object": args[0] if args else None, "target": args[1] if len(args) > 1 else None}
+    pre = TRUE
+    try:
+        for t in m.templates:
+            pre = conj([pre, compile_ask(t, params, dom)])
+            if pre is False:
+                return None
+            if not any(d <= possible for d in positive_dnf(pre)):
+                return "deferred"
+        effects = compile_update(m.effect, params, dom) if m.effect.strip() else []
+    except UnsupportedTemplate as exc:
+        raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
+    for p in args:  # a placeholder piece takes part only once it exists
+        if p in placeholders:
+            pre = conj([pre, atom((p, SLICE_OF, placeholders[p]))])
+    effects += _tool_rule_effects(m.name, args, tool_rules, knowledge, types, agent, sem, objs)
+    if args and m not in walks:  # the executor walks to the action's last object first (sdt:implicitBefore)
+        if args[-1] not in walk_effects:
+            walk_effects[args[-1]] = [e for w in walks for e in compile_update(w.effect, {"agent": agent, "object": args[-1]}, dom)]
+        effects = list(effects) + walk_effects[args[-1]]
+    return GroundAction(m.name, tuple(args), pre, tuple(merge_effects(effects)))
 
 
 def _attach_activated_rules(actions: list[GroundAction], rules: Sequence[GroundRule]) -> list[GroundAction]:
@@ -511,7 +553,7 @@ def _activation(r: Any, place: Any, static: StaticFacts, objs: Sequence[Any], ty
     if r.activator_relation in (None, "self"):
         return on(place) if any(_is_a(knowledge, types[place], a) for a in r.activated_by) else FALSE
     rel = SDT(r.activator_relation)
-    acts = [k for k in objs if any(_is_a(knowledge, types[k], a) for a in r.activated_by) and place in static.by_ps.get((rel, k), ())]
+    acts = [k for k in objs if any(_is_a(knowledge, types[k], a) for a in r.activated_by) and place in static.objects(rel, k)]
     return disj(on(k) for k in acts)
 
 

@@ -17,7 +17,7 @@ simplify as they build.
 """
 from __future__ import annotations
 
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable, Iterator, Mapping
 
 Atom = tuple[Any, Any, Any]
 Formula = Any  # bool | ("atom", Atom) | ("not", F) | ("and", tuple[F]) | ("or", tuple[F])
@@ -127,3 +127,41 @@ def to_text(f: Formula, name: Any = str) -> str:
         return "¬" + to_text(f[1], name)
     sep = " ∧ " if k == "and" else " ∨ "
     return "(" + sep.join(to_text(x, name) for x in f[1]) + ")"
+
+
+_MAX_DNF = 64
+
+
+def positive_dnf(f: Formula, complement: Mapping[Any, Any] | None = None) -> list[frozenset]:
+    """The delete-free relaxation of ``f`` as a DNF over positive atoms.
+
+    A negated boolean atom reads as its complement where the ABox keeps both (``isOpen false`` for
+    "not open"), so the relaxation still sees that a Microwave must be closed before it is switched
+    on; other negations are dropped.
+    """
+    if f is True:
+        return [frozenset()]
+    if f is False:
+        return []
+    k = f[0]
+    if k == "atom":
+        return [frozenset({f[1]})]
+    if k == "not":
+        inner = f[1]
+        if complement and inner is not True and inner is not False and inner[0] == "atom" and inner[1] in complement:
+            return [frozenset({complement[inner[1]]})]
+        return [frozenset()]
+    if k == "or":
+        out: list[frozenset] = []
+        for x in f[1]:
+            for d in positive_dnf(x, complement):
+                if d not in out:
+                    out.append(d)
+        return out[:_MAX_DNF]
+    acc = [frozenset()]
+    for x in f[1]:
+        ds = positive_dnf(x, complement)
+        acc = list({a | d for a in acc for d in ds})[:_MAX_DNF]
+        if not acc:
+            return []
+    return acc

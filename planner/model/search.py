@@ -25,10 +25,9 @@ from typing import Any, Mapping
 from rdflib import Literal
 
 from planner.model.compile import GroundAction, Task
-from planner.model.formula import Formula, holds
+from planner.model.formula import Formula, holds, positive_dnf
 
 _GOAL = ("__goal__", "", "")
-MAX_DNF = 64
 WEIGHT = 5.0  # of the heuristic in f = g + WEIGHT·h (measured on valid_seen: 2 stalls on plateaus, 5 does not)
 
 
@@ -50,41 +49,6 @@ class SearchResult:
     states: list[frozenset] = field(default_factory=list, repr=False)
 
 
-def positive_dnf(f: Formula, complement: Mapping[Any, Any] | None = None) -> list[frozenset]:
-    """The delete-free relaxation of ``f`` as a DNF over positive atoms.
-
-    A negated boolean atom reads as its complement where the ABox keeps both (``isOpen false`` for
-    "not open"), so the relaxation still sees that a Microwave must be closed before it is switched
-    on; other negations are dropped.
-    """
-    if f is True:
-        return [frozenset()]
-    if f is False:
-        return []
-    k = f[0]
-    if k == "atom":
-        return [frozenset({f[1]})]
-    if k == "not":
-        inner = f[1]
-        if complement and inner is not True and inner is not False and inner[0] == "atom" and inner[1] in complement:
-            return [frozenset({complement[inner[1]]})]
-        return [frozenset()]
-    if k == "or":
-        out: list[frozenset] = []
-        for x in f[1]:
-            for d in positive_dnf(x, complement):
-                if d not in out:
-                    out.append(d)
-        return out[:MAX_DNF]
-    acc = [frozenset()]
-    for x in f[1]:
-        ds = positive_dnf(x, complement)
-        acc = list({a | d for a in acc for d in ds})[:MAX_DNF]
-        if not acc:
-            return []
-    return acc
-
-
 def complements(task: Task) -> dict[Any, Any]:
     """Boolean atoms whose opposite the task can hold: (x, p, true) ↔ (x, p, false)."""
     possible = set(task.init)
@@ -104,24 +68,30 @@ def complements(task: Task) -> dict[Any, Any]:
     return out
 
 
+_OPS_CACHE: dict[Any, tuple[list, list, list, list]] = {}  # the action operators of the last task's actions
+
+
 class _Relaxed:
     """Relaxed operators (precondition set → add set) for the additive heuristic."""
 
     def __init__(self, task: Task) -> None:
-        pres: list[frozenset] = []
-        adds: list[frozenset] = []
-        costs: list[int] = []
-        owner: list[int] = []  # the ground action a relaxed operator comes from (-1: a rule or the goal)
         comp = complements(task)
-        for k, a in enumerate(task.actions):
-            for pre in positive_dnf(a.pre, comp):
-                for ce in a.effects:
-                    for cond in positive_dnf(ce.cond, comp):
-                        if ce.add:
-                            pres.append(pre | cond)
-                            adds.append(ce.add)
-                            costs.append(1)
-                            owner.append(k)
+        hit = _OPS_CACHE.get(task.action_key) if task.action_key is not None else None
+        if hit is None:
+            hit = ([], [], [], [])
+            for k, a in enumerate(task.actions):
+                for pre in positive_dnf(a.pre, comp):
+                    for ce in a.effects:
+                        for cond in positive_dnf(ce.cond, comp):
+                            if ce.add:
+                                hit[0].append(pre | cond)
+                                hit[1].append(ce.add)
+                                hit[2].append(1)
+                                hit[3].append(k)
+            if task.action_key is not None:
+                _OPS_CACHE.clear()
+                _OPS_CACHE[task.action_key] = hit
+        pres, adds, costs, owner = list(hit[0]), list(hit[1]), list(hit[2]), list(hit[3])
         for r in task.rules:
             for cond in positive_dnf(r.cond, comp):
                 pres.append(cond)
@@ -140,41 +110,41 @@ class _Relaxed:
             for x in p:
                 self.by_atom.setdefault(x, []).append(i)
         self.empty = [i for i, p in enumerate(pres) if not p]
+        self.unsat0 = [len(p) for p in pres]
 
     def h(self, state: frozenset) -> tuple[float, set[int]]:
-        """The FF heuristic (size of a relaxed plan from h_add's best supporters) and its helpful actions."""
-        cost: dict[Any, float] = {}
+        """The FF heuristic and its helpful actions: a relaxed plan extracted from the layered relaxed
+        planning graph (an atom's supporter is the first operator that reaches it; actions cost 1, the
+        world's rules 0)."""
+        reached = set(state)
         sup: dict[Any, int] = {}
-        unsat = [len(p) for p in self.pres]
-        acc = [0.0] * len(self.pres)
-        heap: list[tuple[float, int, Any]] = []
-        tie = itertools.count()
-        for x in state:
-            cost[x] = 0.0
-            heap.append((0.0, next(tie), x))
-        for i in self.empty:
-            for x in self.adds[i]:
-                if x not in cost:
-                    cost[x] = float(self.costs[i])
-                    sup[x] = i
-                    heap.append((cost[x], next(tie), x))
-        heapq.heapify(heap)
-        while heap:
-            c, _, x = heapq.heappop(heap)
-            if c > cost.get(x, float("inf")):
-                continue
-            if x == _GOAL:
-                return self._relaxed_plan(state, sup)
-            for i in self.by_atom.get(x, ()):
-                unsat[i] -= 1
-                acc[i] += c
-                if unsat[i] == 0:
-                    nc = acc[i] + self.costs[i]
-                    for y in self.adds[i]:
-                        if nc < cost.get(y, float("inf")):
-                            cost[y] = nc
+        unsat = list(self.unsat0)
+        by_atom, adds, costs = self.by_atom, self.adds, self.costs
+        layer = list(state)
+        ready = list(self.empty)
+        while layer or ready:
+            nxt: list[Any] = []
+            k = 0
+            while True:
+                while k < len(layer):
+                    for i in by_atom.get(layer[k], ()):
+                        unsat[i] -= 1
+                        if unsat[i] == 0:
+                            ready.append(i)
+                    k += 1
+                if not ready:
+                    break
+                for i in ready:
+                    free = costs[i] == 0
+                    for y in adds[i]:
+                        if y not in reached:
+                            reached.add(y)
                             sup[y] = i
-                            heapq.heappush(heap, (nc, next(tie), y))
+                            (layer if free else nxt).append(y)
+                ready = []
+            if _GOAL in reached:
+                return self._relaxed_plan(state, sup)
+            layer = nxt
         return float("inf"), set()
 
     def _relaxed_plan(self, state: frozenset, sup: dict[Any, int]) -> tuple[float, set[int]]:

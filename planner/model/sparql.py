@@ -59,6 +59,7 @@ class StaticFacts:
     by_ps: dict[tuple[Any, Any], set[Any]] = field(default_factory=dict)
     by_po: dict[tuple[Any, Any], set[Any]] = field(default_factory=dict)
     by_p: dict[Any, set[tuple[Any, Any]]] = field(default_factory=dict)
+    base: "StaticFacts | None" = None  # a shared lower layer (the TBox), read but never written
 
     def add(self, s: Any, p: Any, o: Any) -> None:
         o = norm(o)
@@ -70,15 +71,30 @@ class StaticFacts:
         for s, p, o in triples:
             self.add(s, p, o)
 
-    def copy(self) -> "StaticFacts":
-        out = StaticFacts()
-        out.by_ps = {k: set(v) for k, v in self.by_ps.items()}
-        out.by_po = {k: set(v) for k, v in self.by_po.items()}
-        out.by_p = {k: set(v) for k, v in self.by_p.items()}
-        return out
+    def layer(self) -> "StaticFacts":
+        """A new, empty layer over this one (a task's ABox facts over the shared TBox index)."""
+        return StaticFacts(base=self)
+
+    def objects(self, p: Any, s: Any) -> set[Any]:
+        own = self.by_ps.get((p, s), set())
+        return own | self.base.objects(p, s) if self.base is not None else own
+
+    def subjects(self, p: Any, o: Any) -> set[Any]:
+        own = self.by_po.get((p, o), set())
+        return own | self.base.subjects(p, o) if self.base is not None else own
 
     def match(self, s: Any, p: Any, o: Any) -> Iterator[tuple[Any, Any]]:
         """(s, o) pairs matching a pattern whose unbound positions are None (the property is bound)."""
+        if self.base is not None:
+            seen = set(self._match(s, p, o))
+            yield from seen
+            for m in self.base.match(s, p, o):
+                if m not in seen:
+                    yield m
+            return
+        yield from self._match(s, p, o)
+
+    def _match(self, s: Any, p: Any, o: Any) -> Iterator[tuple[Any, Any]]:
         if s is not None and o is not None:
             if o in self.by_ps.get((p, s), ()):
                 yield s, o
@@ -156,65 +172,86 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
             yield from _bgp(rest, nb, conj([f, atom((sv, pp, ov))]), dom)
 
 
-def _expr(e: Any, b: Binding, dom: Domain) -> Formula:
-    """A FILTER expression as a formula (NOT EXISTS over dynamic atoms stays symbolic)."""
-    if isinstance(e, Variable):
-        raise UnsupportedTemplate(f"a bare variable {e} as a FILTER is not supported")
-    if not isinstance(e, CompValue):
-        raise UnsupportedTemplate(f"FILTER term {e!r} is not supported")
-    name = e.name
+def lower(node: Any) -> tuple:
+    """The algebra (rdflib CompValues) as plain tuples, once per template: attribute access on
+    CompValue is slow, and the evaluator walks each template many times."""
+    if isinstance(node, Variable):
+        raise UnsupportedTemplate(f"a bare variable {node} as a FILTER is not supported")
+    if not isinstance(node, CompValue):
+        raise UnsupportedTemplate(f"SPARQL term {node!r} is not supported here")
+    name = node.name
+    if name in ("AskQuery", "SelectQuery", "Project", "Distinct", "Reduced", "ToMultiSet"):
+        return lower(node.p)
+    if name == "BGP":
+        return ("bgp", tuple(tuple(t) for t in node.triples))
+    if name == "Join":
+        return ("join", lower(node.p1), lower(node.p2))
+    if name == "Filter":
+        return ("filter", lower(node.expr), lower(node.p))
     if name in ("Builtin_NOTEXISTS", "Builtin_EXISTS"):
-        g = e.graph
+        g = node.graph
         if isinstance(g, CompValue) and g.name == "GroupGraphPatternSub":
             g = translateGroupGraphPattern(g)
-        inner = disj(f for _, f in pattern(g, b, dom))
-        return neg(inner) if name == "Builtin_NOTEXISTS" else inner
+        return ("notexists" if name == "Builtin_NOTEXISTS" else "exists", lower(g))
     if name == "RelationalExpression":
-        if e.op not in ("=", "!="):
-            raise UnsupportedTemplate(f"comparison {e.op} is not supported (only = and !=)")
-        left, right = _bind(e.expr, b), _bind(e.other, b)
-        if left is None or right is None:
-            raise UnsupportedTemplate(f"comparison {e.expr} {e.op} {e.other} on an unbound variable")
-        same = norm(left) == norm(right)
-        return same if e.op == "=" else not same
+        if node.op not in ("=", "!="):
+            raise UnsupportedTemplate(f"comparison {node.op} is not supported (only = and !=)")
+        return ("cmp", node.op, node.expr, node.other)
     if name == "ConditionalAndExpression":
-        return conj([_expr(e.expr, b, dom)] + [_expr(x, b, dom) for x in e.other or []])
+        return ("and", tuple(lower(x) for x in [node.expr, *(node.other or [])]))
     if name == "ConditionalOrExpression":
-        return disj([_expr(e.expr, b, dom)] + [_expr(x, b, dom) for x in e.other or []])
+        return ("or", tuple(lower(x) for x in [node.expr, *(node.other or [])]))
     if name == "UnaryNot":
-        return neg(_expr(e.expr, b, dom))
-    raise UnsupportedTemplate(f"FILTER {name} is not supported by the planning compiler")
+        return ("not", lower(node.expr))
+    raise UnsupportedTemplate(f"SPARQL {name} is not supported by the planning compiler")
 
 
-def pattern(node: Any, b: Binding, dom: Domain) -> Iterator[tuple[Binding, Formula]]:
-    """The solutions of an algebra node: (binding, formula over dynamic atoms under which it holds)."""
-    name = node.name
-    if name in ("AskQuery", "SelectQuery", "Project", "Distinct", "Reduced"):
-        yield from pattern(node.p, b, dom)
-    elif name == "BGP":
-        yield from _bgp(node.triples, dict(b), TRUE, dom)
-    elif name == "Join":
-        for b1, f1 in pattern(node.p1, b, dom):
-            for b2, f2 in pattern(node.p2, b1, dom):
+def _expr(e: tuple, b: Binding, dom: Domain) -> Formula:
+    """A FILTER expression as a formula (NOT EXISTS over dynamic atoms stays symbolic)."""
+    k = e[0]
+    if k in ("notexists", "exists"):
+        inner = disj(f for _, f in pattern(e[1], b, dom))
+        return neg(inner) if k == "notexists" else inner
+    if k == "cmp":
+        left, right = _bind(e[2], b), _bind(e[3], b)
+        if left is None or right is None:
+            raise UnsupportedTemplate(f"comparison {e[2]} {e[1]} {e[3]} on an unbound variable")
+        same = norm(left) == norm(right)
+        return same if e[1] == "=" else not same
+    if k == "and":
+        return conj([_expr(x, b, dom) for x in e[1]])
+    if k == "or":
+        return disj([_expr(x, b, dom) for x in e[1]])
+    if k == "not":
+        return neg(_expr(e[1], b, dom))
+    raise UnsupportedTemplate(f"FILTER {k} is not supported by the planning compiler")
+
+
+def pattern(node: tuple, b: Binding, dom: Domain) -> Iterator[tuple[Binding, Formula]]:
+    """The solutions of a lowered algebra node: (binding, formula over dynamic atoms under which it holds)."""
+    k = node[0]
+    if k == "bgp":
+        yield from _bgp(node[1], dict(b), TRUE, dom)
+    elif k == "join":
+        for b1, f1 in pattern(node[1], b, dom):
+            for b2, f2 in pattern(node[2], b1, dom):
                 f = conj([f1, f2])
                 if f is not False:
                     yield b2, f
-    elif name == "Filter":
-        for b1, f1 in pattern(node.p, b, dom):
-            f = conj([f1, _expr(node.expr, b1, dom)])
+    elif k == "filter":
+        for b1, f1 in pattern(node[2], b, dom):
+            f = conj([f1, _expr(node[1], b1, dom)])
             if f is not False:
                 yield b1, f
-    elif name == "ToMultiSet":
-        yield from pattern(node.p, b, dom)
     else:
-        raise UnsupportedTemplate(f"SPARQL {name} is not supported by the planning compiler")
+        raise UnsupportedTemplate(f"SPARQL {k} is not supported by the planning compiler")
 
 
 def compile_ask(template: str, params: Mapping[str, Any], dom: Domain) -> Formula:
     """An ASK template with ``?agent ?object ?target`` bound → a formula over dynamic atoms."""
     q = _parsed_ask(template)
     b = {Variable(k): v for k, v in params.items() if v is not None}
-    return disj(f for _, f in pattern(q.algebra, b, dom))
+    return disj(f for _, f in pattern(q, b, dom))
 
 
 @dataclass(frozen=True)
@@ -236,17 +273,43 @@ def compile_update(template: str, params: Mapping[str, Any], dom: Domain) -> lis
             ts = frozenset(_ground(t, b0, template) for t in op.triples or [])
             out.append(CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset()))
             continue
-        if op.name != "Modify":
-            raise UnsupportedTemplate(f"SPARQL Update {op.name} is not supported in an effect template")
-        if op.withClause or op.using:
-            raise UnsupportedTemplate("WITH / USING are not supported in an effect template")
-        dels = list(op.delete.triples or []) if op.delete else []
-        adds = list(op.insert.triples or []) if op.insert else []
+        dels = op.dels
+        adds = op.adds
         for b, f in pattern(op.where, b0, dom):
             ce = CondEffect(f, frozenset(_ground(t, b, template) for t in adds), frozenset(_ground(t, b, template) for t in dels))
             if ce.add or ce.delete:
                 out.append(ce)
-    return out
+    return merge_effects(out)
+
+
+def merge_effects(effects: Sequence[CondEffect]) -> list[CondEffect]:
+    """Fewer, equivalent effects: "delete X when X holds" is "delete X" (deleting what is absent changes
+    nothing), and all unconditional effects become one."""
+    always_add: set = set()
+    always_del: set = set()
+    rest: list[CondEffect] = []
+    for ce in effects:
+        cond = ce.cond
+        if cond is not True and not ce.add and _atoms_only(cond) <= ce.delete:
+            cond = True
+        if cond is True:
+            always_add |= ce.add
+            always_del |= ce.delete
+        else:
+            rest.append(ce)
+    head = [CondEffect(True, frozenset(always_add), frozenset(always_del))] if always_add or always_del else []
+    return head + rest
+
+
+def _atoms_only(f: Formula) -> frozenset:
+    """The atoms of a conjunction of positive atoms (a marker set that matches nothing otherwise)."""
+    if f is True:
+        return frozenset()
+    if f is not False and f[0] == "atom":
+        return frozenset({f[1]})
+    if f is not False and f[0] == "and" and all(x is not True and x is not False and x[0] == "atom" for x in f[1]):
+        return frozenset(x[1] for x in f[1])
+    return frozenset({("__not_a_conjunction__",)})
 
 
 def _ground(t: tuple[Any, Any, Any], b: Mapping[Variable, Any], template: str) -> Atom:
@@ -274,10 +337,7 @@ def written_properties(template: str) -> set[Any]:
     if not template.strip():
         return out
     for op in _parsed_update(template):
-        for clause in (getattr(op, "delete", None), getattr(op, "insert", None)):
-            for t in (clause.triples or []) if clause else []:
-                out.add(t[1])
-        for t in getattr(op, "triples", None) or []:
+        for t in op.adds + op.dels + op.triples:
             out.add(t[1])
     return out
 
@@ -286,15 +346,36 @@ _ASK_CACHE: dict[str, Any] = {}
 _UPDATE_CACHE: dict[str, Any] = {}
 
 
-def _parsed_ask(template: str) -> Any:
+@dataclass(frozen=True)
+class _Op:
+    name: str
+    where: tuple | None
+    adds: tuple
+    dels: tuple
+    triples: tuple  # INSERT DATA / DELETE DATA
+
+
+def _parsed_ask(template: str) -> tuple:
     q = _ASK_CACHE.get(template)
     if q is None:
-        q = _ASK_CACHE[template] = prepareQuery(template, initNs=PREFIXES)
+        q = _ASK_CACHE[template] = lower(prepareQuery(template, initNs=PREFIXES).algebra)
     return q
 
 
-def _parsed_update(template: str) -> list[Any]:
+def _parsed_update(template: str) -> list[_Op]:
     u = _UPDATE_CACHE.get(template)
     if u is None:
-        u = _UPDATE_CACHE[template] = list(translateUpdate(parseUpdate(_PROLOGUE + template)).algebra)
+        ops = []
+        for op in translateUpdate(parseUpdate(_PROLOGUE + template)).algebra:
+            if op.name in ("InsertData", "DeleteData"):
+                ops.append(_Op(op.name, None, (), (), tuple(tuple(t) for t in op.triples or [])))
+                continue
+            if op.name != "Modify":
+                raise UnsupportedTemplate(f"SPARQL Update {op.name} is not supported in an effect template")
+            if op.withClause or op.using:
+                raise UnsupportedTemplate("WITH / USING are not supported in an effect template")
+            ops.append(_Op("Modify", lower(op.where),
+                           tuple(tuple(t) for t in (op.insert.triples or []) if op.insert) if op.insert else (),
+                           tuple(tuple(t) for t in (op.delete.triples or []) if op.delete) if op.delete else (), ()))
+        u = _UPDATE_CACHE[template] = ops
     return u
