@@ -34,7 +34,7 @@ def _summary(xs: list[float]) -> dict[str, float]:
     return {"median_ms": statistics.median(xs) * 1e3, "p95_ms": _pct(xs, 95) * 1e3, "n": len(xs)}
 
 
-def _start_server() -> tuple[subprocess.Popen, str, str]:
+def _start_server(memory: bool = False) -> tuple[subprocess.Popen, str, str]:
     binary = shutil.which("oxigraph") or str(Path(sys.executable).parent / "oxigraph")
     if not Path(binary).exists():
         sys.exit("the oxigraph server binary is missing: pip install oxigraph")
@@ -42,7 +42,8 @@ def _start_server() -> tuple[subprocess.Popen, str, str]:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     tmp = tempfile.mkdtemp(prefix="sdt-bench-oxigraph-")
-    proc = subprocess.Popen([binary, "serve", "--location", tmp, "--bind", f"127.0.0.1:{port}"],
+    where = [] if memory else ["--location", tmp]  # no --location: oxigraph's in-memory store
+    proc = subprocess.Popen([binary, "serve", *where, "--bind", f"127.0.0.1:{port}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     import httpx
@@ -58,14 +59,14 @@ def _start_server() -> tuple[subprocess.Popen, str, str]:
     sys.exit("oxigraph serve did not start within 30 s")
 
 
-def run(url: str | None, repeat: int, scene: str) -> dict[str, Any]:
+def run(url: str | None, repeat: int, scene: str, memory: bool = False) -> dict[str, Any]:
     from sdt_kg import SDT
     from sdt_kg.remote_store import open_remote
     from sim.scenes import load_scene_metadata
 
     proc = tmp = None
     if url is None:
-        proc, url, tmp = _start_server()
+        proc, url, tmp = _start_server(memory)
     try:
         md = load_scene_metadata(scene)
         t0 = time.perf_counter()
@@ -92,6 +93,7 @@ def run(url: str | None, repeat: int, scene: str) -> dict[str, Any]:
             "scene": scene, "checks_per_backend": len(triplets) * repeat, "server": url,
             "embedded": emb, "server_path": srv,
             "added_median_ms": srv["median_ms"] - emb["median_ms"], "added_p95_ms": srv["p95_ms"] - emb["p95_ms"],
+            "ratio_median": srv["median_ms"] / emb["median_ms"], "server_storage": "memory" if memory else "disk",
             "load_s": {"embedded": local_load, "server": remote_load},
         }
     finally:
@@ -107,15 +109,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="passes over the triplets (default 3)")
     ap.add_argument("--scene", default="FloorPlan1")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    ap.add_argument("--memory", action="store_true", help="start the server without --location (in-memory storage)")
     args = ap.parse_args(argv)
-    r = run(args.url, args.repeat, args.scene)
+    r = run(args.url, args.repeat, args.scene, args.memory)
     if args.json:
         print(json.dumps(r, indent=1))
         return 0
     print(f"C_a on {r['scene']}, {r['checks_per_backend']} checks per backend")
     print(f"  embedded pyoxigraph : median {r['embedded']['median_ms']:.3f} ms  p95 {r['embedded']['p95_ms']:.3f} ms")
     print(f"  oxigraph serve      : median {r['server_path']['median_ms']:.3f} ms  p95 {r['server_path']['p95_ms']:.3f} ms")
-    print(f"  added by the server : median {r['added_median_ms']:.3f} ms  p95 {r['added_p95_ms']:.3f} ms")
+    print(f"  added by the server : median {r['added_median_ms']:.3f} ms  p95 {r['added_p95_ms']:.3f} ms"
+          f"  (server/embedded {r['ratio_median']:.1f}x, server storage: {r['server_storage']})")
     print(f"  load (TBox + scene) : embedded {r['load_s']['embedded']:.2f} s, server {r['load_s']['server']:.2f} s")
     return 0
 
