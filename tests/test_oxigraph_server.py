@@ -243,3 +243,24 @@ def test_substitution_keeps_projected_variables_named() -> None:
                                        ("DELETE WHERE { ?s ?p ?o }", "UPDATE"), ("hello world", "")])
 def test_query_form_reads_past_the_prologue(text: str, form: str) -> None:
     assert query_form(text) == form
+
+
+def test_hostile_corpus_against_the_server_store_gives_4xx_and_leaves_it(server: str) -> None:
+    from fastapi.testclient import TestClient
+
+    from tests.test_service_hostile import HOSTILE_NAMES, _snapshot, build_app, run_corpus
+
+    sdt = SDT.load(backend=open_remote(server))
+    sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="hostile-probe")
+    client = TestClient(build_app(sdt), raise_server_exceptions=False)
+    assert run_corpus(lambda m, p, **kw: client.request(m, p, **kw), sdt) == []
+    before = _snapshot(sdt)
+    for name in filter(None, HOSTILE_NAMES):  # the store API refuses before anything is sent
+        with pytest.raises(SDTError):
+            sdt.load_scene(load_scene_metadata("FloorPlan1"), graph=name)
+    with pytest.raises(SDTError):
+        sdt.store.add(URIRef("urn:a> ; DROP ALL ; <urn:b"), [(URIRef("urn:s"), URIRef("urn:p"), URIRef("urn:o"))])
+    with pytest.raises(SDTError):
+        sdt.store.update("LOAD <http://127.0.0.1:1/x>")
+    assert _snapshot(sdt) == before
+    sdt.drop_scene("hostile-probe")
