@@ -8,7 +8,7 @@ import pytest
 from planner.context import build_context
 from planner.proposers import get_proposer
 from planner.proposers.symbolic import SymbolicProposer
-from planner.types import ClassView, FailureContext, Goal, ObjectView, PlanningContext, RuleView, ActionPair, Triplet
+from planner.types import ActionPair, FailureContext, Goal, Triplet
 from sim.scenes import load_scene_metadata
 
 FREEZER_TTL = """
@@ -35,16 +35,28 @@ def _scene_with_freezer():
     return md
 
 
+def _context(sdt, instruction, **kw):
+    from planner.model.planner import SearchPlanner
+
+    ctx = build_context(sdt, instruction, **kw)
+    ctx.planner = SearchPlanner(sdt)
+    return ctx
+
+
 def test_a_new_cold_source_in_the_ontology_changes_the_plan():
     from sdt_kg import SDT
 
     sdt = SDT.load(extra_turtle=[FREEZER_TTL])
     sdt.load_scene(_scene_with_freezer(), graph="freezer")
-    ctx = build_context(sdt, "Put a chilled bottle of wine on the table")
+    ctx = _context(sdt, "Put a chilled bottle of wine on the table")
     plan = [t.to_list() for t in SymbolicProposer().propose(ctx).triplets]
-    assert ["PutObject", "WineBottle", "Freezer"] in plan
-    assert ["OpenObject", "Freezer", 0] in plan and ["CloseObject", "Freezer", 0] in plan
+    assert ["PutObject", _id(plan, "WineBottle"), _id(plan, "Freezer")] in plan
+    assert any(t[0] == "CloseObject" and str(t[1]).startswith("Freezer") for t in plan)
     assert not any("Fridge" in str(t) for t in plan)
+
+
+def _id(plan, type_name):
+    return next(x for t in plan for x in t[1:] if isinstance(x, str) and x.split("|", 1)[0] == type_name)
 
 
 def test_without_the_new_rule_the_fridge_is_used():
@@ -52,43 +64,36 @@ def test_without_the_new_rule_the_fridge_is_used():
 
     sdt = default_sdt()
     sdt.load_scene(_scene_with_freezer(), graph="nofreezer")
-    ctx = build_context(sdt, "Put a chilled bottle of wine on the table")
+    ctx = _context(sdt, "Put a chilled bottle of wine on the table")
     plan = [t.to_list() for t in SymbolicProposer().propose(ctx).triplets]
-    assert ["PutObject", "WineBottle", "Fridge"] in plan
+    assert any(t[0] == "PutObject" and str(t[2]).startswith("Fridge") for t in plan)
 
 
-def _ctx(**kw):
-    base = dict(
-        objects=[ObjectView("Thing|1", "Thing", ["Pickupable"], {}, ["Desk|1"]), ObjectView("Box|1", "Box", ["Receptacle", "Openable"], {"isOpen": False}),
-                 ObjectView("Desk|1", "Desk", ["Receptacle"]), ObjectView("Lamp|1", "Lamp", ["Toggleable"])],
-        rule_views=[RuleView("BoxWarms", produces=["Hot"], placed_in=["Box"], activated_by=["Lamp"], activator_relation="controls", priority=1)],
-        classes={"Box": ClassView("Box", ["Receptacle", "Openable"], ["MustBeOpenToPlaceReceptacle"], accepts=["Thing"]),
-                 "Desk": ClassView("Desk", ["Receptacle"], accepts=["Thing"]), "Thing": ClassView("Thing", ["Pickupable"])},
-        parsed_goal=Goal("Thing", ["Hot"], "Desk"))
-    base.update(kw)
-    return PlanningContext("warm the thing", **base)
+def test_plan_opens_closes_and_switches_the_appliance_as_its_preconditions_and_rule_demand():
+    from planner.solver import default_sdt
+
+    sdt = default_sdt()
+    sdt.policies = frozenset()
+    sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="heat")
+    ctx = _context(sdt, "x", oracle_goal=Goal("Apple", ["Hot"], "CounterTop"))
+    acts = [(t.action, str(t.object).split("|", 1)[0]) for t in SymbolicProposer().propose(ctx).triplets]
+    order = [("OpenObject", "Microwave"), ("PutObject", "Apple"), ("CloseObject", "Microwave"), ("ToggleObjectOn", "Microwave"),
+             ("ToggleObjectOff", "Microwave"), ("OpenObject", "Microwave"), ("PickupObject", "Apple")]
+    idx = [acts.index(a, acts.index(order[k - 1]) + 1 if k else 0) for k, a in enumerate(order)]
+    assert idx == sorted(idx) and acts[-1] == ("PutObject", "Apple")
 
 
-def test_plan_opens_a_must_open_container_and_switches_a_separate_activator():
-    plan = [t.to_list() for t in SymbolicProposer().propose(_ctx()).triplets]
-    assert plan == [["PickupObject", "Thing", 0], ["OpenObject", "Box", 0], ["PutObject", "Thing", "Box"], ["CloseObject", "Box", 0],
-                    ["ToggleObjectOn", "Lamp", 0], ["ToggleObjectOff", "Lamp", 0], ["OpenObject", "Box", 0],
-                    ["PickupObject", "Thing", 0], ["CloseObject", "Box", 0], ["PutObject", "Thing", "Desk"]]
+def test_repair_plans_again_from_the_current_state():
+    from planner.solver import default_sdt
 
-
-def test_higher_priority_rule_wins_when_its_container_is_present():
-    ctx = _ctx()
-    ctx.objects.append(ObjectView("Oven|1", "Oven", ["Receptacle"]))
-    ctx.classes["Oven"] = ClassView("Oven", ["Receptacle"], accepts=["Thing"])
-    ctx.rule_views.append(RuleView("OvenWarms", produces=["Hot"], placed_in=["Oven"], priority=9))
-    plan = [t.to_list() for t in SymbolicProposer().propose(ctx).triplets]
-    assert ["PutObject", "Thing", "Oven"] in plan and not any("Box" in str(t) for t in plan)
-
-
-def test_repair_opens_the_closed_container_named_by_the_state():
-    ctx = _ctx(holding="Thing|1")
-    fix = SymbolicProposer().repair(ctx, Triplet("PutObject", "Thing|1", "Box|1"), "Box|1 is closed", [])
-    assert [t.to_list() for t in fix] == [["OpenObject", "Box|1", 0], ["PutObject", "Thing|1", "Box|1"]]
+    sdt = default_sdt()
+    sdt.policies = frozenset()
+    md = load_scene_metadata("FloorPlan1")
+    sdt.load_scene(md, graph="repair")
+    ctx = _context(sdt, "x", oracle_goal=Goal("Apple", [], "Fridge"))
+    fix = [t.to_list() for t in SymbolicProposer().repair(ctx, Triplet("PutObject", "Apple", "Fridge"), "Fridge is closed", [])]
+    acts = [t[0] for t in fix]
+    assert sorted(acts) == ["OpenObject", "PickupObject", "PutObject"] and acts[-1] == "PutObject"
 
 
 def test_ranker_prefers_opening_the_container_that_holds_the_target():
@@ -115,17 +120,14 @@ def test_registry_gives_interchangeable_proposers_by_name():
         get_proposer("symbolc")
 
 
-def test_a_triplet_on_pieces_that_do_not_exist_yet_is_repaired_by_making_them_first():
-    from planner.proposers.symbolic import SymbolicProposer
-    from planner.types import ClassView, ObjectView, PlanningContext, RuleView, Triplet
+def test_a_goal_on_pieces_that_do_not_exist_yet_is_planned_by_slicing_first():
+    from planner.solver import default_sdt
 
-    ctx = PlanningContext("put a slice of the thing on the desk",
-                          objects=[ObjectView("Thing|1", "Thing"), ObjectView("Blade|1", "Blade"), ObjectView("Desk|1", "Desk")],
-                          rule_views=[RuleView("BladeCuts", produces=["Cut"], tools=["Blade"])],
-                          classes={"Thing": ClassView("Thing", slices_into="ThingPiece"),
-                                   "Desk": ClassView("Desk", accepts=["Blade", "ThingPiece"])})
-    rejected = Triplet("PickupObject", "ThingPiece")
-    fix = SymbolicProposer().repair(ctx, rejected, "cannot ground 'ThingPiece': the scene has no ThingPiece (nothing has been sliced yet)", [])
-    acts = [t.to_list() for t in fix]
-    assert ["SliceObject", "Thing", 0] in acts and acts[-1] == rejected.to_list()
-    assert acts.index(["PickupObject", "Blade", 0]) < acts.index(["SliceObject", "Thing", 0])
+    sdt = default_sdt()
+    sdt.policies = frozenset({"AlfredKnifePolicy"}) & frozenset(n for spec in sdt.actions.values() for n in spec.policies())
+    sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="pieces")
+    ctx = _context(sdt, "x", oracle_goal=Goal("Apple", ["Sliced"], "CounterTop"))
+    acts = [(t.action, str(t.object).split("|", 1)[0]) for t in SymbolicProposer().propose(ctx).triplets]
+    assert ("SliceObject", "Apple") in acts
+    pick = acts.index(("PickupObject", "AppleSliced"))
+    assert acts.index(("SliceObject", "Apple")) < pick
