@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import http.client
 import json
-import re
 import socket
 import threading
 from typing import Iterable, Iterator, Mapping

@@ -25,7 +25,7 @@ from rdflib import Literal, URIRef
 from sdt_kg import SDT, SDTError
 from sdt_kg.namespaces import InvalidNameError, check_graph_name, check_object_id, scene_graph, sparql_term
 from sdt_kg.service import Limits, create_app
-from sdt_kg.store import QueryRefused, RefusalReason, guard_query
+from sdt_kg.store import QueryRefused, RefusalReason
 from sim.scenes import list_scenes, load_scene_metadata, normalize_scene_name
 
 TOKEN = "hostile-test-token"
