@@ -7,7 +7,7 @@ import itertools
 import pytest
 
 from planner.model.compile import GroundAction, GroundRule, Task
-from planner.model.formula import FALSE, TRUE, atom, conj, disj, holds, neg
+from planner.model.formula import TRUE, atom, conj, disj, holds, neg
 from planner.model.sparql import CondEffect
 
 up = pytest.importorskip("planner.model.up")
