@@ -10,8 +10,7 @@ from planner.model.compile import GroundAction, GroundRule, Task
 from planner.model.formula import TRUE, atom, conj, disj, holds, neg
 from planner.model.sparql import CondEffect
 
-up = pytest.importorskip("planner.model.up")
-pytest.importorskip("up_fast_downward")
+from planner.model import up  # noqa: E402  (unified-planning and up-fast-downward are dependencies: no skip)
 
 # one small valid_seen trajectory per ALFRED task type (few relevant objects: quick to ground and solve)
 ONE_PER_TYPE = {
