@@ -1,14 +1,19 @@
-"""Run one request's query work where it can be stopped: a forked child process per request.
+"""Run a request's query work where it can be stopped: in forked worker processes.
 
 pyoxigraph cannot cancel a running query, so a thread that runs past its limit runs on.
-A forked child sees the store as it was at the fork (copy-on-write, no copying up front),
-computes the answer, sends it back through a pipe and exits. The parent waits at most the
-time limit, then kills the child (SIGKILL: no handler runs in the child), so a slow query
-frees its worker at once. The child's address space is capped (``RLIMIT_AS``): a query that
-allocates past its memory budget fails there, not in the server. Whatever the child writes
-into its copy (a ``/check`` state, an update's dry run) vanishes with it, so it is private
-to the request and freed by construction. A child that has run for a while is reniced, so
-cheap queries keep their share of the CPU while slow ones wait for their deadline.
+A forked worker sees the store as it was at the fork (copy-on-write, no copying up front),
+computes the answer and sends it back through a pipe. The parent waits at most the time
+limit, then kills the worker (SIGKILL: no handler runs in it), so a slow query frees its
+slot at once. A worker's address space is capped (``RLIMIT_AS``): a query that allocates
+past its memory budget fails there, not in the server. A worker that has computed for a
+while is reniced, so cheap queries keep their share of the CPU while slow ones wait for
+their deadline.
+
+Read-only queries go to pooled workers (:meth:`Sandbox.run_pooled`), reused until the store
+changes (:meth:`Sandbox.bump`), until they were reniced or after 500 tasks; spares are forked
+ahead so a request rarely waits for a fork. Work that writes into its copy (a ``/check``
+state, an update's dry run) gets a child of its own (:meth:`Sandbox.run`), whose copy
+vanishes with it: private to the request and freed by construction.
 
 Where ``os.fork`` is missing (Windows) or the store lives in another process (a SPARQL
 server), :func:`forkable` is false and the caller runs the work on a thread instead.
@@ -165,6 +170,8 @@ class Sandbox:
             gen = self.gen
             gc.freeze()  # the child's collector then leaves the inherited heap alone (no copy-on-write storm)
             pid = os.fork()
+            if pid:
+                gc.unfreeze()  # the server's own collector goes on as before
         if pid == 0:
             os.close(task_w)
             os.close(res_r)
@@ -203,6 +210,8 @@ class Sandbox:
             warnings.simplefilter("ignore", DeprecationWarning)  # "multi-threaded fork": the child only computes
             gc.freeze()
             pid = os.fork()
+            if pid:
+                gc.unfreeze()
         if pid == 0:  # the child: never returns
             os.close(r)
             self._child(w, fn, parent)
