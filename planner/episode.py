@@ -20,7 +20,7 @@ from planner.grounding import Grounder, GroundingError
 from planner.knowledge import Knowledge, SceneState
 from planner.proposers.base import Proposer, ProposerError
 from planner.replanner import GoalStatus, check_goal, goal_candidates, states_holding
-from planner.resolver import FailureRecord, FailureResolver, classify
+from planner.resolver import PERSISTENT_KINDS, FailureRecord, FailureResolver, classify
 from planner.types import ActionPair, Goal, PlanningContext, Triplet, Usage
 
 SETUPS = ("planner", "resolver", "replanner")  # the paper's ablation: triplets only; + resolver; + replanner
@@ -196,6 +196,8 @@ class EpisodeRunner:
         with self.stage("execute"):
             out = self.executor.execute(pair)
         rec.executed, rec.success, rec.error = True, out.success, out.error
+        if not out.success and classify(out.error) in PERSISTENT_KINDS:
+            self.planner.forbid(pair)  # e.g. no room in this drawer: plans from now on use another
         if out.success:
             self.grounder.commit(pair, before)
             self.planner.observe_step(pair, atoms)  # what the world's rules produced, as the model predicts

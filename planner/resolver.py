@@ -55,6 +55,12 @@ ERROR_KINDS: tuple[tuple[str, str], ...] = (
 )
 
 
+# Failure kinds a retry of the same grounded action meets again: the world refuses this object in this
+# receptacle (capacity, type, collision), not the state it was tried in. The planner drops such an action.
+PERSISTENT_KINDS: frozenset[str] = frozenset({"no_valid_position", "full", "wrong_type", "not_receptacle", "collision",
+                                              "blocked"})
+
+
 def classify(message: str) -> str:
     """The kind of an ai2thor error message.
 

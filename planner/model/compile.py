@@ -264,7 +264,7 @@ def usable_rules(knowledge: Knowledge, state: str, cls: str, present: set[str]) 
 # ------------------------------------------------------------------------------------ compile
 def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset(), history: Iterable[Atom] = (),
                  extra_objects: Iterable[str] = (), pieces_per_source: int | None = None,
-                 produced: Iterable[str] = ()) -> Task:
+                 produced: Iterable[str] = (), forbidden: frozenset = frozenset()) -> Task:
     """The ground task of reaching ``goal`` from the SDT's current scene."""
     knowledge = Knowledge.of(sdt)
     box = sdt.scene()
@@ -333,11 +333,11 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     cached = _GROUND_CACHE.get(cache_key)
     if cached is not None:
         actions, rules_i, table, table_ids = cached
-        task.actions, task.rules = list(actions), list(rules_i)
+        task.actions, task.rules = _allowed(actions, ids, forbidden), list(rules_i)
         task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
         if task.goal is False:
             raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
-        task.action_key = cache_key
+        task.action_key = (cache_key, forbidden)
         return intern(task, table, table_ids, actions_done=True)
     implicit = {local(r["a"]) for r in sdt.select("SELECT ?a WHERE { ?a sdt:implicitBefore true }")}
     walks = [m for m in models if local(sdt.actions[m.name].iri) in implicit]
@@ -375,8 +375,16 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     task = intern(task, [], {})
     _GROUND_CACHE.clear()  # one episode's objects and goal: the next compile is almost always the same
     _GROUND_CACHE[cache_key] = (tuple(task.actions), tuple(task.rules), task.atoms, task.atom_ids)
-    task.action_key = cache_key
+    task.actions = _allowed(task.actions, ids, forbidden)
+    task.action_key = (cache_key, forbidden)
     return task
+
+
+def _allowed(actions: Sequence[GroundAction], ids: Mapping[Any, str], forbidden: frozenset) -> list[GroundAction]:
+    """Without the actions the world has refused for good in this episode (``(name, objectIds)``)."""
+    if not forbidden:
+        return list(actions)
+    return [a for a in actions if (a.name, tuple(ids[x] for x in a.args)) not in forbidden]
 
 
 def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bool = False) -> Task:

@@ -43,6 +43,7 @@ class SearchPlanner:
         self.engine = engine
         self.produced = frozenset(produced)
         self.history: set = set()
+        self.forbidden: frozenset = frozenset()  # (action, objectIds) the world refused for good this episode
         self.task: Task | None = None
         self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
@@ -51,7 +52,7 @@ class SearchPlanner:
     def compile(self, goal: Goal) -> Task:
         t0 = time.perf_counter()
         task = compile_task(self.sdt, goal, policies=getattr(self.sdt, "policies", frozenset()), history=self.history,
-                            produced=self.produced)
+                            produced=self.produced, forbidden=self.forbidden)
         self.timings["compile"] += time.perf_counter() - t0
         self.task, self.goal = task, goal
         return task
@@ -74,6 +75,10 @@ class SearchPlanner:
         self.calls += 1
         return Plan([to_triplet(task, a) for a in result.plan], result.plan, task, result.engine,
                     {"search": dt}, result.expanded)
+
+    def forbid(self, pair: ActionPair) -> None:
+        """Never plan ``pair`` again in this episode (the world refused it for a reason a retry meets again)."""
+        self.forbidden = self.forbidden | {(pair.action, tuple(x for x in (pair.object_id, pair.target_id) if x))}
 
     def observe_step(self, pair: ActionPair, before: frozenset | None) -> None:
         """After ``pair`` succeeded: add the states the model says the world's rules produced."""
