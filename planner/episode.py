@@ -255,6 +255,11 @@ class EpisodeRunner:
         finally:
             if self.goal is not None:
                 ep.planner_goal = self.goal_status().to_dict()
+                if not ep.planner_goal["satisfied"] and not ep.error:  # an unmet goal always says why
+                    refused = ", ".join(f"{a}({', '.join(ids)})" for a, ids in sorted(self.planner.forbidden))
+                    ep.error = ("goal not reached: " + "; ".join(ep.planner_goal["unmet"][:2])
+                                + (f"; the world refused for good: {refused}" if refused else "")
+                                + (f"; last failure: {ep.failures[-1].error[:120]}" if ep.failures else ""))
             ep.rejections, ep.gate_checks, ep.sim_steps = self.gate.rejections, self.gate.checks, self.executor.steps
             ep.usage = self.proposer.usage
             ep.wall_time = time.perf_counter() - t0

@@ -126,7 +126,7 @@ def test_a_goal_on_pieces_that_do_not_exist_yet_is_planned_by_slicing_first():
     sdt = default_sdt()
     sdt.policies = frozenset({"AlfredKnifePolicy"}) & frozenset(n for spec in sdt.actions.values() for n in spec.policies())
     sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="pieces")
-    ctx = _context(sdt, "x", oracle_goal=Goal("Apple", ["Sliced"], "CounterTop"))
+    ctx = _context(sdt, "x", oracle_goal=Goal("Apple", ["Sliced"], "Fridge"))
     acts = [(t.action, str(t.object).split("|", 1)[0]) for t in SymbolicProposer().propose(ctx).triplets]
     assert ("SliceObject", "Apple") in acts
     pick = acts.index(("PickupObject", "AppleSliced"))
