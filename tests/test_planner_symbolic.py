@@ -120,7 +120,7 @@ def test_registry_gives_interchangeable_proposers_by_name():
         get_proposer("symbolc")
 
 
-def test_a_goal_on_pieces_that_do_not_exist_yet_is_planned_by_slicing_first():
+def test_a_goal_on_pieces_that_do_not_exist_yet_is_planned_by_slicing_with_a_knife_first():
     from planner.solver import default_sdt
 
     sdt = default_sdt()
@@ -129,5 +129,5 @@ def test_a_goal_on_pieces_that_do_not_exist_yet_is_planned_by_slicing_first():
     ctx = _context(sdt, "x", oracle_goal=Goal("Apple", ["Sliced"], "Fridge"))
     acts = [(t.action, str(t.object).split("|", 1)[0]) for t in SymbolicProposer().propose(ctx).triplets]
     assert ("SliceObject", "Apple") in acts
-    pick = acts.index(("PickupObject", "AppleSliced"))
-    assert acts.index(("SliceObject", "Apple")) < pick
+    knives = [i for i, (a, o) in enumerate(acts) if a == "PickupObject" and o in ("Knife", "ButterKnife")]
+    assert knives and knives[0] < acts.index(("SliceObject", "Apple"))  # ALFRED's knife policy: a knife in hand
