@@ -114,7 +114,8 @@ class EpisodeRunner:
     def __init__(self, sdt: Any, backend: Any, proposer: Proposer, instruction: str, *, setup: str = "replanner",
                  oracle_goal: Goal | None = None, max_resolver_iterations: int = 4, max_replans: int = 3,
                  max_repairs: int = 3, max_steps: int = 120, examples: list[dict[str, Any]] | None = None,
-                 episode: Episode | None = None, produced_states: Any = None, engine: str = "gbfs") -> None:
+                 episode: Episode | None = None, produced_states: Any = None, engine: str = "gbfs",
+                 steps: Any = ()) -> None:
         if setup not in SETUPS:
             raise ValueError(f"unknown setup {setup!r}: choose one of {', '.join(SETUPS)}")
         self.sdt = sdt
@@ -130,6 +131,7 @@ class EpisodeRunner:
         self.gate = Gate(sdt)
         from planner.model.planner import SearchPlanner
 
+        self.steps = list(steps)  # step-by-step descriptions the goal reader may use (ALFRED's high_descs)
         self.produced_states = produced_states  # None: the goal's own states must be brought about (see run)
         self.planner = SearchPlanner(sdt, engine=engine)
         self.executor = Executor(backend, sdt, self.knowledge)
@@ -211,7 +213,7 @@ class EpisodeRunner:
         parse_notes: list[str] = []
         try:
             with self.stage("goal"):
-                parsed = parse_goal(self.instruction, self.knowledge, self.scene().types())
+                parsed = parse_goal(self.instruction, self.knowledge, self.scene().types(), steps=self.steps)
             parse_notes = parsed.notes
             self.ep_parsed = parsed.goal
             ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None

@@ -53,6 +53,8 @@ def register(subparsers: Any, context: Any) -> None:
                    help="task types, comma-separated: clean,heat,cool,simple,two,look,movable or all (default: clean,heat,cool)")
     p.add_argument("--goal", default="nl", choices=GOAL_MODES,
                    help="nl: the proposer sees only the instruction; oracle: it also gets ALFRED's pddl_params goal")
+    p.add_argument("--no-steps", dest="steps", action="store_false",
+                   help="with --goal nl, read only the instruction, not ALFRED's step-by-step descriptions (high_descs)")
     p.add_argument("--faults", default="none",
                    help="none | paper (the per-task preset of sim/data/alfred/PAPER_FAULTS.md) | all | a comma list")
     p.add_argument("--seed", type=int, default=0, help="seed of faults and noise (default 0)")
@@ -95,7 +97,7 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
     return make_config(suite=args.suite, types=args.types, goal=args.goal, faults=args.faults, seed=args.seed,
                        proposer=proposer, setups=args.setups, noise=noise, workers=args.workers,
                        limit=args.limit, max_resolver_iterations=args.max_resolver_iterations,
-                       max_replans=args.max_replans)
+                       max_replans=args.max_replans, steps=args.steps)
 
 
 def check_output_path(path: str | None, option: str) -> None:
@@ -363,12 +365,28 @@ def reasons_table(results: Mapping[str, Any]) -> Any | None:
     return t
 
 
+def type_table(results: Mapping[str, Any]) -> Any:
+    """Success per ALFRED task type for the primary setup (None with a single type)."""
+    from rich.table import Table
+
+    by = results["summary"].get("by_type") or {}
+    if len(by) < 2:
+        return None
+    t = Table(title=f"Per task type — setup {results['summary']['primary_setup']}", title_justify="left", pad_edge=False)
+    for c in ("Task type", "Success (ALFRED)", "State check", "GC rate"):
+        t.add_column(c, justify="left" if c == "Task type" else "right")
+    for k, a in by.items():
+        t.add_row(k, f"{a['succeeded']}/{a['tasks']} = {_pct(a['success_rate'])}",
+                  f"{a['state_check']['succeeded']}/{a['tasks']}", _pct(a["goal_condition_rate"]))
+    return t
+
+
 def print_report(results: Mapping[str, Any], console: Any, per_task: bool = True, wide: bool = False) -> None:
     """Everything ``sdt eval`` prints to stdout (fits 100 columns unless ``wide``)."""
     if per_task:
         console.print(per_task_table(results, wide=wide))
     console.print(aggregate_table(results, wide=wide))
-    for t in (noise_table(results), reasons_table(results)):
+    for t in (type_table(results), noise_table(results), reasons_table(results)):
         if t is not None:
             console.print(t)
     s = results["summary"]

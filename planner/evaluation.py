@@ -73,6 +73,7 @@ class EvalConfig:
     limit: int | None = None
     max_resolver_iterations: int = 4
     max_replans: int = 3
+    steps: bool = True  # --goal nl also reads ALFRED's step-by-step high_descs
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -186,6 +187,8 @@ def make_config(**kw: Any) -> EvalConfig:
         if str(kw["proposer"]) not in proposer_names():
             raise EvalError(f"unknown proposer {kw['proposer']!r}: choose one of {', '.join(proposer_names())}")
         cfg["proposer"] = str(kw["proposer"])
+    if kw.get("steps") is not None:
+        cfg["steps"] = bool(kw["steps"])
     if cfg.get("workers", 1) < 1:
         raise EvalError("--workers must be at least 1")
     if cfg.get("limit") is not None and cfg["limit"] < 1:
@@ -365,7 +368,7 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
     try:
         ep_obj = solve_fn(item, proposer=proposer, faults=config.faults, setup=job.setup, goal=config.goal,
                           seed=config.seed, max_resolver_iterations=config.max_resolver_iterations,
-                          max_replans=config.max_replans)
+                          max_replans=config.max_replans, steps=config.steps)
         ep = ep_obj.to_dict() if hasattr(ep_obj, "to_dict") else dict(ep_obj)
         crash = ""
     except Exception as exc:  # one broken episode must not lose the others' results; it counts as failed
@@ -542,6 +545,8 @@ def summarize(config: EvalConfig, records: Sequence[Mapping[str, Any]]) -> dict[
         "ablation": ablation,
         "noise_study": None,
         "paper": _paper_aggregate(clean),
+        "by_type": {t: aggregate([r for r in clean if r["setup"] == primary and r.get("task_type") == t])
+                    for t in sorted({r.get("task_type") for r in clean if r.get("task_type")})},
     }
     if config.noise:
         levels = noise_levels(config)

@@ -67,13 +67,14 @@ def _planned_destination(task: Any, destination_type: str | None, **kwargs: Any)
 def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic", faults: str | Iterable[str] | None = None,
           max_resolver_iterations: int = 4, max_replans: int = 3, setup: str = "replanner", *, scene: str | Mapping[str, Any] | None = None,
           goal: str = "nl", seed: int = 0, sdt: Any = None, ann: int | None = None, examples: list[dict[str, Any]] | None = None,
-          max_steps: int = 120, fault_context: Any = None) -> Episode:
+          max_steps: int = 120, fault_context: Any = None, steps: bool = True) -> Episode:
     """Solve a task and return its Episode.
 
     ``task``: a natural-language instruction (then ``scene`` names the FloorPlan or gives a
     metadata dict), an ALFRED instruction (``sim.alfred.AlfredInstruction``), or an ALFRED task
     (``AlfredTask``, with ``ann`` the annotation index). ``goal="oracle"`` gives the proposer the
-    ALFRED ``pddl_params`` goal. ``faults``: names, a comma list, ``"paper"`` (the preset of a
+    ALFRED ``pddl_params`` goal; ``steps`` lets the goal reader use an ALFRED annotation's step-by-step
+    descriptions too. ``faults``: names, a comma list, ``"paper"`` (the preset of a
     paper task) or None. ``setup``: ``planner`` (triplets only), ``resolver`` (+ failure
     resolver) or ``replanner`` (+ failure resolver and replanner).
     """
@@ -146,7 +147,8 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
     runner = EpisodeRunner(sdt, env, prop, instruction, setup=setup, oracle_goal=oracle,
                            max_resolver_iterations=max_resolver_iterations, max_replans=max_replans,
                            examples=examples, max_steps=max_steps, episode=ep,
-                           produced_states="goal" if alfred is not None else None)
+                           produced_states="goal" if alfred is not None else None,
+                           steps=list(getattr(alfred.annotation, "high_descs", ()) or ()) if alfred is not None and steps else ())
     runner.run()
     md = env.last_event.metadata
     if alfred is not None:
