@@ -112,7 +112,7 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
         elif step.action == "GoToObject" and step.object_id == focus:
             score += 4
         elif step.action == "Stand" and not standing:
-            score += 6
+            score += 3  # below tilting the camera toward the object: crouching already lowered the view on purpose
     if kind in ("no_valid_position", "full", "not_receptacle", "wrong_type") and len(pair) > 1:
         retry = pair[-1]
         alt = retry.target_id if retry.action == "PutObject" else None
