@@ -356,8 +356,8 @@ class EpisodeRunner:
         with self.stage("repair"):
             fix = self.proposer.repair(ctx, rejected, explanation, list(self.done))
         self.ep.repairs += 1
-        inner = getattr(self.proposer, "inner", None)
-        if fix and (getattr(self.proposer, "plans_from_state", False) or getattr(inner, "plans_from_state", False)):
+        helpers = [self.proposer, getattr(self.proposer, "inner", None), getattr(self.proposer, "fallback", None)]
+        if fix and any(getattr(p, "plans_from_state", False) for p in helpers):
             queue.clear()  # a whole new plan from the current state replaces the rest of the old one
         for t in reversed(fix):
             queue.appendleft((t, depth + 1, "repair"))

@@ -40,7 +40,7 @@ def test_small_drawer_is_replaced_by_another_opened_drawer(sdt):
     assert ep.success
 
 
-def test_forgotten_slice_is_added_by_the_replanner(sdt):
+def test_forgotten_slice_is_added_by_the_search_from_the_current_state(sdt):
     plan = [["PickupObject", "Potato", 0], ["OpenObject", "Microwave", 0], ["PutObject", "Potato", "Microwave"],
             ["CloseObject", "Microwave", 0], ["ToggleObjectOn", "Microwave", 0], ["ToggleObjectOff", "Microwave", 0],
             ["OpenObject", "Microwave", 0], ["PickupObject", "Potato", 0], ["CloseObject", "Microwave", 0],
@@ -48,10 +48,10 @@ def test_forgotten_slice_is_added_by_the_replanner(sdt):
     proposer = ScriptedProposer(plan, drop=[10, 11])  # the plan "forgets to slice"
     ep = solve(PAPER[2], proposer=proposer, goal="oracle", sdt=sdt)
     assert not any(t[0] == "SliceObject" for t in ep.proposed)
-    assert ep.replans, "the goal is unmet after the last triplet, so the replanner must run"
-    first = ep.replans[0]
-    assert any("Sliced" in u for u in first.unmet)
-    actions = [(t[0], str(t[1]).split("|")[0]) for t in first.triplets]
+    # the search completes the plan from the current state (in a repair when the gate refuses a step of
+    # the script, else in the replanner once the goal is unmet after the last triplet)
+    added = [s for s in ep.steps if s.phase in ("repair", "replan") and s.executed and s.success]
+    actions = [(s.grounded[0], str(s.grounded[1]).split("|")[0]) for s in added]
     assert ("SliceObject", "Potato") in actions
     assert any(a == "PickupObject" and "Knife" in o for a, o in actions)
     # the world's state check holds (slices of the heated potato are hot, in the sink); ALFRED's own
