@@ -114,4 +114,14 @@ def build_context(sdt: Any, instruction: str, scene: SceneState | None = None, o
                              r.activator_relation, r.requires_closed, list(r.tools), r.priority, r.text(),
                              list(r.container_placed_in)) for r in rules],
         classes={c: class_view(c, knowledge, all_types, rules) for c in all_types},
+        planner=_planner_for(sdt),
     )
+
+
+def _planner_for(sdt: Any) -> Any:
+    """A search planner over the SDT's current scene (None for a SPARQL source that holds no scene ABox)."""
+    if not callable(getattr(sdt, "scene", None)):
+        return None
+    from planner.model.planner import SearchPlanner
+
+    return SearchPlanner(sdt)
