@@ -102,7 +102,7 @@ def _episodes(sdt: Any) -> dict[str, Any]:
     for name, make in (("search", lambda: "symbolic"), ("template", TemplateProposer)):
         walls, ok = [], 0
         for it in items:
-            ep = solve(it, proposer=make(), faults="paper", setup="replanner", sdt=sdt)
+            ep = solve(it, proposer=make(), faults="paper", setup="replanner", goal="oracle", sdt=sdt)
             walls.append(ep.wall_time)
             ok += int(ep.success)
         res[name] = {"succeeded": ok, "episodes": len(items), **_stats(walls)}
@@ -118,7 +118,7 @@ def report(r: dict[str, Any]) -> str:
                  "template": "baseline: old template planner", "compile": "  of which compile (gbfs)"}[k]
         out.append(f"  {label:40s} median {s['median_ms']:8.1f} ms   p95 {s['p95_ms']:8.1f} ms")
     if "episodes" in r:
-        out.append("Episodes, paper's 14 tasks with the paper's faults, setup replanner:")
+        out.append("Episodes, paper's 14 tasks with the paper's faults, oracle goal, setup replanner:")
         for k, s in r["episodes"].items():
             out.append(f"  {k:40s} median {s['median_ms']:8.1f} ms   p95 {s['p95_ms']:8.1f} ms   "
                        f"success {s['succeeded']}/{s['episodes']}")
