@@ -16,6 +16,7 @@ bench_emulator.py      emulator step time                         a dict copy of
 bench_episode.py       episode wall time and per-stage split      the ALFRED expert replay of the task
 bench_throughput.py    episodes/s over the 345 instructions       1 worker (vs 2 workers)
 bench_memory.py        peak RSS and tracemalloc peak              the interpreter with imports only
+bench_planning.py      planning step per task, gbfs and FD        the old template planner; its episodes
 =====================  =========================================  =====================================
 """
 from __future__ import annotations
@@ -44,6 +45,7 @@ BENCHES: tuple[tuple[str, str, list[str], list[str], bool], ...] = (
     ("episode", "bench_episode.py", [], ["--limit", "4"], True),
     ("throughput", "bench_throughput.py", [], ["--limit", "20"], True),
     ("memory", "bench_memory.py", [], ["--episodes", "3"], True),
+    ("planning", "bench_planning.py", ["--per-type", "10"], ["--per-type", "1", "--no-fd", "--no-episodes"], True),
 )
 
 
