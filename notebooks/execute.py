@@ -7,7 +7,8 @@
 Needs the ``notebooks`` extra (``pip install -e ".[notebooks]"``). The notebooks run without
 an API key or network; figures are inline PNGs. Before comparing, :func:`normalize` removes
 what legitimately differs between two runs: execution timings, cell ids, memory addresses,
-durations printed by the planner, temporary directory names, and PNG bytes (compared by size
+durations printed by the planner, temporary directory names, how a stream was split into
+chunks, and PNG bytes (compared by size
 in pixels, since font rasterisation differs across machines).
 """
 from __future__ import annotations
@@ -66,8 +67,12 @@ def normalize(nb: Any) -> list[dict[str, Any]]:
             outputs = []
             for o in cell.get("outputs", []):
                 kind = o["output_type"]
-                if kind == "stream":
-                    outputs.append({"stream": o["name"], "text": normalize_text(_text(o["text"]))})
+                if kind == "stream":  # the kernel splits a stream into chunks at flush points: join them
+                    text = normalize_text(_text(o["text"]))
+                    if outputs and outputs[-1].get("stream") == o["name"]:
+                        outputs[-1]["text"] += text
+                    else:
+                        outputs.append({"stream": o["name"], "text": text})
                 elif kind in ("execute_result", "display_data"):
                     data = {}
                     for mime, value in sorted(o.get("data", {}).items()):
