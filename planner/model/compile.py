@@ -292,9 +292,6 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
         (init.add((s, p, norm(o))) if p in dynamic else static.add(s, p, o))
     for s, p, o in getattr(box, "derived", ()):
         static.add(s, p, o)
-    for s, p, o in box.all_triples():  # static facts of the other instances stay visible (their types), never bound
-        if p not in dynamic and s not in ids:
-            static.add(s, p, o)
     # keep only dynamic atoms among task objects (a link to an excluded object is invisible to the task)
     inst = set(ids) | {agent}
     init = {a for a in init if a[0] in inst and (not isinstance(a[2], URIRef) or a[2] in inst or not str(a[2]).startswith(str(agent).rsplit("/", 1)[0]))}
@@ -316,7 +313,8 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
             for c in sdt.types_of(piece):
                 static.add(p_iri, RDF.type, c)
     inst = frozenset(ids) | {agent}
-    excluded = frozenset(s for s in static.subjects(RDF.type, SDT("ThorObject")) if s not in inst)
+    # the scene's other instances: never bound (their facts are not in the task's static layer anyway)
+    excluded = frozenset(i for i in (box.iri(o) for o in box.object_triples) if i not in inst)
     values: dict[Any, set] = {}
     for st in sem.values():
         values.setdefault(SDT(st.prop), set()).add(norm(Literal(st.value)))
