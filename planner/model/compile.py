@@ -285,13 +285,14 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     agent = box.agent_uri
     static = _tbox_facts(sdt, models).layer()
     init: set[Atom] = set()
+    facts: list[tuple[Any, Any, Any]] = []  # the static ABox facts of the task (they key the ground-action cache)
     for oid in want:
         for s, p, o in box.object_triples[oid]:
-            (init.add((s, p, norm(o))) if p in dynamic else static.add(s, p, o))
+            (init.add((s, p, norm(o))) if p in dynamic else facts.append((s, p, o)))
     for s, p, o in box.agent:
-        (init.add((s, p, norm(o))) if p in dynamic else static.add(s, p, o))
-    for s, p, o in getattr(box, "derived", ()):
-        static.add(s, p, o)
+        (init.add((s, p, norm(o))) if p in dynamic else facts.append((s, p, o)))
+    facts.extend(getattr(box, "derived", ()))
+    static.extend(facts)
     # keep only dynamic atoms among task objects (a link to an excluded object is invisible to the task)
     inst = set(ids) | {agent}
     init = {a for a in init if a[0] in inst and (not isinstance(a[2], URIRef) or a[2] in inst or not str(a[2]).startswith(str(agent).rsplit("/", 1)[0]))}
@@ -327,7 +328,10 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     objs = sorted(ids, key=str)
     tool_rules = [r for r in knowledge.rules() if r.performed_by and r.tools]
     # ground actions depend on the objects and the static facts only, never on the state: reuse them
-    cache_key = (id(sdt), id(box), tuple(sorted(ids.items(), key=lambda kv: str(kv[0]))), policies, len(models), goal)
+    # equal keys: the same objects, static facts, domain and goal, so the same ground actions (another
+    # annotation of the same trajectory, or a replan in the same episode)
+    cache_key = (id(sdt), tuple(sorted(ids.items(), key=lambda kv: str(kv[0]))), hash(frozenset(facts)), excluded,
+                 tuple(sorted((str(k), tuple(sorted(map(str, v)))) for k, v in dom.values.items())), policies, len(models), goal)
     cached = _GROUND_CACHE.get(cache_key)
     if cached is not None:
         actions, rules_i, table, table_ids = cached
