@@ -247,6 +247,8 @@ def _check(args: argparse.Namespace, context: Any) -> int:
         if not r.valid:
             print(f"  {r.explanation}")
             print(f"  failed: {', '.join(r.failed_parts)}")
+        elif getattr(r, "no_op", False):
+            print(f"  no-op: {r.note}")  # the world would do it, but nothing would change
     return 0 if r.valid else 1
 
 

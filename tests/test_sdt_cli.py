@@ -90,3 +90,8 @@ def test_check_state_options_refuse_what_the_metadata_forbids(capsys) -> None:
     assert rc == 2 and "cannot be picked up" in err
     rc, _, err = run(capsys, "check", "OpenObject", "Fridge", "--scene", "FloorPlan1", "--open", "Apple")
     assert rc == 2 and "cannot be opened" in err
+
+
+def test_check_of_a_no_op_is_valid_and_says_it_changes_nothing(capsys) -> None:
+    rc, out, _ = run(capsys, "check", "OpenObject", "Fridge", "--scene", "FloorPlan1", "--open", "Fridge")
+    assert rc == 0 and "no-op:" in out and "already open" in out
