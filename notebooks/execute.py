@@ -38,8 +38,8 @@ _VOLATILE: tuple[tuple[re.Pattern[str], str], ...] = (
     (re.compile(r"\b\d+\.\d+ ?(s|ms) (wall|elapsed)\b"), r"<t>\1 \2"),
     (re.compile(r"'wall_time': \d+(\.\d+)?(e-?\d+)?"), "'wall_time': <t>"),
 )
-# Strings that must never appear in a committed output (machine-specific paths).
-_FORBIDDEN = ("/tmp/", "/work/", "/home/", "/root/", "/var/folders/", "site-packages")
+# Strings that must never appear in a committed output (machine-specific paths, this checkout's included).
+_FORBIDDEN = ("/tmp/", "/home/", "/root/", "/var/folders/", "site-packages", str(Path(__file__).resolve().parents[1]) + "/")
 
 
 def _png_size(data: str) -> tuple[int, int]:
