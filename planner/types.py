@@ -5,7 +5,7 @@ a proposer never sees an SDT object and the simulator never sees a proposer.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, Union
 
 from planner.goal.language import Goal  # noqa: F401  (re-exported: every stage exchanges goals)

@@ -9,10 +9,8 @@ import csv
 import io
 import json
 import os
-import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any, Iterator
@@ -27,7 +25,7 @@ from rdflib.query import Result
 from sdt_kg import SDT
 from sdt_kg.service import Limits, create_app
 from sim.scenes import list_scenes, load_scene_metadata
-from tests.proc_utils import stop
+from tests.proc_utils import free_port, served_in_thread, stop
 
 TOKEN = "test-token-123"
 AFFORD_Q = "SELECT ?d WHERE { sdt:Apple sdt:affords ?d } ORDER BY ?d"
@@ -59,35 +57,11 @@ def client(app) -> TestClient:  # type: ignore[no-untyped-def]
     return TestClient(app, raise_server_exceptions=False)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def live_url(app) -> Iterator[str]:  # type: ignore[no-untyped-def]
     """The same app on a real socket (uvicorn in a thread), stopped after the module."""
-    import uvicorn
-
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(url + "/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.05)
-    else:
-        server.should_exit = True
-        pytest.fail("the test server did not start within 20 s")
-    yield url
-    server.should_exit = True
-    thread.join(10)
+    with served_in_thread(app) as url:
+        yield url
 
 
 def _bindings(data: dict[str, Any]) -> list[dict[str, str]]:
@@ -418,7 +392,7 @@ def test_rdflib_sparqlstore_queries_unchanged(live_url: str, sdt: SDT) -> None:
 
 
 def test_sdt_serve_starts_answers_and_stops(tmp_path: Path) -> None:
-    port = _free_port()
+    port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, "-m", "planner.cli", "serve", "--port", str(port), "--scene", "FloorPlan1",
                              "--log-level", "warning"], cwd=tmp_path, env=env,

@@ -10,8 +10,6 @@ import logging
 import socket
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 from typing import Any, Iterator
 from urllib.parse import quote
@@ -27,6 +25,7 @@ from sdt_kg.namespaces import InvalidNameError, check_graph_name, check_object_i
 from sdt_kg.service import Limits, create_app
 from sdt_kg.store import QueryRefused, RefusalReason
 from sim.scenes import list_scenes, load_scene_metadata, normalize_scene_name
+from tests.proc_utils import served_in_thread
 
 TOKEN = "hostile-test-token"
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,31 +111,10 @@ def client(sdt: SDT) -> TestClient:
     return TestClient(build_app(sdt), raise_server_exceptions=False)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def live(sdt: SDT) -> Iterator[str]:
-    import uvicorn
-
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(build_app(sdt), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(url + "/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.05)
-    yield url
-    server.should_exit = True
-    thread.join(10)
+    with served_in_thread(build_app(sdt)) as url:
+        yield url
 
 
 def run_corpus(call: Any, sdt: SDT) -> list[str]:

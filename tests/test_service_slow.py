@@ -6,7 +6,6 @@ end with 408 within its limit + 1 s. An update that times out is never committed
 """
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from typing import Iterator
@@ -17,6 +16,7 @@ import pytest
 from sdt_kg import SDT
 from sdt_kg.service import Limits, create_app
 from sim.scenes import load_scene_metadata
+from tests.proc_utils import served_in_thread
 
 LIMIT_S = 5.0
 WORKERS = 4
@@ -39,27 +39,10 @@ def app(sdt: SDT):  # type: ignore[no-untyped-def]
 
 @pytest.fixture(scope="module")
 def live(app) -> Iterator[str]:  # type: ignore[no-untyped-def]
-    import uvicorn
-
     if app.state.sandbox is None:
         pytest.skip("this platform cannot fork query workers (the thread fallback cannot stop a running query)")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(url + "/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.05)
-    yield url
-    server.should_exit = True
-    thread.join(10)
+    with served_in_thread(app) as url:
+        yield url
 
 
 def test_slow_queries_end_with_408_while_cheap_ones_and_health_answer_within_1s(live: str, app) -> None:  # type: ignore[no-untyped-def]

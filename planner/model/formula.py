@@ -100,8 +100,8 @@ def atoms_of(f: Formula) -> Iterator[tuple[Atom, bool]]:
             stack.extend((x, pol) for x in g[1])
 
 
-def substitute(f: Formula, values: dict[Atom, bool]) -> Formula:
-    """``f`` with the atoms of ``values`` replaced by constants (and simplified)."""
+def substitute(f: Formula, values: Mapping[Atom, Formula]) -> Formula:
+    """``f`` with the atoms of ``values`` replaced by constants or formulas (and simplified)."""
     if f is True or f is False:
         return f
     k = f[0]

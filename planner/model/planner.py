@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable
 
 from planner.goal.language import Goal
 from planner.model.compile import NEAR, PRODUCED, GroundAction, Task, compile_task

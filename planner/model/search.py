@@ -20,12 +20,12 @@ import heapq
 import itertools
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 from rdflib import Literal
 
 from planner.model.compile import GroundAction, Task
-from planner.model.formula import Formula, holds, positive_dnf
+from planner.model.formula import holds, positive_dnf
 
 _GOAL = ("__goal__", "", "")
 WEIGHT = 5.0  # of the heuristic in f = g + WEIGHT·h (measured on valid_seen: 2 stalls on plateaus, 5 does not)

@@ -28,7 +28,7 @@ from rdflib.plugins.sparql.algebra import translateGroupGraphPattern, translateU
 from rdflib.plugins.sparql.parser import parseUpdate
 from rdflib.plugins.sparql.parserutils import CompValue
 
-from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, conj, disj, neg
+from planner.model.formula import TRUE, Atom, Formula, atom, conj, disj, neg
 
 SDT_NS = "https://w3id.org/sdt-planner/ontology#"
 PREFIXES = {"sdt": SDT_NS, "rdf": str(RDF), "rdfs": str(RDFS), "owl": str(OWL), "xsd": str(XSD), "skos": str(SKOS)}

@@ -38,7 +38,7 @@ from rdflib import Literal, URIRef
 
 from planner.knowledge import local
 from planner.model.compile import GroundAction, GroundRule, Task
-from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, substitute
+from planner.model.formula import FALSE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, substitute
 from planner.model.search import SearchFailed, SearchResult
 from planner.model.sparql import CondEffect
 
@@ -99,15 +99,7 @@ class _Names:
 # ------------------------------------------------------------------------------------ regression
 def _regress(f: Formula, val: Mapping[Atom, Formula]) -> Formula:
     """``f`` over the state after an action, as a formula over the state before it (``val``: the changed atoms)."""
-    if f is True or f is False:
-        return f
-    k = f[0]
-    if k == "atom":
-        return val.get(f[1], f)
-    if k == "not":
-        return neg(_regress(f[1], val))
-    parts = [_regress(x, val) for x in f[1]]
-    return conj(parts) if k == "and" else disj(parts)
+    return substitute(f, val)
 
 
 def _rule_atoms(r: GroundRule) -> set[Atom]:

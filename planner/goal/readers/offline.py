@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import difflib
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
-from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
+from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, State
 from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
 
 # English grammar, not vocabulary: these words carry no object or state meaning.
