@@ -20,7 +20,7 @@ from planner.grounding import Grounder, GroundingError
 from planner.knowledge import Knowledge, SceneState
 from planner.proposers.base import Proposer, ProposerError
 from planner.replanner import GoalStatus, check_goal, goal_candidates, states_holding
-from planner.resolver import PERSISTENT_KINDS, FailureRecord, FailureResolver, classify
+from planner.resolver import FailureRecord, FailureResolver, classify
 from planner.types import ActionPair, Goal, PlanningContext, Triplet, Usage
 
 SETUPS = ("planner", "resolver", "replanner")  # the paper's ablation: triplets only; + resolver; + replanner
@@ -198,7 +198,7 @@ class EpisodeRunner:
         with self.stage("execute"):
             out = self.executor.execute(pair)
         rec.executed, rec.success, rec.error = True, out.success, out.error
-        if not out.success and classify(out.error) in PERSISTENT_KINDS:
+        if not out.success and classify(out.error, self.resolver.recovery) in self.resolver.recovery.persistent:
             self.planner.forbid(pair)  # e.g. no room in this drawer: plans from now on use another
         if out.success:
             self.grounder.commit(pair, before)
@@ -335,7 +335,7 @@ class EpisodeRunner:
                 self._repair(queue, Triplet(pair.action, pair.object_id, pair.target_id), msg, depth)
                 continue
             if self.setup not in ("resolver", "replanner"):  # triplets only: the failure stands, unresolved
-                fr = FailureRecord(t.to_list(), pair.to_list(), msg, classify(msg))
+                fr = FailureRecord(t.to_list(), pair.to_list(), msg, classify(msg, self.resolver.recovery))
                 if not any(f.grounded == fr.grounded and f.kind == fr.kind for f in self.ep.failures):
                     self.ep.failures.append(fr)  # a repair retrying the same step is the same failure case
                 continue

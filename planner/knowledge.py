@@ -184,6 +184,7 @@ class Knowledge:
         self._slices: dict[str, str] | None = None
         self._actions: dict[str, ActionInfo] | None = None
         self._classes: dict[str, str] | None = None
+        self._recovery: Any = None
 
     @classmethod
     def of(cls, sdt: SelectsSPARQL) -> "Knowledge":
@@ -375,6 +376,14 @@ class Knowledge:
         return next((n for n, st in sorted(self.state_semantics().items()) if st.prop == prop and st.value == value), None)
 
     # -- actions ---------------------------------------------------------------------------
+    def recovery(self) -> Any:
+        """The ontology's failure kinds, repairs and camera facts (:class:`planner.recovery.RecoveryKnowledge`)."""
+        if self._recovery is None:
+            from planner.recovery import read_recovery
+
+            self._recovery = read_recovery(self.sdt.select)
+        return self._recovery
+
     def actions(self) -> dict[str, ActionInfo]:
         """Thor action name → arity and whether it is a recovery action."""
         if self._actions is None:

@@ -17,52 +17,12 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 from planner.knowledge import Knowledge, SceneState, innermost_parent
+from planner.recovery import RecoveryKnowledge, default_recovery
 from planner.proposers.base import Proposer
 from planner.types import ActionPair, FailureContext, Triplet
 
-# (kind, substring of the ai2thor 5.x errorMessage), first match wins (fact sheet §3)
-ERROR_KINDS: tuple[tuple[str, str], ...] = (
-    ("not_visible", "not found within the specified visibility"),
-    ("not_visible", "visible but not interactable"),
-    ("not_visible", "visible but occluded"),
-    ("not_visible", "beyond your visibilityDistance"),
-    ("no_valid_position", "No valid positions to place object found"),
-    ("full", "is full right now"),
-    ("hand_full", "Agent hand has something in it already"),
-    ("not_holding", "Can't place an object if Agent isn't holding anything"),
-    ("closed", "Target openable Receptacle is CLOSED"),
-    ("not_receptacle", "is NOT a receptacle"),
-    ("not_receptacle", "No valid Receptacle found"),
-    ("wrong_type", "is not a valid Object Type to be placed in"),
-    ("wrong_type", "cannot be placed in"),
-    ("blocked", "collision is blocking held object"),
-    ("controlled", "controlled by another sim object"),
-    ("not_toggleable", "object is not toggleable"),
-    ("must_be_closed", "Target must be closed to Toggle On"),
-    ("must_be_off", "Target must be OFF to open"),
-    ("already", "if it's already on"),
-    ("already", "if it's already off"),
-    ("not_openable", "is not an Openable object"),
-    ("not_sliceable", "Does not have the CanBeSliced property"),
-    ("in_hand", "cannot be sliced if it is in the agent's hand"),
-    ("collision", "would cause it to collide"),
-    ("not_pickupable", "must have the property CanPickup"),
-    ("no_tool", "should be holding a knife"),
-    ("unknown_object", "is not the objectId on any object"),
-    ("not_found", "Object not found"),
-    ("not_found", "object not found"),
-    ("broken", "is broken and cannot be Toggled On"),
-)
-
-
-# Failure kinds a retry of the same grounded action meets again: the world refuses this object in this
-# receptacle (capacity, type, collision), not the state it was tried in. The planner drops such an action.
-PERSISTENT_KINDS: frozenset[str] = frozenset({"no_valid_position", "full", "wrong_type", "not_receptacle", "collision",
-                                              "blocked"})
-
-
-def classify(message: str) -> str:
-    """The kind of an ai2thor error message.
+def classify(message: str, recovery: RecoveryKnowledge | None = None) -> str:
+    """The kind of an ai2thor error message, by the ontology's ``sdt:FailureKind`` patterns.
 
     >>> classify("Target object not found within the specified visibility.")
     'not_visible'
@@ -71,10 +31,7 @@ def classify(message: str) -> str:
     >>> classify("something new")
     'other'
     """
-    for kind, needle in ERROR_KINDS:
-        if needle.lower() in message.lower():
-            return kind
-    return "other"
+    return (recovery or default_recovery()).classify(message)
 
 
 @dataclass
@@ -107,7 +64,10 @@ class FailureRecord:
 # act(pair, phase, navigate) -> (ok, message): runs the gate and the executor for one step
 Act = Callable[[ActionPair, str, bool], tuple[bool, str]]
 
-_POSTURE = ("Crouch", "Stand", "LookDown", "LookUp")  # steps a navigation afterwards would undo
+def _recovery(knowledge: Any) -> RecoveryKnowledge:
+    """The ontology's failure table of ``knowledge``'s SDT (the bundled one for a source without it)."""
+    read = getattr(knowledge, "recovery", None)
+    return read() if callable(read) else default_recovery()
 
 
 def _local(iri: Any) -> str:
@@ -174,12 +134,16 @@ def _can_enable(sdt: Any, step: ActionPair, retry: ActionPair) -> bool:
     return bool(touched & {retry.object_id, retry.target_id} - {None})
 
 
-def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: Knowledge) -> list[list[ActionPair]]:
+def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: Knowledge,
+                    kind: str | None = None) -> list[list[ActionPair]]:
     """A' from the ActionSearch Graph: (valid step now, retry) pairs for the objects concerned.
 
     A step C_a refuses now enters as a chain (enabling step, that step, retry) when a valid
     step on the same object has an effect on what the refusing part tests (see
     :func:`enabling_steps`), so one resolver iteration runs e.g. ToggleObjectOff, OpenObject, PickupObject.
+    For a failure ``kind`` the ontology marks ``sdt:repairedByViewpoint``, a valid change of the
+    camera's height followed by a tilt enters as one chain too (Crouch, LookUp, PickupObject), since a
+    crouch can take an object out of the view that it uncovers.
     """
     objects = [o for o in (failed.object_id, failed.target_id, scene.agent.holds) if o]
     # refused steps are decided by their single ASK; a refusal is explained only where read below
@@ -216,6 +180,18 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
         if key not in seen:
             seen.add(key)
             out.append(pair)
+    rk = _recovery(knowledge)
+    spec = rk.spec(kind) if kind else None
+    if spec is not None and spec.viewpoint:
+        lifts = [d["action"] for d in valid if rk.is_view_action(d["action"]) and rk.view[d["action"]].height]
+        tilts = sorted(a for a, v in rk.view.items() if v.horizon and not v.height)
+        for lift in sorted(lifts):
+            for tilt in tilts:
+                chain = [ActionPair(lift), ActionPair(tilt), failed]
+                key = tuple((p.action, p.object_id, p.target_id) for p in chain)
+                if key not in seen:
+                    seen.add(key)
+                    out.append(chain)
     return sorted(out, key=lambda p: [(s.action, s.object_id or "", s.target_id or "") for s in p])
 
 
@@ -226,6 +202,9 @@ def relations(scene: SceneState, ids: Sequence[str], knowledge: Knowledge) -> li
         rel.append(("agent", "holds", scene.agent.holds))
     rel.append(("agent", "isStanding", scene.agent.standing))
     rel.append(("agent", "height", scene.agent.pos[1] if scene.agent.pos else 0.9))
+    rel.append(("agent", "horizon", scene.agent.horizon))
+    if scene.agent.pos is not None:
+        rel.append(("agent", "position", tuple(round(v, 3) for v in scene.agent.pos)))
     for oid in dict.fromkeys(ids):
         o = scene.objects.get(oid)
         if o is None:
@@ -236,6 +215,7 @@ def relations(scene: SceneState, ids: Sequence[str], knowledge: Knowledge) -> li
                 rel.append((oid, k, o.props[k]))
         if o.pos is not None:
             rel.append((oid, "height", o.pos[1]))
+            rel.append((oid, "position", tuple(round(v, 3) for v in o.pos)))
         if o.distance != float("inf"):
             rel.append((oid, "distance", round(o.distance, 2)))
         rel.append((oid, "contents", len(o.contains)))
@@ -258,17 +238,18 @@ class FailureResolver:
         self.read_scene = read_scene
         self.max_iterations = max_iterations
         self.knowledge = knowledge or Knowledge.of(sdt)
+        self.recovery = _recovery(self.knowledge)
         self.memory: dict[tuple, set[tuple]] = {}  # failure point → pairs tried there
 
     def resolve(self, instruction: str, triplet: Triplet, failed: ActionPair, error: str) -> FailureRecord:
-        kind = classify(error)
+        kind = classify(error, self.recovery)
         rec = FailureRecord(triplet.to_list(), failed.to_list(), error, kind)
         point = (failed.action, failed.object_id, failed.target_id, kind, len(self.memory))
         tried = self.memory.setdefault(point, set())  # this failure point's memory (a later recurrence is a new point)
         feedback: list[str] = []
         while rec.iterations < self.max_iterations:
             scene = self.read_scene()
-            cands = [c for c in candidate_pairs(self.sdt, failed, scene, self.knowledge)
+            cands = [c for c in candidate_pairs(self.sdt, failed, scene, self.knowledge, kind)
                      if tuple(p.to_list().__repr__() for p in c) not in tried]
             rec.candidates = max(rec.candidates, len(cands))
             if not cands:
@@ -277,7 +258,8 @@ class FailureResolver:
             rels = relations(scene, [failed.object_id or "", failed.target_id or ""] + ids, self.knowledge)
             fc = FailureContext(instruction, triplet, failed, error, kind,
                                 tried=[[ActionPair(p[0], p[1] or None, p[2] or None) for p in a.pair] for a in rec.attempts],
-                                feedback=list(feedback), facts=[f"{s} {p} {v}" for s, p, v in rels], relations=rels)
+                                feedback=list(feedback), facts=[f"{s} {p} {v}" for s, p, v in rels], relations=rels,
+                                recovery=self.recovery)
             order = self.ranker.rank(fc, cands)
             pick = next((cands[i] for i in order if 0 <= i < len(cands)), cands[0])
             tried.add(tuple(p.to_list().__repr__() for p in pick))
@@ -294,7 +276,7 @@ class FailureResolver:
     def _run_pair(self, pair: list[ActionPair]) -> str:
         prev: ActionPair | None = None
         for i, step in enumerate(pair):
-            navigate = not (prev is not None and prev.action in _POSTURE)
+            navigate = not (prev is not None and self.recovery.is_view_action(prev.action))  # a walk would undo the viewpoint
             ok, msg = self.act(step, "resolver", navigate)
             if not ok:
                 return f"{'retry' if i == len(pair) - 1 else 'step'} failed: {msg}"

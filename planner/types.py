@@ -177,3 +177,4 @@ class FailureContext:
     feedback: list[str] = field(default_factory=list)  # what happened to earlier attempts
     facts: list[str] = field(default_factory=list)  # SDT relations about the objects concerned
     relations: list[tuple[str, str, Any]] = field(default_factory=list)  # the same facts as (subject, property, value)
+    recovery: Any = None  # the ontology's failure kinds and repairs (planner.recovery.RecoveryKnowledge); None: the bundled one

@@ -105,12 +105,41 @@ def test_ranker_prefers_opening_the_container_that_holds_the_target():
     assert SymbolicProposer().rank(fc, cands)[0] == 1
 
 
-def test_ranker_prefers_crouch_for_a_low_object():
+def _hidden(obj_pos, horizon):
     failed = ActionPair("PickupObject", "Thing|1")
-    fc = FailureContext("x", Triplet("PickupObject", "Thing"), failed, "Target object not found within the specified visibility.", "not_visible",
-                        relations=[("agent", "isStanding", True), ("agent", "height", 0.9), ("Thing|1", "height", 0.3)])
+    rel = [("agent", "isStanding", True), ("agent", "height", 0.9), ("agent", "position", (0.0, 0.9, 0.0)),
+           ("agent", "horizon", horizon), ("Thing|1", "position", obj_pos), ("Thing|1", "height", obj_pos[1])]
+    return failed, FailureContext("x", Triplet("PickupObject", "Thing"), failed,
+                                  "Target object not found within the specified visibility.", "not_visible", relations=rel)
+
+
+def test_ranker_crouches_for_a_low_object_the_camera_frames_but_does_not_see():
+    failed, fc = _hidden((1.0, 0.3, 0.0), 30.0)  # 52 degrees down: framed standing, so hidden from this height
     cands = [[ActionPair("LookUp"), failed], [ActionPair("GoToObject", "Thing|1"), failed], [ActionPair("Crouch"), failed]]
     assert SymbolicProposer().rank(fc, cands)[0] == 2
+
+
+def test_ranker_crouches_then_looks_up_where_crouching_loses_a_high_object():
+    # the paper's fridge case: crouched, the camera at 0.9 m looks 37 degrees down past a potato at 1.1 m
+    failed, fc = _hidden((0.62, 1.1, 0.0), 37.0)
+    cands = [[ActionPair("Crouch"), failed], [ActionPair("LookUp"), failed], [ActionPair("GoToObject", "Thing|1"), failed],
+             [ActionPair("Crouch"), ActionPair("LookUp"), failed], [ActionPair("Crouch"), ActionPair("LookDown"), failed]]
+    assert SymbolicProposer().rank(fc, cands)[0] == 3
+
+
+def test_a_repair_added_to_the_ontology_table_is_ranked_without_code():
+    from dataclasses import replace
+
+    from planner.recovery import Repair, default_recovery
+
+    rk = default_recovery()
+    spec = rk.spec("not_toggleable")
+    kinds = tuple(replace(k, repairs=(Repair("GoToObject", "focus", 9.0),)) if k is spec else k for k in rk.kinds)
+    failed = ActionPair("ToggleObjectOn", "Lamp|1")
+    fc = FailureContext("x", Triplet("ToggleObjectOn", "Lamp"), failed, "object is not toggleable", "not_toggleable",
+                        recovery=replace(rk, kinds=kinds))
+    cands = [[ActionPair("Crouch"), failed], [ActionPair("GoToObject", "Lamp|1"), failed]]
+    assert SymbolicProposer().rank(fc, cands)[0] == 1
 
 
 def test_registry_gives_interchangeable_proposers_by_name():

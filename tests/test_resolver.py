@@ -65,5 +65,7 @@ def test_adaptive_memory_never_repeats_a_pair_and_the_search_is_bounded():
     r = FailureResolver(sdt, SymbolicProposer(), act, _scene, max_iterations=5, knowledge=FakeKnowledge())
     rec = r.resolve("x", Triplet("PickupObject", "Knife"), failed, "Target object not found within the specified visibility.")
     pairs = [tuple(map(tuple, a.pair)) for a in rec.attempts]
-    assert not rec.resolved and rec.iterations == 3 and len(set(pairs)) == 3
+    # three single viewpoint steps and two crouch-then-tilt chains, each tried once
+    assert not rec.resolved and rec.iterations == 5 and len(set(pairs)) == 5
+    assert (("Crouch", 0, 0), ("LookUp", 0, 0), ("PickupObject", "Knife|1|1|1", 0)) in pairs
     assert all("failed" in a.outcome for a in rec.attempts)

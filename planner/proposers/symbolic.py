@@ -12,6 +12,7 @@ from typing import Sequence
 
 from planner.goal.language import GoalError
 from planner.proposers.base import Proposer, ProposerError
+from planner.recovery import RecoveryKnowledge, default_recovery
 from planner.types import ActionPair, FailureContext, Goal, PlanningContext, PlanProposal, Triplet
 
 
@@ -81,56 +82,76 @@ def _multi(failure: FailureContext, prop: str) -> dict[str, list[object]]:
     return out
 
 
+def _role_fits(role: str, step: ActionPair, focus: str | None, failure: FailureContext) -> bool:
+    """Does ``step``'s object play ``role`` (an ``sdt:repairRole``) for the failed step's ``focus``?"""
+    r = _rel(failure)
+    if role == "any":
+        return True
+    if role == "focus":
+        return step.object_id is not None and step.object_id == focus
+    if role == "enclosing":
+        return step.object_id in _multi(failure, "inReceptacle").get(focus or "", []) and r.get((step.object_id or "", "isOpen")) is False
+    if role == "controller":
+        return focus in _multi(failure, "controls").get(step.object_id or "", [])
+    if role == "held":
+        return step.object_id is not None and step.object_id == r.get(("agent", "holds"))
+    return False
+
+
+def _viewpoint_score(failure: FailureContext, steps: list[ActionPair], focus: str | None, rk: RecoveryKnowledge) -> float:
+    """Viewpoint steps ranked by whether the camera they leave would frame the object (8 + 2), from the SDT's camera facts.
+
+    An object the camera already frames but the world did not see is hidden from this height, so only a
+    change of height can help there; otherwise a tilt that brings it into the view is enough.
+    """
+    r = _rel(failure)
+    target, agent = r.get((focus or "", "position")), r.get(("agent", "position"))
+    if not isinstance(target, (tuple, list)) or not isinstance(agent, (tuple, list)):
+        return 0.0
+    standing = r.get(("agent", "isStanding")) is not False
+    cam = rk.camera(float(agent[1]), standing)
+    horizon = float(r.get(("agent", "horizon"), 0.0) or 0.0)  # type: ignore[arg-type]
+    xz = (float(agent[0]), float(agent[2]))
+    framed_now = rk.in_view(cam, horizon, tuple(target), xz)
+    height = sum(rk.view[s.action].height for s in steps)
+    tilt = sum(rk.view[s.action].horizon for s in steps)
+    framed_after = rk.in_view(cam + height, horizon + tilt, tuple(target), xz)
+    useful = framed_after and (height != 0 if framed_now else True)
+    return 8.0 * useful + 2.0 * framed_after - 0.5 * (len(steps) - 1)
+
+
 def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
-    """How well a candidate (recovery step, retry) fits the failure, from SDT relations only."""
+    """How well a candidate (recovery steps, retry) fits the failure, from the ontology's repair table and SDT relations.
+
+    The failure kind's ``sdt:repairedBy`` entries score a step by action and role; a kind marked
+    ``sdt:retryElsewhere`` prefers another receptacle of the same class, emptier and nearer; one marked
+    ``sdt:repairedByViewpoint`` scores viewpoint steps by the camera they leave (:func:`_viewpoint_score`).
+    """
     if not pair:
         return -1e9
+    rk = failure.recovery or default_recovery()
+    spec = rk.spec(failure.error_kind)
     r = _rel(failure)
-    inside = _multi(failure, "inReceptacle")
     g = failure.grounded
+    steps = pair[:-1] if len(pair) > 1 else pair
     step = pair[-2] if len(pair) > 1 else pair[0]  # the step the retry needs (after its enabling step in a chain)
-    focus = g.target_id if g.action == "PutObject" else g.object_id
-    kind = failure.error_kind
+    focus = g.target_id or g.object_id  # a placement's focus is its receptacle
     score = 0.0
     ftype = r.get((focus or "", "type"))
     stype = r.get((step.object_id or "", "type"))
-    if step.action == "OpenObject" and r.get((step.object_id or "", "isOpen")) is False:
-        if step.object_id in inside.get(focus or "", []):
-            score += 10  # the target is inside this closed container: open it first
-        elif kind in ("closed",) and step.object_id == focus:
-            score += 10
-    enclosed = any(r.get((c, "isOpen")) is False for c in inside.get(focus or "", []))
-    if kind == "not_visible" and not enclosed:  # inside a closed container no posture or walk can see it
-        standing = r.get(("agent", "isStanding")) is not False
-        low = r.get((focus or "", "height"), 0.0) < r.get(("agent", "height"), 0.0)  # type: ignore[operator]
-        if step.action == "Crouch" and standing:
-            score += 8 if low else 2
-        elif step.action == "LookDown":
-            score += 5 if low else 1
-        elif step.action == "LookUp":
-            score += 1 if low else 5
-        elif step.action == "GoToObject" and step.object_id == focus:
-            score += 4
-        elif step.action == "Stand" and not standing:
-            score += 3  # below tilting the camera toward the object: crouching already lowered the view on purpose
-    if kind in ("no_valid_position", "full", "not_receptacle", "wrong_type") and len(pair) > 1:
-        retry = pair[-1]
-        alt = retry.target_id if retry.action == "PutObject" else None
-        if alt and alt != g.target_id:
-            same = r.get((alt, "type")) == ftype
-            score += 8 if same else 3
-            score -= 0.5 * float(r.get((alt, "contents"), 0) or 0)  # type: ignore[arg-type]
-            score -= 0.1 * float(r.get((alt, "distance"), 0) or 0)  # type: ignore[arg-type]
-    if kind == "hand_full" and step.action == "PutObject":
-        score += 8
-    if kind == "must_be_closed" and step.action == "CloseObject" and step.object_id == focus:
-        score += 10
-    if kind == "must_be_off" and step.action == "ToggleObjectOff" and step.object_id == focus:
-        score += 10
-    if kind == "controlled" and step.action == "ToggleObjectOn" and focus in _multi(failure, "controls").get(step.object_id or "", []):
-        score += 10
-    if kind == "not_holding" and step.action == "PickupObject":
-        score += 8
-    if step.object_id in (g.object_id, g.target_id) or stype == ftype:
+    if spec is not None:
+        score += max((rep.weight for rep in spec.repairs if rep.action == step.action and _role_fits(rep.role, step, focus, failure)),
+                     default=0.0)
+        enclosed = any(r.get((c, "isOpen")) is False for c in _multi(failure, "inReceptacle").get(focus or "", []))
+        if spec.viewpoint and not enclosed and len(pair) > 1 and all(rk.is_view_action(s.action) for s in steps):
+            score += _viewpoint_score(failure, steps, focus, rk)  # inside a closed receptacle no viewpoint can see it
+        if spec.retry_elsewhere and len(pair) > 1:
+            retry = pair[-1]
+            alt = retry.target_id if retry.target_id != g.target_id else None
+            if alt:
+                score += 8 if r.get((alt, "type")) == ftype else 3
+                score -= 0.5 * float(r.get((alt, "contents"), 0) or 0)  # type: ignore[arg-type]
+                score -= 0.1 * float(r.get((alt, "distance"), 0) or 0)  # type: ignore[arg-type]
+    if step.object_id in (g.object_id, g.target_id) or (stype is not None and stype == ftype):
         score += 0.5
-    return score - 0.25 * max(0, len(pair) - 2)  # a longer chain only where its step fits better
+    return score - 0.25 * max(0, len(pair) - 2)  # a longer chain only where its steps fit better
