@@ -331,7 +331,7 @@ class EpisodeRunner:
             if ok:
                 self.done.append(Triplet(pair.action, pair.object_id, pair.target_id))
                 continue
-            if msg.startswith("rejected by C_a"):
+            if self.ep.steps[-1].validated is False:  # the reasoner refused it (the world never saw it): repair the plan
                 self._repair(queue, Triplet(pair.action, pair.object_id, pair.target_id), msg, depth)
                 continue
             if self.setup not in ("resolver", "replanner"):  # triplets only: the failure stands, unresolved

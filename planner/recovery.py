@@ -30,7 +30,7 @@ from ontology import ONTOLOGY_DIR
 OTHER = "other"  # the kind of an error message no pattern matches
 
 # roles a repair's object can play relative to the failed step (sdt:repairRole)
-ROLES = ("focus", "enclosing", "controller", "held", "any")
+ROLES = ("focus", "enclosing", "controller", "held", "occupant", "any")
 
 
 @dataclass(frozen=True)

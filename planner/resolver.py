@@ -182,6 +182,11 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
             out.append(pair)
     rk = _recovery(knowledge)
     spec = rk.spec(kind) if kind else None
+    for chain in _clearing_chains(sdt, spec, failed, scene, valid, knowledge):
+        key = tuple((p.action, p.object_id, p.target_id) for p in chain)
+        if key not in seen:
+            seen.add(key)
+            out.append(chain)
     if spec is not None and spec.viewpoint:
         lifts = [d["action"] for d in valid if rk.is_view_action(d["action"]) and rk.view[d["action"]].height]
         tilts = sorted(a for a, v in rk.view.items() if v.horizon and not v.height)
@@ -193,6 +198,47 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
                     seen.add(key)
                     out.append(chain)
     return sorted(out, key=lambda p: [(s.action, s.object_id or "", s.target_id or "") for s in p])
+
+
+def _clearing_chains(sdt: Any, spec: Any, failed: ActionPair, scene: SceneState, valid: list[dict[str, Any]],
+                     knowledge: Any) -> list[list[ActionPair]]:
+    """For a refused placement whose kind has an ``occupant`` repair: take an object out of the receptacle first.
+
+    The chain puts the held object aside (the failed action, into the nearest other receptacle C_a
+    accepts now), takes the occupant out with the repair's action, puts it aside the same way, takes
+    the held object back with the repair's action, and retries: e.g. PutObject Potato→CounterTop,
+    PickupObject Mug, PutObject Mug→CounterTop, PickupObject Potato, PutObject Potato→SinkBasin.
+    """
+    held, dest = scene.agent.holds, failed.target_id
+    if spec is None or not held or failed.object_id != held or dest not in scene.objects:
+        return []
+    if not any(rep.role == "occupant" for rep in spec.repairs):
+        return []
+    asides = sorted((d["target"] for d in valid if d["action"] == failed.action and d.get("object") == held
+                     and d.get("target") not in (None, dest) and d.get("target") in scene.objects),
+                    key=lambda t: (scene.objects[t].distance, t))
+    if not asides and hasattr(sdt, "holds"):  # the graph's neighbourhood has no room: the nearest receptacle C_a accepts
+        near = sorted((o for o in scene.objects.values() if o.object_id not in (dest, held) and "Receptacle" in knowledge.affords(o.object_type)),
+                      key=lambda o: (o.distance, o.object_id))
+        asides = next(([o.object_id] for o in near if sdt.holds(failed.action, held, o.object_id)), [])
+    if not asides:
+        return []
+    aside = asides[0]
+    sources = {o.slice_of for o in scene.objects.values() if o.slice_of}  # a sliced source is gone from the world
+    out = []
+    for rep in spec.repairs:
+        if rep.role != "occupant":
+            continue
+        for c in sorted(scene.objects[dest].contains):
+            o = scene.objects.get(c)
+            if o is None or c == held or c in sources or innermost_parent(scene, c, knowledge) != dest:
+                continue
+            affords = getattr(knowledge, "affords", None)
+            if callable(affords) and "Pickupable" not in affords(o.object_type):
+                continue  # a fitting (a faucet on the sink) does not take up the room
+            out.append([ActionPair(failed.action, held, aside), ActionPair(rep.action, c), ActionPair(failed.action, c, aside),
+                        ActionPair(rep.action, held), failed])
+    return out
 
 
 def relations(scene: SceneState, ids: Sequence[str], knowledge: Knowledge) -> list[tuple[str, str, Any]]:

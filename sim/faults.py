@@ -16,8 +16,8 @@ needs_crouch           every target instance hidden from a standing agent    Pic
                        (in a cool task: only while it is low in the Fridge)  the specified visibility." until Crouch
 recep_small            one destination instance too small for the target     PutObject: "No valid positions to place
                                                                              object found"
-recep_full             one destination instance full                         PutObject: "No valid positions to place
-                                                                             object found"
+recep_full             one destination instance full: a movable object put   PutObject: "No valid positions to place
+                       in it covers all its usable area (take it out first)  object found"
 appliance_open_or_on   the task's appliance left on/open (microwave on,      OpenObject Microwave: "Target must be OFF to
                        faucet on, fridge open)                               open!"; ToggleObjectOn Faucet: "can't toggle
                                                                              object on if it's already on!"
@@ -266,6 +266,48 @@ def _capacity_fault(name: str, scale: float) -> Callable[[Any, FaultContext, ran
     return apply
 
 
+def fault_recep_full(world: Any, ctx: FaultContext, rng: random.Random, seed: int) -> FaultRecord:
+    """One destination filled: a movable object is put in it, and its usable area is what its contents cover.
+
+    Taking an object out frees room again (the object chosen covers at least the target's footprint), as a
+    full sink or shelf does. Where no movable object can fill it, the usable area is set to none, and no
+    clearing helps: the record says so.
+    """
+    d = _destination(world, ctx, rng)
+    if d is None:
+        return _not_applicable("recep_full", seed, f"no {ctx.destination_type} receptacle in the scene")
+    rid = d["objectId"]
+    fit = getattr(world, "footprint_fit", None)
+    targets = _targets(world, ctx)
+    needs = [n for n in ((fit(t["objectId"], rid) if fit else None) for t in targets) if n is not None]
+    need = max(needs, default=0.0)
+    avoid = {ctx.target_type, ctx.destination_type}
+    enclosed = getattr(world, "enclosing_closed", lambda oid: None)
+    cands = []
+    for oid, o in sorted(world.objects.items()):
+        if (not o.get("pickupable") or o["objectType"] in avoid or "Knife" in o["objectType"] or oid == getattr(world, "held", None)
+                or world.parent.get(oid) == rid or rid in world.descendants(oid) or enclosed(oid) is not None or world.children.get(oid)):
+            continue  # not the task's objects, no knife (it would enable slicing), nothing that holds other things
+        area = fit(oid, rid) if fit else None
+        if area is not None and area >= need and area <= world.free_area(rid) and _accepts(world, oid, d):
+            cands.append((area, oid))
+    rec = FaultRecord("recep_full", seed, True, [rid])
+    before_limit = getattr(world, "area_limit", {}).get(rid)
+    if not cands or not hasattr(world, "limit_receptacle_area"):
+        world.set_receptacle_capacity(rid, 0.0)
+        rec.changes.append(Change(rid, "capacity_scale", 1.0, 0.0))
+        rec.note = f"no movable object can fill {rid}: its usable area is set to none, so taking things out cannot help"
+        return rec
+    smallest = min(a for a, _ in cands)
+    occupant = rng.choice([oid for a, oid in cands if a <= smallest * 1.5])  # a small object that still blocks the target
+    before = world.parent.get(occupant)
+    world.place_object(occupant, rid)
+    world.limit_receptacle_area(rid, world.occupied_area(rid))
+    rec.changes += [Change(occupant, "parent", before, rid), Change(rid, "area_limit", before_limit, world.area_limit[rid])]
+    rec.note = f"{rid} is full with {occupant}; taking an object out makes room"
+    return rec
+
+
 def fault_appliance_open_or_on(world: Any, ctx: FaultContext, rng: random.Random, seed: int) -> FaultRecord:
     choices = [_APPLIANCE_BY_TASK[ctx.task_type]] if ctx.task_type in _APPLIANCE_BY_TASK else list(_APPLIANCE_DEFAULTS)
     present = [(t, f) for t, f in choices if _objects_of_type(world, t)]
@@ -305,7 +347,7 @@ FAULTS: dict[str, Callable[[Any, FaultContext, random.Random, int], FaultRecord]
     "in_closed": fault_in_closed,
     "needs_crouch": fault_needs_crouch,
     "recep_small": _capacity_fault("recep_small", RECEP_SMALL_SCALE),
-    "recep_full": _capacity_fault("recep_full", 0.0),
+    "recep_full": fault_recep_full,
     "appliance_open_or_on": fault_appliance_open_or_on,
     "hand_full": fault_hand_full,
 }

@@ -48,7 +48,7 @@ def test_a_failure_kind_added_in_turtle_is_classified_and_repaired_without_code(
 
 def test_a_repair_role_outside_the_vocabulary_is_refused_with_the_valid_roles():
     bad = _NEW_KIND.replace('sdt:repairRole "controller"', 'sdt:repairRole "neighbour"')
-    with pytest.raises(ValueError, match="neighbour.*focus, enclosing, controller, held, any"):
+    with pytest.raises(ValueError, match="neighbour.*focus, enclosing, controller, held, occupant, any"):
         _table(bad)
 
 

@@ -93,6 +93,8 @@ def _role_fits(role: str, step: ActionPair, focus: str | None, failure: FailureC
         return step.object_id in _multi(failure, "inReceptacle").get(focus or "", []) and r.get((step.object_id or "", "isOpen")) is False
     if role == "controller":
         return focus in _multi(failure, "controls").get(step.object_id or "", [])
+    if role == "occupant":  # an object lying in the focus receptacle
+        return step.object_id is not None and focus in _multi(failure, "inReceptacle").get(step.object_id, [])
     if role == "held":
         return step.object_id is not None and step.object_id == r.get(("agent", "holds"))
     return False
@@ -140,8 +142,8 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
     ftype = r.get((focus or "", "type"))
     stype = r.get((step.object_id or "", "type"))
     if spec is not None:
-        score += max((rep.weight for rep in spec.repairs if rep.action == step.action and _role_fits(rep.role, step, focus, failure)),
-                     default=0.0)
+        score += max((rep.weight for rep in spec.repairs for st in (pair[:-1] or pair)
+                      if rep.action == st.action and _role_fits(rep.role, st, focus, failure)), default=0.0)
         enclosed = any(r.get((c, "isOpen")) is False for c in _multi(failure, "inReceptacle").get(focus or "", []))
         if spec.viewpoint and not enclosed and len(pair) > 1 and all(rk.is_view_action(s.action) for s in steps):
             score += _viewpoint_score(failure, steps, focus, rk)  # inside a closed receptacle no viewpoint can see it

@@ -206,6 +206,10 @@ class Emulator:
         """Scale a receptacle's usable area; 0 makes every placement fail with 'No valid positions…'."""
         self._w().set_receptacle_capacity(recep_id, scale)
 
+    def limit_receptacle_area(self, recep_id: str, area: float) -> None:
+        """Cap a receptacle's usable floor area in m² (see :meth:`World.limit_receptacle_area`)."""
+        self._w().limit_receptacle_area(recep_id, area)
+
     def remove_object(self, obj_id: str) -> None:
         self._w().remove_object(obj_id)
         self._changed()

@@ -69,6 +69,7 @@ class World:
         # receptacle (an objectId or objectType), e.g. a bottle low in the fridge
         self.occluded_when_standing: dict[str, str | None] = {}
         self.capacity_scale: dict[str, float] = {}  # receptacle id → fraction of its free area usable
+        self.area_limit: dict[str, float] = {}  # receptacle id → usable floor area in m² (a full receptacle)
         self.held: str | None = None
         self.version = 0  # bumps on every geometric change (visibility cache key)
         for raw in metadata.get("objects", []):
@@ -315,7 +316,7 @@ class World:
     def free_area(self, recep: str) -> float:
         """Usable floor area of a receptacle minus what its current direct contents occupy."""
         r = self.size(recep)
-        area = r["x"] * r["z"] * self.capacity_scale.get(recep, 1.0)
+        area = min(r["x"] * r["z"] * self.capacity_scale.get(recep, 1.0), self.area_limit.get(recep, math.inf))
         used = 0.0
         for c in self.children.get(recep, ()):
             if c == self.held or not self.objects[c]["pickupable"]:
@@ -402,6 +403,16 @@ class World:
         """Scale a receptacle's usable area (0 = full, 1 = its whole box) for the capacity model."""
         self._require(recep_id)
         self.capacity_scale[recep_id] = float(scale)
+
+    def limit_receptacle_area(self, recep_id: str, area: float) -> None:
+        """Cap a receptacle's usable floor area (m²): with contents that cover it, it is full until one is taken out."""
+        self._require(recep_id)
+        self.area_limit[recep_id] = max(0.0, float(area))
+
+    def occupied_area(self, recep: str) -> float:
+        """Floor area its direct pickupable contents cover, as :meth:`free_area` counts them."""
+        r = self.size(recep)
+        return min(r["x"] * r["z"] * self.capacity_scale.get(recep, 1.0), self.area_limit.get(recep, math.inf)) - self.free_area(recep)
 
     def remove_object(self, obj_id: str) -> None:
         """Delete an object (its contents drop to its own parent)."""
