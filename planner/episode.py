@@ -199,11 +199,16 @@ class EpisodeRunner:
             out = self.executor.execute(pair)
         rec.executed, rec.success, rec.error = True, out.success, out.error
         if not out.success and classify(out.error, self.resolver.recovery) in self.resolver.recovery.persistent:
-            self.planner.forbid(pair)  # e.g. no room in this drawer: plans from now on use another
+            # e.g. no room in this drawer: plans from now on use another, until something is taken out of it
+            held = before.objects.get(pair.target_id) if pair.target_id else None
+            self.planner.forbid(pair, held.contains if held is not None else None)
         if out.success:
             self.grounder.commit(pair, before)
             self.planner.observe_step(pair, atoms)  # what the world's rules produced, as the model predicts
             self._observe()
+            if self.planner.bans_on_contents:
+                now = self.scene()
+                self.planner.release(lambda rid: now.objects[rid].contains if rid in now.objects else ())
         return out.success, out.error
 
     # -- the loop -------------------------------------------------------------------------

@@ -182,6 +182,16 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
             out.append(pair)
     rk = _recovery(knowledge)
     spec = rk.spec(kind) if kind else None
+    if spec is not None and spec.retry_elsewhere and failed.target_id in scene.objects and hasattr(sdt, "holds"):
+        # the same step into another receptacle of the class that C_a accepts now, nearest first
+        same = sorted((o for o in scene.objects.values() if o.object_type == ftype and o.object_id != failed.target_id),
+                      key=lambda o: (o.distance, o.object_id))
+        for o in same[:6]:
+            retry = ActionPair(failed.action, failed.object_id, o.object_id)
+            key = ((retry.action, retry.object_id, retry.target_id),)
+            if key not in seen and sdt.holds(failed.action, failed.object_id, o.object_id):
+                seen.add(key)
+                out.append([retry])
     for chain in _clearing_chains(sdt, spec, failed, scene, valid, knowledge):
         key = tuple((p.action, p.object_id, p.target_id) for p in chain)
         if key not in seen:

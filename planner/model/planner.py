@@ -44,6 +44,7 @@ class SearchPlanner:
         self.produced = frozenset(produced)
         self.history: set = set()
         self.forbidden: frozenset = frozenset()  # (action, objectIds) the world refused for good this episode
+        self._forbidden_with: dict[tuple, tuple[str, frozenset]] = {}  # forbidden step → (receptacle, its contents then)
         self.task: Task | None = None
         self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
@@ -76,9 +77,30 @@ class SearchPlanner:
         return Plan([to_triplet(task, a) for a in result.plan], result.plan, task, result.engine,
                     {"search": dt}, result.expanded)
 
-    def forbid(self, pair: ActionPair) -> None:
-        """Never plan ``pair`` again in this episode (the world refused it for a reason a retry meets again)."""
-        self.forbidden = self.forbidden | {(pair.action, tuple(x for x in (pair.object_id, pair.target_id) if x))}
+    def forbid(self, pair: ActionPair, contents: Iterable[str] | None = None) -> None:
+        """Never plan ``pair`` again in this episode (the world refused it for a reason a retry meets again).
+
+        With ``contents`` (what ``pair``'s receptacle held when it refused), the ban lasts only while all of
+        that is still in it: taking something out makes room, see :meth:`release`.
+        """
+        key = (pair.action, tuple(x for x in (pair.object_id, pair.target_id) if x))
+        self.forbidden = self.forbidden | {key}
+        if contents is not None and pair.target_id:
+            self._forbidden_with[key] = (pair.target_id, frozenset(contents))
+
+    @property
+    def bans_on_contents(self) -> bool:
+        """Some ban lasts only while a receptacle keeps its contents (see :meth:`forbid`)."""
+        return bool(self._forbidden_with)
+
+    def release(self, contents_of: Any) -> list[tuple]:
+        """Lift the bans on receptacles that something was taken out of since; ``contents_of(id)`` → what it holds now."""
+        freed = [k for k, (rid, before) in self._forbidden_with.items() if before - frozenset(contents_of(rid))]
+        for k in freed:
+            del self._forbidden_with[k]
+        if freed:
+            self.forbidden = self.forbidden - set(freed)
+        return freed
 
     def observe_step(self, pair: ActionPair, before: frozenset | None) -> None:
         """After ``pair`` succeeded: add the states the model says the world's rules produced."""

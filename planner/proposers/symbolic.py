@@ -147,12 +147,12 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
         enclosed = any(r.get((c, "isOpen")) is False for c in _multi(failure, "inReceptacle").get(focus or "", []))
         if spec.viewpoint and not enclosed and len(pair) > 1 and all(rk.is_view_action(s.action) for s in steps):
             score += _viewpoint_score(failure, steps, focus, rk)  # inside a closed receptacle no viewpoint can see it
-        if spec.retry_elsewhere and len(pair) > 1:
+        if spec.retry_elsewhere:
             retry = pair[-1]
             alt = retry.target_id if retry.target_id != g.target_id else None
             if alt:
                 score += 8 if r.get((alt, "type")) == ftype else 3
-                score -= 0.5 * float(r.get((alt, "contents"), 0) or 0)  # type: ignore[arg-type]
+                score -= 0.25 * min(6.0, float(r.get((alt, "contents"), 0) or 0))  # type: ignore[arg-type]  # emptier first, as a tie-break
                 score -= 0.1 * float(r.get((alt, "distance"), 0) or 0)  # type: ignore[arg-type]
     if step.object_id in (g.object_id, g.target_id) or (stype is not None and stype == ftype):
         score += 0.5
