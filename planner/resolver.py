@@ -129,8 +129,10 @@ def _can_enable(sdt: Any, step: ActionPair, retry: ActionPair) -> bool:
         return False
     failed = set(check.failed_parts or ())
     asks = " ".join(p.ask for p in spec.parts if p.label in failed)
-    touched = {step.object_id if e.on == "object" else step.target_id for e in effects
-               if f"sdt:{_local(e.property)}" in asks or str(e.property) in asks}
+    tested = [e for e in effects if f"sdt:{_local(e.property)}" in asks or str(e.property) in asks]
+    if any(e.on == "agent" for e in tested):
+        return True  # the agent is in every step: an effect on it can enable the retry
+    touched = {step.object_id if e.on == "object" else step.target_id for e in tested}
     return bool(touched & {retry.object_id, retry.target_id} - {None})
 
 

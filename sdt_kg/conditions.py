@@ -186,10 +186,38 @@ SELECT ?pol ?a ?order ?label ?ask ?expl ?detail WHERE {
   OPTIONAL { ?p sdt:detailQuery ?detail }
 }"""
 _EFFECTS_Q = """
-SELECT ?a ?on ?prop ?val WHERE {
-  ?a sdt:thorAction ?name ; sdt:hasEffect ?e .
-  ?e sdt:effectOn ?on ; sdt:stateProperty ?prop ; sdt:stateValue ?val .
-}"""
+SELECT ?a ?tmpl WHERE { ?a sdt:thorAction ?name ; sdt:effectTemplate ?tmpl }"""
+_ROLES = ("object", "target", "agent")
+
+
+def template_effects(template: str) -> tuple[Effect, ...]:
+    """The state an effect template sets: each INSERT of a constant on ``?object``, ``?target`` or ``?agent``.
+
+    The effect template (``sdt:effectTemplate``) is the one statement of what an action does; this reads
+    the part of it that names a fixed value, for those who reason about single properties (the failure
+    resolver's enabling steps, the goal validator's reachable states).
+
+    >>> [(e.on, e.property.split("#")[1], e.value) for e in template_effects(
+    ...     "DELETE { ?object sdt:isOpen false } INSERT { ?object sdt:isOpen true } WHERE { }")]
+    [('object', 'isOpen', True)]
+    """
+    from rdflib.plugins.sparql.algebra import translateUpdate
+    from rdflib.plugins.sparql.parser import parseUpdate
+    from rdflib.term import Variable
+
+    try:
+        update = translateUpdate(parseUpdate(f"PREFIX sdt: <{SDT}>\n{template}"))
+    except Exception as exc:  # noqa: BLE001 - the parser raises several types; report one
+        raise SDTError(f"effect template is not SPARQL Update: {exc}\n{template}") from exc
+    out: list[Effect] = []
+    for op in update.algebra:
+        for s, p, o in ((getattr(op, "insert", None) or {}).get("triples") or ()):
+            if isinstance(s, Variable) and str(s) in _ROLES and isinstance(p, URIRef) and isinstance(o, (Literal, URIRef)) \
+                    and not isinstance(o, Variable):
+                e = Effect(str(s), p, o.toPython() if isinstance(o, Literal) else o)
+                if e not in out:
+                    out.append(e)
+    return tuple(sorted(out, key=lambda e: (e.on, str(e.property))))
 
 
 def _part(where: str, order: Any, label: Any, ask: Any, expl: Any, detail: Any) -> Part:
@@ -250,9 +278,9 @@ def load_actions(store: Store) -> dict[str, ActionSpec]:
             contexts[a].add((local_name(pol), str(ctx)))
     effects: dict[URIRef, list[Effect]] = {a: [] for a in heads}
     _, erow = store.select(_EFFECTS_Q)
-    for a, on, prop, val in erow:
+    for a, tmpl in erow:
         if a in effects:
-            effects[a].append(Effect(str(on), URIRef(prop), val.toPython() if isinstance(val, Literal) else val))
+            effects[a].extend(e for e in template_effects(str(tmpl)) if e not in effects[a])
     out: dict[str, ActionSpec] = {}
     for a, h in heads.items():
         ps = tuple(sorted(parts[a], key=lambda p: (p.order, p.label)))

@@ -47,18 +47,19 @@ def _effect_tests(knowledge: Any) -> list[tuple[str, Any, list[str]]]:
     if cached is not None:
         return cached
     from planner.knowledge import local, pyvalue, rows
+    from sdt_kg.conditions import template_effects
 
-    q = """SELECT ?a ?p ?v ?tmpl WHERE { ?a sdt:hasEffect ?e . ?e sdt:effectOn "object" ; sdt:stateProperty ?p ; sdt:stateValue ?v .
+    q = """SELECT ?a ?eff ?tmpl WHERE { ?a sdt:effectTemplate ?eff .
            OPTIONAL { ?a sdt:hasPrecondition ?pre . ?pre sdt:askTemplate ?tmpl } }"""
     acc: dict[tuple[str, str, Any], list[str]] = {}
     for r in rows(knowledge.sdt, q):
-        v = pyvalue(r["v"])
-        if isinstance(v, str) and v.lower() in ("true", "false"):
-            v = v.lower() == "true"
-        key = (local(r["a"]), local(r["p"]), v)
-        reqs = acc.setdefault(key, [])
-        tmpl = str(pyvalue(r.get("tmpl")) or "")
-        reqs += [m for m in _DISPOSITION_TEST.findall(tmpl) if m not in reqs]
+        for e in template_effects(str(pyvalue(r["eff"]))):
+            if e.on != "object":
+                continue
+            key = (local(r["a"]), local(e.property), e.value)
+            reqs = acc.setdefault(key, [])
+            tmpl = str(pyvalue(r.get("tmpl")) or "")
+            reqs += [m for m in _DISPOSITION_TEST.findall(tmpl) if m not in reqs]
     out = [(p, v, reqs) for (_, p, v), reqs in sorted(acc.items(), key=lambda kv: str(kv[0]))]
     knowledge._effect_tests = out  # type: ignore[attr-defined]
     return out
