@@ -299,7 +299,8 @@ class EpisodeRunner:
         try:
             return self.planner.plan(self.goal).triplets  # type: ignore[arg-type]
         except (SearchFailed, GoalError) as exc:
-            self.ep.error = self.ep.error or f"planner: {exc}"
+            refused = ", ".join(f"{a}({', '.join(ids)})" for a, ids in sorted(self.planner.forbidden))
+            self.ep.error = self.ep.error or (f"planner: {exc}" + (f"; the world refused for good: {refused}" if refused else ""))
             return []
 
     def goal_status(self) -> GoalStatus:

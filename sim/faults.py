@@ -14,8 +14,8 @@ in_closed              every target instance moved into a closed openable    Pic
                        receptacle that accepts it (drawer, cabinet, fridge)  the specified visibility."
 needs_crouch           every target instance hidden from a standing agent    PickupObject: "Target object not found within
                        (in a cool task: only while it is low in the Fridge)  the specified visibility." until Crouch
-recep_small            one destination instance too small for the target,    PutObject: "No valid positions to place
-                       where the scene has another of its type               object found"
+recep_small            one destination instance too small for the target     PutObject: "No valid positions to place
+                                                                             object found"
 recep_full             one destination instance full: a movable object put   PutObject: "No valid positions to place
                        in it covers all its usable area (take it out first)  object found"
 appliance_open_or_on   the task's appliance left on/open (microwave on,      OpenObject Microwave: "Target must be OFF to
@@ -259,13 +259,6 @@ def _capacity_fault(name: str, scale: float) -> Callable[[Any, FaultContext, ran
         d = _destination(world, ctx, rng)
         if d is None:
             return _not_applicable(name, seed, f"no {ctx.destination_type} receptacle in the scene")
-        targets = [t["objectId"] for t in _targets(world, ctx)]
-        others = [o for o in _objects_of_type(world, d["objectType"])
-                  if o["objectId"] != d["objectId"] and o.get("receptacle") and (not targets or any(_accepts(world, t, o) for t in targets))]
-        if not others:
-            # the paper's small drawer is one of several: shrinking the only one would leave no task to recover
-            return _not_applicable(name, seed, f"{d['objectId']} is the scene's only {d['objectType']} that takes the target: "
-                                               "a smaller one would leave the task impossible")
         before = getattr(world, "capacity_scale", {}).get(d["objectId"], 1.0)
         world.set_receptacle_capacity(d["objectId"], scale)
         return FaultRecord(name, seed, True, [d["objectId"]], [Change(d["objectId"], "capacity_scale", before, scale)])
@@ -300,6 +293,8 @@ def fault_recep_full(world: Any, ctx: FaultContext, rng: random.Random, seed: in
             cands.append((area, oid))
     rec = FaultRecord("recep_full", seed, True, [rid])
     before_limit = getattr(world, "area_limit", {}).get(rid)
+    if not cands and needs and need > world.free_area(rid):
+        return _not_applicable("recep_full", seed, f"{rid} already has no room for the target (e.g. made small): nothing to fill")
     if not cands or not hasattr(world, "limit_receptacle_area"):
         world.set_receptacle_capacity(rid, 0.0)
         rec.changes.append(Change(rid, "capacity_scale", 1.0, 0.0))
