@@ -113,20 +113,24 @@ def enabling_steps(sdt: Any, refused: dict[str, Any], valid: list[dict[str, Any]
 
 
 def _can_enable(sdt: Any, step: ActionPair, retry: ActionPair) -> bool:
-    """Could ``retry`` pass C_a after ``step``? True when it passes now, or when an ontology effect of
-    ``step`` on one of ``retry``'s objects changes a property that a failing part of ``retry`` tests."""
+    """Could ``retry`` pass C_a after ``step``? When it passes now: unless ``step`` changes a property of
+    ``retry``'s objects that ``retry`` tests (closing the drawer it would put into). When it fails now: when an
+    ontology effect of ``step`` changes a property that a failing part of ``retry`` tests."""
     if not hasattr(sdt, "check"):  # nothing to predict with: keep the pair for the ranker
         return True
     try:
         check = sdt.check(retry.action, retry.object_id, retry.target_id)
     except Exception:  # noqa: BLE001 - an unknown object/action cannot be enabled
         return False
-    if check.valid:
-        return True
     try:
         spec, effects = sdt.action(retry.action), sdt.action(step.action).effects
     except Exception:  # noqa: BLE001
-        return False
+        return bool(check.valid)
+    if check.valid:  # it passes now: a step that changes what it tests on its objects can only put that at risk
+        asks = " ".join(p.ask for p in spec.parts)
+        risky = {step.object_id if e.on == "object" else step.target_id for e in effects
+                 if e.on != "agent" and (f"sdt:{_local(e.property)}" in asks or str(e.property) in asks)}
+        return not (risky & {retry.object_id, retry.target_id} - {None})
     failed = set(check.failed_parts or ())
     asks = " ".join(p.ask for p in spec.parts if p.label in failed)
     tested = [e for e in effects if f"sdt:{_local(e.property)}" in asks or str(e.property) in asks]
