@@ -175,11 +175,11 @@ class EpisodeRunner:
 
     def _act(self, pair: ActionPair, phase: str, navigate: bool = True, proposed: Triplet | None = None) -> tuple[bool, str]:
         """Navigate if needed, gate, execute, sync: the only path to the simulator."""
-        nav = self.executor.navigation_target(pair)
-        if navigate and nav:
+        nav, walk = self.executor.navigation_target(pair), self.knowledge.navigation_action()
+        if navigate and nav and walk:
             o = self.scene().objects.get(nav)
             if o is not None and not o.visible:
-                self._step(ActionPair("GoToObject", nav), "navigate", None)
+                self._step(ActionPair(walk, nav), "navigate", None)
         return self._step(pair, phase, proposed)
 
     def _step(self, pair: ActionPair, phase: str, proposed: Triplet | None) -> tuple[bool, str]:

@@ -56,7 +56,7 @@ class Executor:
 
     def arity(self, action: str) -> int:
         info = self.knowledge.actions().get(action)
-        return info.arity if info is not None else (2 if action == "PutObject" else 1)
+        return info.arity if info is not None else 1  # an action the SDT does not know: the world will say what it needs
 
     def execute(self, pair: ActionPair) -> Outcome:
         """Run one action; a ValueError from the backend (invalid action/args) is a failed step."""
@@ -80,6 +80,6 @@ class Executor:
     def navigation_target(self, pair: ActionPair) -> str | None:
         """The object to walk to before ``pair`` (its receptacle for arity-2 actions)."""
         ar = self.arity(pair.action)
-        if ar <= 0 or pair.action == "GoToObject":
+        if ar <= 0 or pair.action == self.knowledge.navigation_action():
             return None
         return pair.target_id if ar >= 2 else pair.object_id

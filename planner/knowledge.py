@@ -376,6 +376,13 @@ class Knowledge:
         return next((n for n, st in sorted(self.state_semantics().items()) if st.prop == prop and st.value == value), None)
 
     # -- actions ---------------------------------------------------------------------------
+    def navigation_action(self) -> str | None:
+        """The action the executor performs before another whenever it is needed (``sdt:implicitBefore``: GoToObject)."""
+        if not hasattr(self, "_navigation"):
+            names = sorted(local(r["a"]) for r in rows(self.sdt, "SELECT ?a WHERE { ?a sdt:implicitBefore true }"))
+            self._navigation = names[0] if names else None
+        return self._navigation
+
     def recovery(self) -> Any:
         """The ontology's failure kinds, repairs and camera facts (:class:`planner.recovery.RecoveryKnowledge`)."""
         if self._recovery is None:

@@ -173,12 +173,11 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
         if step == failed:
             continue
         retry = failed
-        alt = step.object_id if step.action != "PutObject" else step.target_id
+        alt = step.target_id or step.object_id  # the receptacle a placement step uses, else the step's object
         if failed.target_id and alt and alt != failed.target_id and alt in scene.objects and scene.objects[alt].object_type == ftype:
             retry = ActionPair(failed.action, failed.object_id, alt)  # another receptacle of the same type
-        if step.action == "PutObject" and retry.action == "PutObject" and step.object_id == retry.object_id:
-            if step.target_id == retry.target_id:
-                continue  # the retry itself
+        if step == retry:
+            continue  # the retry itself
         if retry != failed and not _can_enable(sdt, step, retry):
             continue  # e.g. walking to a closed drawer cannot make putting into it valid; opening it can
         pair = [step, retry]
