@@ -5,12 +5,16 @@
 
 For each C_a check (the same objectId-grounded triplets on FloorPlan1) it records the
 wall time on the embedded pyoxigraph store and through the SPARQL protocol to the server,
-and prints median and p95 per check and the added latency (remote minus embedded).
+alternating the two check by check, and prints median and p95 per check and the added
+latency (remote minus embedded). Every server answer (validity, explanation, failed parts,
+no-op note) must equal the embedded one, or the run fails. ``--storage both`` measures an
+on-disk and an in-memory server in one run, each against the embedded store.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import socket
 import statistics
@@ -82,15 +86,22 @@ def run(url: str | None, repeat: int, scene: str, memory: bool = False) -> dict[
         receptacles = [i for i in ids if local.object_type(i, scene) in ("Fridge", "CounterTop", "Microwave", "SinkBasin")]
         triplets += [("PutObject", o, r) for o in ids[:20] for r in receptacles if o != r]
         times: dict[str, list[float]] = {"embedded": [], "server": []}
+        valid = 0
         for _ in range(repeat):
             for a, o, t in triplets:
+                answers = {}
                 for name, sdt in (("embedded", local), ("server", remote)):
                     t0 = time.perf_counter()
-                    sdt.check(a, o, t, graph=scene)
+                    answers[name] = sdt.check(a, o, t, graph=scene)
                     times[name].append(time.perf_counter() - t0)
+                if answers["embedded"].to_dict() != answers["server"].to_dict():
+                    raise SystemExit(f"the server's C_a differs from the embedded one for {(a, o, t)}: "
+                                     f"{answers['server'].to_dict()} != {answers['embedded'].to_dict()}")
+                valid += answers["embedded"].valid
         emb, srv = _summary(times["embedded"]), _summary(times["server"])
         return {
             "scene": scene, "checks_per_backend": len(triplets) * repeat, "server": url,
+            "answers_equal": True, "valid_checks": valid,
             "embedded": emb, "server_path": srv,
             "added_median_ms": srv["median_ms"] - emb["median_ms"], "added_p95_ms": srv["p95_ms"] - emb["p95_ms"],
             "ratio_median": srv["median_ms"] / emb["median_ms"], "server_storage": "memory" if memory else "disk",
@@ -109,18 +120,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="passes over the triplets (default 3)")
     ap.add_argument("--scene", default="FloorPlan1")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
-    ap.add_argument("--memory", action="store_true", help="start the server without --location (in-memory storage)")
+    ap.add_argument("--storage", choices=("disk", "memory", "both"), default="disk",
+                    help="the temporary server's storage: --location (disk, the documented default), "
+                         "in-memory, or both in one run (default disk)")
+    ap.add_argument("--memory", action="store_true", help="same as --storage memory")
     args = ap.parse_args(argv)
-    r = run(args.url, args.repeat, args.scene, args.memory)
+    storages = ["memory"] if args.memory else (["disk", "memory"] if args.storage == "both" else [args.storage])
+    if args.url is not None:
+        storages = storages[:1]  # an existing server has the storage it was started with
+    results = [run(args.url, args.repeat, args.scene, s == "memory") for s in storages]
     if args.json:
-        print(json.dumps(r, indent=1))
+        print(json.dumps(results[0] if len(results) == 1 else results, indent=1))
         return 0
-    print(f"C_a on {r['scene']}, {r['checks_per_backend']} checks per backend")
-    print(f"  embedded pyoxigraph : median {r['embedded']['median_ms']:.3f} ms  p95 {r['embedded']['p95_ms']:.3f} ms")
-    print(f"  oxigraph serve      : median {r['server_path']['median_ms']:.3f} ms  p95 {r['server_path']['p95_ms']:.3f} ms")
-    print(f"  added by the server : median {r['added_median_ms']:.3f} ms  p95 {r['added_p95_ms']:.3f} ms"
-          f"  (server/embedded {r['ratio_median']:.1f}x, server storage: {r['server_storage']})")
-    print(f"  load (TBox + scene) : embedded {r['load_s']['embedded']:.2f} s, server {r['load_s']['server']:.2f} s")
+    print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    for r in results:
+        print(f"C_a on {r['scene']}, {r['checks_per_backend']} checks per backend "
+              f"({r['valid_checks']} valid; every answer equal to the embedded one)")
+        print(f"  embedded pyoxigraph : median {r['embedded']['median_ms']:.3f} ms  p95 {r['embedded']['p95_ms']:.3f} ms")
+        print(f"  oxigraph serve      : median {r['server_path']['median_ms']:.3f} ms  p95 {r['server_path']['p95_ms']:.3f} ms")
+        print(f"  added by the server : median {r['added_median_ms']:.3f} ms  p95 {r['added_p95_ms']:.3f} ms"
+              f"  (server/embedded {r['ratio_median']:.1f}x, server storage: {r['server_storage']})")
+        print(f"  load (TBox + scene) : embedded {r['load_s']['embedded']:.2f} s, server {r['load_s']['server']:.2f} s")
     return 0
 
 

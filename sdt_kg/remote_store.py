@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import re
 import socket
 import threading
 from typing import Iterable, Iterator, Mapping
@@ -138,6 +139,7 @@ class RemoteStore(Store):
         self._local = threading.local()  # one keep-alive connection per thread for queries (the hot path)
         self._own: set[str] = set()  # graphs this store wrote: its query dataset when scope == "own"
         self._pending_clear: set[str] = set()  # a clear followed by an add becomes one atomic PUT
+        self._batches: dict[tuple[object, ...], _Batch] = {}  # compiled ask_many templates
 
     # -- transport -------------------------------------------------------------------
     def _post(self, url: str, what: str, **kwargs: object) -> httpx.Response:
@@ -291,24 +293,36 @@ class RemoteStore(Store):
     def ask_many(self, queries: list[str], bindings: Bindings | None = None) -> list[bool]:
         """Several ASKs in one HTTP round trip: one SELECT binding ``EXISTS { ... }`` of each.
 
-        Falls back to one request per ASK for a query whose shape the merge cannot hold
-        (its own PREFIX clashing, inline data after the group).
+        The merged query is compiled once per (queries, bound variable names) into a
+        :class:`_Batch` template that is guarded once; each call only splices in the bound terms
+        (through :func:`~sdt_kg.namespaces.sparql_term`), so the text sent is exactly the one
+        :func:`substitute` would give. Falls back to one request per ASK for a query whose shape
+        the merge cannot hold (its own PREFIX clashing, inline data after the group).
         """
-        groups: list[str] = []
-        prolog: dict[str, str] = {}
-        for q in queries:
-            split = _ask_group(substitute(q, bindings))
-            if split is None or any(prolog.get(k, v) != v for k, v in split[0].items()):
-                return [self.ask(x, bindings) for x in queries]
-            prolog.update(split[0])
-            groups.append(split[1])
-        if not groups:
+        if not queries:
             return []
-        head = "".join(f"PREFIX {k} <{v}>\n" for k, v in prolog.items())
-        body = " ".join(f"BIND(EXISTS {g} AS ?a{i})" for i, g in enumerate(groups))
-        names, rows = self.select(f"{head}SELECT * WHERE {{ {body} }}")
-        row = dict(zip(names, rows[0])) if rows else {}
-        return [bool(row.get(f"a{i}") is not None and row[f"a{i}"].toPython() is True) for i in range(len(groups))]
+        names = tuple(sorted(bindings)) if bindings else ()
+        key = (tuple(queries), names, self.allowed_service_hosts)
+        batch = self._batches.get(key)
+        if batch is None:
+            if len(self._batches) >= 4096:  # a bound on distinct templates (C_a has a few dozen)
+                self._batches.clear()
+            batch = self._batches[key] = _Batch.compile(queries, names, self.allowed_service_hosts)
+        if batch.fallback:
+            return [self.ask(x, bindings) for x in queries]
+        self._flush()
+        text = batch.fill(bindings or {})
+        resp = self._fast_post(self.query_url, text.encode("utf-8"), self._dataset(),
+                               {"Content-Type": "application/sparql-query", "Accept": "application/sparql-results+json"})
+        if resp.status_code >= 400:
+            raise SDTQueryError(text, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
+        try:
+            rows = json.loads(resp.content)["results"]["bindings"]
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise SDTQueryError(text, f"expected SPARQL JSON results, got {resp.headers.get('content-type')}") from exc
+        row = rows[0] if rows else {}
+        # an EXISTS binding is an xsd:boolean literal; anything else (unbound) is False, as before
+        return [_is_true(row.get(f"a{i}")) for i in range(batch.size)]
 
     def construct(self, query: str, bindings: Bindings | None = None) -> Graph:
         resp = self._query(query, bindings, "application/n-triples")
@@ -348,6 +362,57 @@ class _Resp:
     @property
     def text(self) -> str:
         return self.content.decode("utf-8", errors="replace")
+
+
+_SLOT = "urn:x-sdt-slot:"  # sentinel IRIs marking where a bound term goes in a compiled template
+
+
+class _Batch:
+    """A compiled :meth:`RemoteStore.ask_many` query: literal segments and the variables between them."""
+
+    __slots__ = ("segments", "slots", "size", "fallback")
+
+    def __init__(self, segments: list[str], slots: list[str], size: int, fallback: bool = False) -> None:
+        self.segments, self.slots, self.size, self.fallback = segments, slots, size, fallback
+
+    @classmethod
+    def compile(cls, queries: list[str], names: tuple[str, ...], allowed_hosts: frozenset[str]) -> "_Batch":
+        """Merge ``queries`` with each bound variable replaced by a sentinel IRI, guard it, split on the sentinels."""
+        if any(_SLOT in q for q in queries):
+            return cls([], [], len(queries), fallback=True)  # a query naming the sentinel itself: no template
+        sentinels = {n: URIRef(_SLOT + n) for n in names}
+        groups: list[str] = []
+        prolog: dict[str, str] = {}
+        for q in queries:
+            split = _ask_group(substitute(q, sentinels))
+            if split is None or any(prolog.get(k, v) != v for k, v in split[0].items()):
+                return cls([], [], len(queries), fallback=True)
+            prolog.update(split[0])
+            groups.append(split[1])
+        head = "".join(f"PREFIX {k} <{v}>\n" for k, v in prolog.items())
+        body = " ".join(f"BIND(EXISTS {g} AS ?a{i})" for i, g in enumerate(groups))
+        text = guard_query(_PREFIX_HEADER + f"{head}SELECT * WHERE {{ {body} }}", allowed_hosts)
+        # a bound term is one token (an IRI, a literal or a blank node label), so guarding once covers every fill
+        pieces = re.split(r"<" + re.escape(_SLOT) + r"([^>]*)>", text)
+        return cls(pieces[0::2], pieces[1::2], len(queries))
+
+    def fill(self, bindings: Bindings) -> str:
+        """The query text for ``bindings`` (the names compiled in), each term quoted by sparql_term."""
+        terms = {n: _n3(bindings[n]) for n in set(self.slots)}
+        out = [self.segments[0]]
+        for slot, seg in zip(self.slots, self.segments[1:]):
+            out.append(terms[slot])
+            out.append(seg)
+        return "".join(out)
+
+
+_XSD_BOOLEAN = "http://www.w3.org/2001/XMLSchema#boolean"
+
+
+def _is_true(b: Mapping[str, str] | None) -> bool:
+    """Whether a SPARQL JSON binding is the xsd:boolean true (an unbound one is not)."""
+    return (b is not None and b.get("type") in ("literal", "typed-literal") and b.get("datatype") == _XSD_BOOLEAN
+            and b.get("value") in ("true", "1"))
 
 
 def _ask_group(query: str) -> tuple[dict[str, str], str] | None:
