@@ -19,6 +19,14 @@ class SDTQueryError(SDTError):
         super().__init__(f"SPARQL error: {message}\n  in query: {first}")
 
 
+class QueryTimeout(SDTQueryError):
+    """A query ran past its time limit and was stopped (its connection closed, its worker freed)."""
+
+
+class RemoteStoreError(SDTError):
+    """A SPARQL server did not answer, or answered something that is not a complete result."""
+
+
 class UnknownNameError(SDTError, KeyError):
     """An unknown object id, type, action or other name; lists close matches."""
 

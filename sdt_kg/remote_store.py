@@ -20,11 +20,13 @@ variable is replaced by its term in the query text (see :func:`substitute`), whi
 """
 from __future__ import annotations
 
-import http.client
+import contextlib
 import json
 import re
+import select
 import socket
 import threading
+import time
 from typing import Iterable, Iterator, Mapping
 from urllib.parse import urlencode, urlsplit
 
@@ -32,9 +34,9 @@ import httpx
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.term import Node
 
-from .errors import SDTError, SDTQueryError
+from .errors import QueryTimeout, RemoteStoreError, SDTError, SDTQueryError
 from .namespaces import PREFIXES, check_iri, sparql_term
-from .store import Bindings, Rows, Store, Triple, guard_query, query_form, register_store, tokens
+from .store import Bindings, Rows, Store, TimeLimit, Triple, guard_query, query_form, register_store, tokens
 
 __all__ = ["RemoteStore", "open_remote", "substitute", "query_form", "tokens"]
 
@@ -106,6 +108,11 @@ class RemoteStore(Store):
     ``query_url``/``update_url`` are the protocol endpoints; ``store_url`` is the Graph
     Store endpoint (``None``: writes go through SPARQL Update).
 
+    ``timeout`` bounds each request (a :meth:`time_limit` can shorten it); a query connection idle
+    for ``max_idle_s`` is replaced rather than reused, because a server with a request timeout
+    (``oxigraph serve --timeout-s``, one second at the least) answers idle connections with an
+    unasked-for error and closes them.
+
     ``scope="own"`` (default) makes the query dataset the graphs this store wrote (the TBox,
     the closure and its own scenes/episodes), sent as ``default-graph-uri``/``named-graph-uri``:
     planners sharing one server then never see each other's scenes. ``scope="all"`` queries
@@ -114,6 +121,7 @@ class RemoteStore(Store):
     """
 
     name = "sparql"
+    stoppable = True  # a query's thread only waits on a socket, which time_limit() closes
 
     def __init__(
         self,
@@ -125,6 +133,7 @@ class RemoteStore(Store):
         union_param: bool = True,
         timeout: float = 30.0,
         headers: Mapping[str, str] | None = None,
+        max_idle_s: float = 0.9,
     ) -> None:
         self.query_url = query_url
         self.update_url = update_url or query_url
@@ -133,9 +142,14 @@ class RemoteStore(Store):
             raise SDTError(f"unknown scope {scope!r}: use 'own' (this store's graphs) or 'all' (every graph)")
         self.scope = scope
         self.union_param = union_param
+        for k, v in dict(headers or {}).items():  # they go into the request head as they are
+            if any(c in str(k) + str(v) for c in "\r\n\0") or not str(k) or ":" in str(k):
+                raise SDTError(f"invalid HTTP header {k!r}: no line breaks, and a name without ':'")
         self.client = httpx.Client(timeout=timeout, headers=dict(headers or {}), trust_env=False)
         self.timeout = timeout
+        self.max_idle_s = max_idle_s
         self.headers = dict(headers or {})
+        self._conns_all: set[_Conn] = set()  # every open query connection, for close()
         self._local = threading.local()  # one keep-alive connection per thread for queries (the hot path)
         self._own: set[str] = set()  # graphs this store wrote: its query dataset when scope == "own"
         self._pending_clear: set[str] = set()  # a clear followed by an add becomes one atomic PUT
@@ -143,42 +157,87 @@ class RemoteStore(Store):
 
     # -- transport -------------------------------------------------------------------
     def _post(self, url: str, what: str, **kwargs: object) -> httpx.Response:
+        limit: _Limit | None = getattr(self._local, "limit", None)
+        if limit is not None:  # writes keep to the caller's limit too (a server can only be left, not stopped)
+            if limit.remaining() <= 0:
+                raise QueryTimeout(what, f"the {what} was not sent: its time limit had passed")
+            kwargs["timeout"] = min(self.timeout, limit.remaining())
         try:
             resp = self.client.post(url, **kwargs)  # type: ignore[arg-type]
-        except httpx.HTTPError as exc:  # connection refused, timeout: name the server
-            raise SDTError(f"SPARQL server at {url} did not answer the {what}: {exc}") from exc
+        except httpx.TimeoutException as exc:
+            raise QueryTimeout(what, f"SPARQL server at {url} did not answer the {what} within its time limit") from exc
+        except httpx.HTTPError as exc:  # connection refused: name the server
+            raise RemoteStoreError(f"SPARQL server at {url} did not answer the {what}: {exc}") from exc
         return resp
 
+    @contextlib.contextmanager
+    def time_limit(self, seconds: float) -> Iterator[TimeLimit]:
+        """Bound this thread's queries: each waits at most until the deadline, then its connection is
+        closed and :class:`~sdt_kg.errors.QueryTimeout` raised; ``cancel()`` (from any thread) closes
+        the connection in flight at once. An enclosing, earlier limit still applies."""
+        outer: _Limit | None = getattr(self._local, "limit", None)
+        limit = _Limit(seconds)
+        if outer is not None:
+            limit.deadline = min(limit.deadline, outer.deadline)
+        self._local.limit = limit
+        try:
+            yield limit
+        finally:
+            self._local.limit = outer
+
     def _fast_post(self, url: str, body: bytes, params: list[tuple[str, str]], headers: dict[str, str]) -> "_Resp":
-        """POST over a kept-alive http.client connection (about half httpx's cost per request)."""
+        """POST a query over this thread's kept-alive connection: one write, a minimal HTTP/1.1 reader.
+
+        Bounded by the thread's :meth:`time_limit` (else ``timeout``); a query is idempotent, so a
+        reused connection that turns out dead is replaced and the query sent once more.
+        """
         parts = urlsplit(url)
         path = (parts.path or "/") + ("?" + urlencode(params) if params else "")
+        limit: _Limit | None = getattr(self._local, "limit", None)
+        deadline = limit.deadline if limit is not None else time.monotonic() + self.timeout
         conns = getattr(self._local, "conns", None)
         if conns is None:
             conns = self._local.conns = {}
         key = (parts.scheme, parts.netloc)
-        for attempt in (0, 1):  # a kept-alive connection the server closed meanwhile: reconnect once
-            conn = conns.get(key)
+        host = parts.netloc.rpartition("@")[2]
+        head = "".join(f"{k}: {v}\r\n" for k, v in {**self.headers, **headers}.items())
+        data = (f"POST {path} HTTP/1.1\r\nHost: {host}\r\nContent-Length: {len(body)}\r\n{head}\r\n"
+                .encode("latin-1") + body)
+        for attempt in (0, 1):
+            if limit is not None and limit.cancelled:
+                raise QueryTimeout(body.decode("utf-8", "replace"), "the query was cancelled at its time limit")
+            conn = conns.pop(key, None)
+            if conn is not None and conn.stale(self.max_idle_s):
+                conn.close()  # closed by the server, or idle long enough that the server may close it now
+                conn = None
+            reused = conn is not None
             try:
                 if conn is None:
-                    cls = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
-                    conn = conns[key] = cls(parts.netloc, timeout=self.timeout)
-                    conn.connect()
-                    # headers and body go out in two writes: without this, Nagle + delayed ACK add tens of ms
-                    conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                conn.request("POST", path, body=body, headers={**self.headers, **headers})
-                r = conn.getresponse()
-                data = r.read()
-                if r.getheader("connection", "").lower() == "close":
-                    conn.close()
-                    conns.pop(key, None)
-                return _Resp(r.status, data, {k.lower(): v for k, v in r.getheaders()})
-            except (http.client.HTTPException, OSError) as exc:
+                    conn = _Conn(parts.scheme, parts.hostname or "", parts.port, deadline, self._conns_all)
+                if limit is not None:
+                    limit.attach(conn)
+                resp = conn.exchange(data, deadline)
+            except TimeoutError as exc:
                 if conn is not None:
                     conn.close()
-                conns.pop(key, None)
-                if attempt:
-                    raise SDTError(f"SPARQL server at {url} did not answer the query: {exc}") from exc
+                raise QueryTimeout(body.decode("utf-8", "replace"),
+                                   f"SPARQL server at {url} did not answer within the time limit") from exc
+            except (OSError, ValueError) as exc:  # ValueError: a malformed status line or chunk size
+                if conn is not None:
+                    conn.close()
+                if limit is not None and limit.cancelled:
+                    raise QueryTimeout(body.decode("utf-8", "replace"), "the query was cancelled at its time limit") from exc
+                if attempt or not reused:
+                    raise RemoteStoreError(f"SPARQL server at {url} did not answer the query: {exc}") from exc
+                continue
+            finally:
+                if limit is not None:
+                    limit.attach(None)
+            if resp.keep_alive:
+                conns[key] = conn
+            else:
+                conn.close()
+            return resp
         raise AssertionError("unreachable")
 
     def _dataset(self) -> list[tuple[str, str]]:
@@ -236,7 +295,7 @@ class RemoteStore(Store):
                 resp = send(self.store_url, params={"graph": g}, content=body.encode("utf-8"),
                             headers={"Content-Type": "application/n-triples"})
             except httpx.HTTPError as exc:
-                raise SDTError(f"SPARQL server at {self.store_url} did not answer the graph upload: {exc}") from exc
+                raise RemoteStoreError(f"SPARQL server at {self.store_url} did not answer the graph upload: {exc}") from exc
             if resp.status_code >= 400:
                 raise SDTError(f"SPARQL server refused triples for <{g}>: {resp.status_code} {resp.text[:300]}")
         else:
@@ -347,17 +406,160 @@ class RemoteStore(Store):
 
     def close(self) -> None:
         self.client.close()
-        for conn in getattr(self._local, "conns", {}).values():
+        for conn in list(self._conns_all):
             conn.close()
+
+
+class _Limit(TimeLimit):
+    """A :class:`~sdt_kg.store.TimeLimit` that can close the connection its query waits on."""
+
+    def __init__(self, seconds: float) -> None:
+        super().__init__(seconds)
+        self._lock = threading.Lock()
+        self._conn: _Conn | None = None
+
+    def attach(self, conn: "_Conn | None") -> None:
+        with self._lock:
+            self._conn = conn
+            cancelled = self.cancelled
+        if cancelled and conn is not None:
+            conn.abort()
+
+    def cancel(self) -> None:
+        with self._lock:
+            self.cancelled = True
+            conn = self._conn
+        if conn is not None:
+            conn.abort()  # the blocked read in the query's thread returns at once
+
+
+class _Conn:
+    """One kept-alive HTTP/1.1 connection: a request is one write; the answer is read by length or chunks."""
+
+    def __init__(self, scheme: str, host: str, port: int | None, deadline: float, registry: set["_Conn"]) -> None:
+        wait = deadline - time.monotonic()
+        if wait <= 0:
+            raise TimeoutError("the time limit passed before the connection was made")
+        port = port or (443 if scheme == "https" else 80)
+        sock = socket.create_connection((host, port), timeout=wait)
+        # the server answers small queries in one segment: without this, Nagle + delayed ACK add tens of ms
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        if scheme == "https":
+            import ssl
+
+            sock = ssl.create_default_context().wrap_socket(sock, server_hostname=host)
+        self.sock = sock
+        self.rfile = sock.makefile("rb")
+        self.used = time.monotonic()
+        self._registry = registry
+        registry.add(self)
+
+    def stale(self, max_idle_s: float) -> bool:
+        """Not to be reused: idle too long, or readable while idle (closed, or an answer nobody asked for)."""
+        if time.monotonic() - self.used > max_idle_s:
+            return True
+        try:
+            if select.select([self.sock], [], [], 0)[0]:
+                return True
+            self.sock.settimeout(0)  # a non-blocking peek: bytes the reader buffered past the last answer
+            return bool(self.rfile.peek(1))
+        except (OSError, ValueError):
+            return True
+
+    def _wait(self, deadline: float) -> None:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError("the time limit passed while the answer was read")
+        self.sock.settimeout(left)
+
+    def _line(self, deadline: float) -> bytes:
+        self._wait(deadline)
+        line = self.rfile.readline(65537)
+        if not line:
+            raise ConnectionError("the server closed the connection")
+        if len(line) > 65536:
+            raise ValueError("an HTTP header line over 64 KB")
+        return line
+
+    def _exact(self, n: int, deadline: float) -> bytes:
+        out = bytearray()
+        while len(out) < n:
+            self._wait(deadline)
+            chunk = self.rfile.read1(min(n - len(out), 1 << 20))
+            if not chunk:
+                raise ConnectionError("the server closed the connection in the middle of an answer")
+            out += chunk
+        return bytes(out)
+
+    def exchange(self, data: bytes, deadline: float) -> "_Resp":
+        self._wait(deadline)
+        self.sock.sendall(data)
+        while True:
+            status_line = self._line(deadline)
+            version, status_text = status_line.split(b" ", 2)[:2]
+            status = int(status_text)
+            headers: dict[str, str] = {}
+            while True:
+                line = self._line(deadline)
+                if line in (b"\r\n", b"\n"):
+                    break
+                name, sep, value = line.decode("latin-1").partition(":")
+                if not sep:
+                    raise ValueError(f"a malformed HTTP header line {line[:80]!r}")
+                headers[name.strip().lower()] = value.strip()
+            if not 100 <= status < 200:  # 1xx (100 Continue) heads are followed by the real one
+                break
+        keep = version.upper() == b"HTTP/1.1" and headers.get("connection", "").lower() != "close"
+        if status in (204, 304):
+            body = b""
+        elif "chunked" in headers.get("transfer-encoding", "").lower():
+            parts = []
+            while True:
+                size = int(self._line(deadline).split(b";", 1)[0].strip(), 16)
+                if size == 0:
+                    while self._line(deadline) not in (b"\r\n", b"\n"):  # trailers
+                        pass
+                    break
+                parts.append(self._exact(size, deadline))
+                self._exact(2, deadline)  # the CRLF after each chunk
+            body = b"".join(parts)
+        elif "content-length" in headers:
+            body = self._exact(int(headers["content-length"]), deadline)
+        else:  # delimited by the end of the connection
+            chunks = []
+            while True:
+                self._wait(deadline)
+                chunk = self.rfile.read1(1 << 20)
+                if not chunk:
+                    break
+                chunks.append(chunk)
+            body, keep = b"".join(chunks), False
+        self.used = time.monotonic()
+        return _Resp(status, body, headers, keep)
+
+    def abort(self) -> None:
+        """Shut the socket down from another thread: a read blocked on it returns at once."""
+        try:
+            self.sock.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        self._registry.discard(self)
+        for f in (self.rfile, self.sock):
+            try:
+                f.close()
+            except OSError:
+                pass
 
 
 class _Resp:
     """The little of an HTTP response the store reads."""
 
-    __slots__ = ("status_code", "content", "headers")
+    __slots__ = ("status_code", "content", "headers", "keep_alive")
 
-    def __init__(self, status: int, content: bytes, headers: dict[str, str]) -> None:
-        self.status_code, self.content, self.headers = status, content, headers
+    def __init__(self, status: int, content: bytes, headers: dict[str, str], keep_alive: bool = True) -> None:
+        self.status_code, self.content, self.headers, self.keep_alive = status, content, headers, keep_alive
 
     @property
     def text(self) -> str:

@@ -22,9 +22,11 @@ True
 from __future__ import annotations
 
 import abc
+import contextlib
 import enum
 import functools
 import re
+import time
 import warnings
 from typing import Callable, Iterable, Iterator, Mapping, Sequence
 from urllib.parse import urlsplit
@@ -195,6 +197,22 @@ def guard_query(text: str, allowed_hosts: frozenset[str] = frozenset(), max_char
     return text
 
 
+class TimeLimit:
+    """The time limit of the store calls one thread makes inside :meth:`Store.time_limit`."""
+
+    def __init__(self, seconds: float) -> None:
+        self.deadline = time.monotonic() + seconds
+        self.cancelled = False
+
+    def remaining(self) -> float:
+        """Seconds left (0 once cancelled or past the deadline)."""
+        return 0.0 if self.cancelled else max(0.0, self.deadline - time.monotonic())
+
+    def cancel(self) -> None:
+        """Stop the call in flight, if the store can (see :attr:`Store.stoppable`), and any later one."""
+        self.cancelled = True
+
+
 class Store(abc.ABC):
     """A quad store holding the TBox, the inferred closure and scene ABoxes as named graphs."""
 
@@ -202,6 +220,14 @@ class Store(abc.ABC):
     name: str = "abstract"
     #: hosts SERVICE / LOAD may reach (empty: none; see :func:`guard_query`)
     allowed_service_hosts: frozenset[str] = frozenset()
+    #: whether :meth:`time_limit` stops a call that is running (a remote store closes its connection);
+    #: an embedded store computes in this process, so only a forked worker can be stopped
+    stoppable: bool = False
+
+    @contextlib.contextmanager
+    def time_limit(self, seconds: float) -> Iterator[TimeLimit]:
+        """Bound the store calls this thread makes inside the block; ``cancel()`` on what it yields stops them."""
+        yield TimeLimit(seconds)
 
     # -- writing -----------------------------------------------------------------
     @abc.abstractmethod

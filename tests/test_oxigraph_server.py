@@ -6,71 +6,29 @@ and against the embedded store, and the answers must be equal.
 """
 from __future__ import annotations
 
-import os
-import shutil
-import socket
-import subprocess
-import sys
+import threading
 import time
-from pathlib import Path
 from typing import Iterator
 
 import httpx
 import pytest
-from rdflib import URIRef
+from rdflib import Literal, URIRef
 
 from sdt_kg import SDT, SDTError, scene_graph
+from sdt_kg.errors import QueryTimeout, RemoteStoreError
 from sdt_kg.remote_store import RemoteStore, open_remote, query_form, substitute
 from sdt_kg.store import open_store
 from sim.scenes import load_scene_metadata
-from tests.proc_utils import stop
+from tests.proc_utils import free_port, oxigraph_served
 
 pytestmark = pytest.mark.oxigraph_server
 
 
-def _oxigraph_binary() -> str | None:
-    """``oxigraph`` on PATH, else next to this interpreter (a virtualenv's bin/ need not be on PATH)."""
-    found = shutil.which("oxigraph")
-    if found:
-        return found
-    local = Path(sys.executable).parent / ("oxigraph.exe" if os.name == "nt" else "oxigraph")
-    return str(local) if local.exists() else None
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    binary = _oxigraph_binary()
-    if binary is None:
-        pytest.skip("the `oxigraph` server binary is not installed (pip install oxigraph, part of the test extras)")
-    port = _free_port()
-    location = tmp_path_factory.mktemp("oxigraph-db")
-    log = open(location.parent / "oxigraph.log", "wb")
-    proc = subprocess.Popen([binary, "serve", "--location", str(location), "--bind", f"127.0.0.1:{port}"],
-                            stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"oxigraph serve exited with {proc.returncode}: {(location.parent / 'oxigraph.log').read_text()}")
-            try:
-                if httpx.get(url + "/query", params={"query": "ASK {}"}, timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail("oxigraph serve did not answer within 30 s")
-            time.sleep(0.1)
+    # with a request timeout, as docs/SERVICE.md recommends: idle kept-alive connections then get closed
+    with oxigraph_served(tmp_path_factory.mktemp("oxigraph-db"), "--timeout-s", "30") as (url, _):
         yield url
-    finally:
-        stop(proc)
-        log.close()
 
 
 def _holding(scene: str, object_type: str) -> dict:
@@ -201,7 +159,7 @@ def test_the_service_serves_an_external_store(pair: tuple[SDT, SDT]) -> None:
 
 
 def test_open_store_knows_the_sparql_backend(server: str) -> None:
-    from rdflib import URIRef
+    from rdflib import Literal, URIRef
 
     from sdt_kg.namespaces import SDT as NS
 
@@ -214,9 +172,70 @@ def test_open_store_knows_the_sparql_backend(server: str) -> None:
 
 
 def test_an_unreachable_server_is_an_sdt_error_naming_it() -> None:
-    st = open_remote(f"http://127.0.0.1:{_free_port()}", timeout=2)
-    with pytest.raises(SDTError, match="did not answer"):
+    st = open_remote(f"http://127.0.0.1:{free_port()}", timeout=2)
+    with pytest.raises(RemoteStoreError) as info:
         st.ask("ASK { ?s ?p ?o }")
+    assert st.query_url in str(info.value)
+
+
+# a cross product of the store's ~10k triples: it never yields a row, so only a time limit ends it
+SLOW = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
+
+
+def test_batched_asks_answer_as_asked_one_by_one_in_one_request(pair: tuple[SDT, SDT], monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    remote, _ = pair
+    st = remote.store
+    hostile = Literal('x" } } ; DROP ALL ; { {')
+    queries = ["ASK { ?object a sdt:OpenableObject }",
+               "ASK { ?object sdt:objectId ?id . FILTER NOT EXISTS { ?object sdt:isOpen true } }",
+               "PREFIX ex: <urn:ex#>\nASK { BIND(?label AS ?l) FILTER(STR(?l) != \"\") }",
+               "ASK { VALUES ?object { UNDEF } ?object sdt:objectId ?id }"]
+    sent: list[bytes] = []
+    real = RemoteStore._fast_post
+    monkeypatch.setattr(RemoteStore, "_fast_post", lambda self, *a: sent.append(a[1]) or real(self, *a))
+    ids = remote.objects("FloorPlan1")
+    for oid in (ids[0], ids[5], next(i for i in ids if i.startswith("Fridge"))):
+        b = {"object": remote.scene("FloorPlan1").iri(oid), "label": hostile}
+        sent.clear()
+        batched = st.ask_many(queries, b)
+        assert len(sent) == 1  # one round trip for the four
+        assert batched == [st.ask(q, b) for q in queries]
+    assert batched[0] is True and batched[2] is True  # a fridge opens; the hostile literal stayed a literal
+    assert st.ask("ASK { GRAPH ?g { ?s ?p ?o } }")  # and nothing was dropped
+
+
+def test_a_query_naming_the_template_sentinel_is_asked_on_its_own(pair: tuple[SDT, SDT]) -> None:
+    remote, _ = pair
+    q = "ASK { FILTER(<urn:x-sdt-slot:object> != ?object) }"
+    obj = remote.scene("FloorPlan1").iri(remote.objects("FloorPlan1")[0])
+    assert remote.store.ask_many([q, q], {"object": obj}) == [True, True]
+
+
+def test_a_time_limit_closes_the_connection_and_raises_query_timeout(server: str) -> None:
+    st = open_remote(server)
+    t0 = time.monotonic()
+    with pytest.raises(QueryTimeout), st.time_limit(1.0):
+        st.select(SLOW)
+    assert time.monotonic() - t0 < 1.0 + 0.5
+    with st.time_limit(30.0) as limit:  # cancel() from another thread ends the wait at once
+        threading.Timer(0.5, limit.cancel).start()
+        t0 = time.monotonic()
+        with pytest.raises(QueryTimeout):
+            st.select(SLOW)
+        assert time.monotonic() - t0 < 0.5 + 0.5
+    assert st.ask("ASK {}") is True  # the store answers again on a new connection
+    st.close()
+
+
+def test_connections_the_server_times_out_while_idle_are_replaced(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # oxigraph serve --timeout-s answers an idle kept-alive connection with an unasked-for 500 and closes it
+    with oxigraph_served(tmp_path / "db", "--timeout-s", "1") as (url, _):
+        for max_idle in (0.9, 60.0):  # replaced for its age, or (reused too long) for being readable
+            st = open_remote(url, max_idle_s=max_idle)
+            for _ in range(3):
+                assert st.ask("ASK {}") is True
+                time.sleep(1.6)
+            st.close()
 
 
 def test_a_url_that_is_not_http_is_refused_with_a_message() -> None:

@@ -3,12 +3,15 @@
 A live server with 4 workers runs 4 x 4 = 16 queries that never finish by themselves;
 /health and a cheap ASK must answer within 1 s while they run, and each slow one must
 end with 408 within its limit + 1 s. An update that times out is never committed.
+The same runs against ``sdt serve --store sparql:`` over a real ``oxigraph serve`` (skipped
+only where the binary is missing): there the worker is freed by closing its connection and
+the server stops the query at its own ``--timeout-s``.
 """
 from __future__ import annotations
 
 import threading
 import time
-from typing import Iterator
+from typing import Any, Iterator
 
 import httpx
 import pytest
@@ -125,3 +128,83 @@ def test_check_states_are_private_and_freed(live: str, sdt: SDT) -> None:
         t.join(10)
     assert len(sdt.store) == before and "mine" not in sdt.scenes()
     assert seen and len(set(seen)) == 1  # the graph count never changed
+
+
+# ------------------------------------------------------------- the same against a shared Oxigraph server
+
+
+# Oxigraph checks its cancellation on storage reads: this one reads storage at every step, so the
+# server stops it soon after its --timeout-s (SLOW, one scan then an in-memory loop, runs on far longer)
+SLOW_REMOTE = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?d ?x ?y }"
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process, from /proc (Linux)."""
+    import os
+
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.fixture(scope="module")
+def remote(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Any, Any]]:
+    """(service URL, app, oxigraph process): `sdt serve --store sparql:` over a real `oxigraph serve`.
+
+    The server runs with the request timeout docs/SERVICE.md recommends (the service's limit + 1 s).
+    """
+    from sdt_kg.remote_store import open_remote
+    from tests.proc_utils import oxigraph_served
+
+    with oxigraph_served(tmp_path_factory.mktemp("oxigraph-slow"), "--timeout-s", str(int(LIMIT_S) + 1)) as (url, proc):
+        s = SDT.load(backend=open_remote(url))
+        s.load_scene(load_scene_metadata("FloorPlan1"), graph="FloorPlan1")
+        app = create_app(s, update_token=TOKEN, limits=Limits(query_timeout_s=LIMIT_S, workers=WORKERS))
+        assert app.state.sandbox is None  # a remote store: thread workers, freed by closing their connection
+        with served_in_thread(app) as live_url:
+            yield live_url, app, proc
+        s.store.close()
+
+
+def test_slow_queries_on_a_remote_store_end_with_408_free_their_workers_and_stop_on_the_server(
+        remote: tuple[str, Any, Any]) -> None:
+    import sys
+
+    live, _, proc = remote
+    n = WORKERS * 4
+    results: list[tuple[int, float]] = []
+
+    def slow() -> None:
+        r = httpx.get(live + "/sparql", params={"query": SLOW_REMOTE}, timeout=LIMIT_S + 30)
+        results.append((r.status_code, time.monotonic()))
+
+    threads = [threading.Thread(target=slow) for _ in range(n)]
+    t_running = time.monotonic()
+    for t in threads:
+        t.start()
+    time.sleep(1.0)  # every slow query is on the server by now
+    cheap: list[float] = []
+    with httpx.Client(base_url=live, timeout=10) as c:
+        for path, params, body in (
+                ("/health", None, None), ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}, None),
+                ("/check", None, {"action": "OpenObject", "object": "Fridge", "scene": "FloorPlan1"}),
+                ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}, None)):
+            t0 = time.monotonic()
+            r = c.post(path, json=body) if body else c.get(path, params=params)
+            cheap.append(time.monotonic() - t0)
+            assert r.status_code == 200, r.text
+    for t in threads:
+        t.join(LIMIT_S + 30)
+    assert max(cheap) < 1.0, cheap
+    assert len(results) == n and all(code == 408 for code, _ in results), results
+    assert max(end for _, end in results) - t_running < LIMIT_S + 1.0, [end - t_running for _, end in results]
+    with httpx.Client(base_url=live, timeout=10) as c:  # every worker is free again: no 429 for a burst
+        codes = [c.get("/sparql", params={"query": "ASK {}"}).status_code for _ in range(WORKERS * 4)]
+    assert codes == [200] * len(codes)
+    if sys.platform.startswith("linux"):  # the server stops them too (its --timeout-s): it goes idle
+        idle = False
+        deadline = time.monotonic() + 30
+        while not idle and time.monotonic() < deadline:
+            before = _cpu_seconds(proc.pid)
+            time.sleep(1.0)
+            idle = _cpu_seconds(proc.pid) - before < 0.2  # 16 running queries would keep a core busy
+        assert idle, "the Oxigraph server still computes the abandoned queries"

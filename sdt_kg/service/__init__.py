@@ -42,7 +42,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, Field
 from rdflib import Graph
 
-from ..errors import SDTError, SDTQueryError, UnknownNameError
+from ..errors import QueryTimeout, RemoteStoreError, SDTError, SDTQueryError, UnknownNameError
 from ..namespaces import PREFIXES, InvalidNameError, check_graph_name, check_iri, check_object_id, check_object_type, scene_graph
 from ..store import OxigraphStore, QueryRefused, RdflibStore, RefusalReason, guard_query, query_form, tokens
 from .docs import docs_page
@@ -83,8 +83,12 @@ def error_payload(exc: BaseException) -> tuple[int, dict[str, Any], dict[str, st
     if isinstance(exc, QueryRefused):
         status = 413 if exc.reason is RefusalReason.TOO_LONG else 400
         return status, {"detail": f"query refused: {exc.message}", "reason": exc.reason.value}, {}
+    if isinstance(exc, QueryTimeout):
+        return 408, {"detail": f"the query ran past its time limit and was stopped: {exc.message}"}, {}
     if isinstance(exc, SDTQueryError):
         return 400, {"detail": f"malformed or failing SPARQL: {exc.message}"}, {}
+    if isinstance(exc, RemoteStoreError):
+        return 502, {"detail": f"the SPARQL server behind this service failed: {exc}"}, {}
     if isinstance(exc, InvalidNameError):
         return 422, {"detail": str(exc)}, {}
     if isinstance(exc, UnknownNameError):
@@ -370,30 +374,43 @@ def _answer(store: Any, form: str, query: str, dgu: list[str], ngu: list[str], f
 
 
 class _Threads:
-    """The fallback where work cannot be forked: a bounded set of daemon threads, waited on up to the limit."""
+    """Where work cannot be forked: a bounded set of daemon threads, waited on up to the limit.
 
-    def __init__(self, workers: int) -> None:
+    The work runs inside ``store.time_limit``: a store that can stop a call (a remote store closes
+    the connection it waits on) frees the thread at the limit; an embedded one runs on until done.
+    """
+
+    def __init__(self, workers: int, store: Any) -> None:
         self.slots = threading.BoundedSemaphore(workers)
         self.workers = workers
+        self.store = store
 
     def run(self, fn: Callable[[], Any], timeout_s: float) -> Any:
         if not self.slots.acquire(timeout=min(timeout_s, 1.0)):
             raise ServiceError(429, f"all {self.workers} query workers are busy with earlier queries; retry later",
                                {"Retry-After": str(max(1, int(timeout_s)))})
         box: dict[str, Any] = {}
+        started = threading.Event()
 
         def work() -> None:
             try:
-                box["value"] = fn()
+                with self.store.time_limit(timeout_s) as limit:
+                    box["limit"] = limit
+                    started.set()
+                    box["value"] = fn()
             except BaseException as exc:  # handed to the request thread
                 box["error"] = exc
             finally:
+                started.set()
                 self.slots.release()
 
         t = threading.Thread(target=work, name="sparql-query", daemon=True)
         t.start()
         t.join(timeout_s)
         if t.is_alive():
+            started.wait(1.0)
+            if "limit" in box:
+                box["limit"].cancel()  # a remote store drops the connection: the thread ends, its slot is free
             raise ServiceError(408, f"the query ran past the time limit of {timeout_s:g} s; "
                                     "narrow it (LIMIT, more specific patterns)")
         if "error" in box:
@@ -443,7 +460,9 @@ def create_app(
     fork = forkable() and isinstance(store, (OxigraphStore, RdflibStore))
     sandbox = Sandbox(max_children=limits.max_children, memory_bytes=limits.memory_bytes, fork_lock=lock,
                       to_payload=error_payload, idle_max=limits.max_children) if fork else None
-    threads = _Threads(limits.workers)
+    # a stoppable (remote) store's worker only waits on the server and is freed at the limit:
+    # as many of them as forked children, so slow queries cannot crowd out cheap ones
+    threads = _Threads(max(limits.workers, limits.max_children) if store.stoppable else limits.workers, store)
     if sandbox is not None:  # registered before the first fork: pooled workers run it by name
         sandbox.register("answer", lambda *a: _answer(store, *a))
 
@@ -706,8 +725,9 @@ def create_app(
                 with lock:
                     prev = sdt.default_graph
                     try:
-                        sdt.load_scene(req.state, graph=graph)
-                        d = evaluate(graph)
+                        with store.time_limit(limits.query_timeout_s):
+                            sdt.load_scene(req.state, graph=graph)
+                            d = evaluate(graph)
                     finally:
                         if graph in sdt.scenes():
                             sdt.drop_scene(graph)
@@ -718,7 +738,7 @@ def create_app(
                 raise ServiceError(422, "no scene: pass 'scene' (e.g. FloorPlan1) or 'state', or start the "
                                         "service with --scene")
             scene = ensure_scene(scene)
-            with lock:
+            with lock, store.time_limit(limits.query_timeout_s):  # a remote store's checks end at the limit too
                 d = evaluate(scene)
         return CheckResponse(**d, scene=scene)
 
