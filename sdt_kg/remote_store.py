@@ -32,6 +32,7 @@ from urllib.parse import urlencode, urlsplit
 
 import httpx
 from rdflib import BNode, Graph, Literal, URIRef
+from rdflib.exceptions import ParserError
 from rdflib.term import Node
 
 from .errors import QueryTimeout, RemoteStoreError, SDTError, SDTQueryError
@@ -246,7 +247,7 @@ class RemoteStore(Store):
             return [("default-graph-uri", g) for g in graphs] + [("named-graph-uri", g) for g in graphs]
         return [("union-default-graph", "")] if self.union_param else []
 
-    def _query(self, query: str, bindings: Bindings | None, accept: str, every_graph: bool = False) -> httpx.Response:
+    def _query(self, query: str, bindings: Bindings | None, accept: str, every_graph: bool = False) -> "_Resp":
         self._flush()
         text = _PREFIX_HEADER + guard_query(substitute(query, bindings), self.allowed_service_hosts)
         if every_graph:
@@ -255,8 +256,7 @@ class RemoteStore(Store):
             params = self._dataset()
         resp = self._fast_post(self.query_url, text.encode("utf-8"), params,
                                {"Content-Type": "application/sparql-query", "Accept": accept})
-        if resp.status_code >= 400:
-            raise SDTQueryError(query, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
+        _raise_for_status(resp, query)
         return resp
 
     def _flush(self) -> None:
@@ -321,15 +321,14 @@ class RemoteStore(Store):
     def triples(self, graph: URIRef) -> Iterator[Triple]:
         resp = self._query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH {_n3(URIRef(graph))} {{ ?s ?p ?o }} }}", None,
                            "application/n-triples", every_graph=True)
-        g = Graph()
-        g.parse(data=resp.text, format="nt")
-        yield from g
+        yield from _ntriples(resp, f"the triples of <{graph}>")
 
     def graphs(self) -> list[URIRef]:
         """Non-empty graphs this store can see: its own with scope "own", else every graph on the server."""
         resp = self._query("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }", None,
                            "application/sparql-results+json", every_graph=True)
-        names = [b["g"]["value"] for b in json.loads(resp.text)["results"]["bindings"] if b["g"]["type"] == "uri"]
+        names = [b["g"]["value"] for b in _results(resp, "the graph names")["results"]["bindings"]
+                 if b["g"]["type"] == "uri"]
         return [URIRef(g) for g in names if self.scope == "all" or g in self._own]
 
     def select(self, query: str, bindings: Bindings | None = None) -> tuple[list[str], Rows]:
@@ -373,12 +372,8 @@ class RemoteStore(Store):
         text = batch.fill(bindings or {})
         resp = self._fast_post(self.query_url, text.encode("utf-8"), self._dataset(),
                                {"Content-Type": "application/sparql-query", "Accept": "application/sparql-results+json"})
-        if resp.status_code >= 400:
-            raise SDTQueryError(text, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
-        try:
-            rows = json.loads(resp.content)["results"]["bindings"]
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise SDTQueryError(text, f"expected SPARQL JSON results, got {resp.headers.get('content-type')}") from exc
+        _raise_for_status(resp, text)
+        rows = _results(resp, "a C_a check").get("results", {}).get("bindings", [])
         row = rows[0] if rows else {}
         # an EXISTS binding is an xsd:boolean literal; anything else (unbound) is False, as before
         return [_is_true(row.get(f"a{i}")) for i in range(batch.size)]
@@ -387,18 +382,16 @@ class RemoteStore(Store):
         resp = self._query(query, bindings, "application/n-triples")
         if "n-triples" not in resp.headers.get("content-type", "") and resp.text.lstrip().startswith("{"):
             raise SDTQueryError(query, "expected a CONSTRUCT or DESCRIBE query")
-        g = Graph()
+        g = _ntriples(resp, "the query's triples")
         for p, iri in PREFIXES.items():
             g.bind(p, iri)
-        g.parse(data=resp.text, format="nt")
         return g
 
     def _json(self, query: str, bindings: Bindings | None) -> dict:  # type: ignore[type-arg]
         resp = self._query(query, bindings, "application/sparql-results+json")
-        try:
-            return json.loads(resp.text)
-        except json.JSONDecodeError as exc:
-            raise SDTQueryError(query, f"expected SPARQL JSON results, got {resp.headers.get('content-type')}") from exc
+        if "json" not in resp.headers.get("content-type", ""):
+            raise SDTQueryError(query, f"expected SPARQL JSON results, got {resp.headers.get('content-type')}")
+        return _results(resp, "the query's results")
 
     def __len__(self) -> int:
         _, rows = self.select("SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }")  # over the scope's graphs
@@ -615,6 +608,39 @@ def _is_true(b: Mapping[str, str] | None) -> bool:
     """Whether a SPARQL JSON binding is the xsd:boolean true (an unbound one is not)."""
     return (b is not None and b.get("type") in ("literal", "typed-literal") and b.get("datatype") == _XSD_BOOLEAN
             and b.get("value") in ("true", "1"))
+
+
+def _raise_for_status(resp: "_Resp", query: str) -> None:
+    """A 4xx is the query's fault (SDTQueryError); a 5xx the server's (RemoteStoreError)."""
+    if resp.status_code >= 500:
+        raise RemoteStoreError(f"the SPARQL server failed ({resp.status_code}): {resp.text.strip()[:500]}")
+    if resp.status_code >= 400:
+        raise SDTQueryError(query, f"server answered {resp.status_code}: {resp.text.strip()[:500]}")
+
+
+_CUT_SHORT = ("a server that stops a query at its own time limit (oxigraph serve --timeout-s) ends a 200 answer "
+              "this way: give the server a longer limit than this client's")
+
+
+def _results(resp: "_Resp", what: str) -> dict:  # type: ignore[type-arg]
+    """The SPARQL JSON of a 200 answer; one that does not parse was cut short by the server."""
+    try:
+        data = json.loads(resp.content)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RemoteStoreError(f"the SPARQL server's answer for {what} is not complete JSON results; {_CUT_SHORT}") from exc
+    if not isinstance(data, dict):
+        raise RemoteStoreError(f"the SPARQL server's answer for {what} is not SPARQL JSON results")
+    return data
+
+
+def _ntriples(resp: "_Resp", what: str) -> Graph:
+    """The N-Triples of a 200 answer; one that does not parse was cut short by the server."""
+    g = Graph()
+    try:
+        g.parse(data=resp.text, format="nt")
+    except ParserError as exc:
+        raise RemoteStoreError(f"the SPARQL server's answer for {what} is not complete N-Triples; {_CUT_SHORT}") from exc
+    return g
 
 
 def _ask_group(query: str) -> tuple[dict[str, str], str] | None:

@@ -178,8 +178,9 @@ def test_an_unreachable_server_is_an_sdt_error_naming_it() -> None:
     assert st.query_url in str(info.value)
 
 
-# a cross product of the store's ~10k triples: it never yields a row, so only a time limit ends it
-SLOW = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
+# ~10^10 joined rows of the store's triples: only a time limit ends it (and, reading storage at every
+# step, the server's own --timeout-s stops it promptly once the client has gone)
+SLOW = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?d ?x ?y }"
 
 
 def test_batched_asks_answer_as_asked_one_by_one_in_one_request(pair: tuple[SDT, SDT], monkeypatch) -> None:  # type: ignore[no-untyped-def]
@@ -211,8 +212,8 @@ def test_a_query_naming_the_template_sentinel_is_asked_on_its_own(pair: tuple[SD
     assert remote.store.ask_many([q, q], {"object": obj}) == [True, True]
 
 
-def test_a_time_limit_closes_the_connection_and_raises_query_timeout(server: str) -> None:
-    st = open_remote(server)
+def test_a_time_limit_closes_the_connection_and_raises_query_timeout(server: str, pair: tuple[SDT, SDT]) -> None:
+    st = open_remote(server)  # no graphs of its own: it queries every graph, the pair's ~20k triples
     t0 = time.monotonic()
     with pytest.raises(QueryTimeout), st.time_limit(1.0):
         st.select(SLOW)
@@ -227,15 +228,35 @@ def test_a_time_limit_closes_the_connection_and_raises_query_timeout(server: str
     st.close()
 
 
-def test_connections_the_server_times_out_while_idle_are_replaced(tmp_path) -> None:  # type: ignore[no-untyped-def]
+@pytest.fixture(scope="module")
+def short_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A server with a 1 s request timeout holding 3,000 triples on 100 subjects."""
+    with oxigraph_served(tmp_path_factory.mktemp("oxigraph-short"), "--timeout-s", "1") as (url, _):
+        st = open_remote(url)
+        st.add(URIRef("urn:g"), [(URIRef(f"urn:s{i % 100}"), URIRef("urn:p"), Literal(i)) for i in range(3000)])
+        st.close()
+        yield url
+
+
+def test_connections_the_server_times_out_while_idle_are_replaced(short_server: str) -> None:
     # oxigraph serve --timeout-s answers an idle kept-alive connection with an unasked-for 500 and closes it
-    with oxigraph_served(tmp_path / "db", "--timeout-s", "1") as (url, _):
-        for max_idle in (0.9, 60.0):  # replaced for its age, or (reused too long) for being readable
-            st = open_remote(url, max_idle_s=max_idle)
-            for _ in range(3):
-                assert st.ask("ASK {}") is True
-                time.sleep(1.6)
-            st.close()
+    for max_idle in (0.9, 60.0):  # replaced for its age, or (reused too long) for being readable
+        st = open_remote(short_server, max_idle_s=max_idle)
+        for _ in range(3):
+            assert st.ask("ASK {}") is True
+            time.sleep(1.6)
+        st.close()
+
+
+def test_an_answer_the_server_cut_short_at_its_time_limit_is_a_remote_store_error(short_server: str) -> None:
+    # oxigraph ends a query it stops with a 200 whose body breaks off: never taken for results, never a 400
+    st = open_remote(short_server, scope="all")
+    with pytest.raises(RemoteStoreError):
+        st.select("SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?d ?x ?y }")
+    with pytest.raises(RemoteStoreError):
+        st.construct("CONSTRUCT { ?a <urn:q> ?y } WHERE { ?a ?b ?c . ?d ?e ?f . ?d ?x ?y }")
+    assert st.ask("ASK { <urn:s1> <urn:p> 1 }") is True
+    st.close()
 
 
 def test_a_url_that_is_not_http_is_refused_with_a_message() -> None:
