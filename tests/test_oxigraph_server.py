@@ -304,3 +304,23 @@ def test_hostile_corpus_against_the_server_store_gives_4xx_and_leaves_it(server:
         sdt.store.update("LOAD <http://127.0.0.1:1/x>")
     assert _snapshot(sdt) == before
     sdt.drop_scene("hostile-probe")
+
+
+def test_hostile_corpus_and_probes_on_one_live_connection_against_the_server_store(server: str) -> None:
+    """0 x 500, no trace, no dropped connection: the corpus over a real socket, the store a real server."""
+    from tests.proc_utils import served_in_thread
+    from tests.test_service_hostile import PROBES, _snapshot, build_app, run_corpus
+
+    sdt = SDT.load(backend=open_remote(server))
+    sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="live-probe")  # the pair's graphs stay untouched
+    with served_in_thread(build_app(sdt)) as url, httpx.Client(base_url=url, timeout=60) as c:
+        assert run_corpus(lambda m, p, **kw: c.request(m, p, **kw), sdt) == []  # a reset connection raises
+        before = _snapshot(sdt)
+        # the memory bomb stays out: a remote server has no memory budget (docs/SERVICE.md says how to cap it)
+        for label, how, kw in [p for p in PROBES if p[0] != "memory bomb"]:
+            method, _, path = how.partition(" ")
+            r = c.request(method, path or "/sparql", **kw)
+            assert r.status_code != 500 and "Traceback" not in r.text, (label, r.status_code, r.text[:300])
+            assert c.get("/health").status_code == 200, label  # the same connection still serves
+        assert _snapshot(sdt) == before
+    sdt.drop_scene("live-probe")
