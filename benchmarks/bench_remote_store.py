@@ -47,7 +47,8 @@ def _start_server(memory: bool = False) -> tuple[subprocess.Popen, str, str]:
         port = s.getsockname()[1]
     tmp = tempfile.mkdtemp(prefix="sdt-bench-oxigraph-")
     where = [] if memory else ["--location", tmp]  # no --location: oxigraph's in-memory store
-    proc = subprocess.Popen([binary, "serve", *where, "--bind", f"127.0.0.1:{port}"],
+    # the configuration docs/SERVICE.md recommends: a request timeout one second over sdt serve's 10 s
+    proc = subprocess.Popen([binary, "serve", *where, "--bind", f"127.0.0.1:{port}", "--timeout-s", "11"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     import httpx

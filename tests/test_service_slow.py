@@ -174,8 +174,10 @@ def test_slow_queries_on_a_remote_store_end_with_408_free_their_workers_and_stop
     results: list[tuple[int, float]] = []
 
     def slow() -> None:
-        r = httpx.get(live + "/sparql", params={"query": SLOW_REMOTE}, timeout=LIMIT_S + 30)
-        results.append((r.status_code, time.monotonic()))
+        with httpx.Client(timeout=LIMIT_S + 30) as c:  # made before the clock starts (it loads CA certificates)
+            t0 = time.monotonic()
+            r = c.get(live + "/sparql", params={"query": SLOW_REMOTE})
+            results.append((r.status_code, time.monotonic() - t0))  # each one's own time, from its request
 
     threads = [threading.Thread(target=slow) for _ in range(n)]
     t_running = time.monotonic()
@@ -196,7 +198,7 @@ def test_slow_queries_on_a_remote_store_end_with_408_free_their_workers_and_stop
         t.join(LIMIT_S + 30)
     assert max(cheap) < 1.0, cheap
     assert len(results) == n and all(code == 408 for code, _ in results), results
-    assert max(end for _, end in results) - t_running < LIMIT_S + 1.0, [end - t_running for _, end in results]
+    assert max(took for _, took in results) < LIMIT_S + 1.0, [took for _, took in results]
     with httpx.Client(base_url=live, timeout=10) as c:  # every worker is free again: no 429 for a burst
         codes = [c.get("/sparql", params={"query": "ASK {}"}).status_code for _ in range(WORKERS * 4)]
     assert codes == [200] * len(codes)
@@ -208,3 +210,5 @@ def test_slow_queries_on_a_remote_store_end_with_408_free_their_workers_and_stop
             time.sleep(1.0)
             idle = _cpu_seconds(proc.pid) - before < 0.2  # 16 running queries would keep a core busy
         assert idle, "the Oxigraph server still computes the abandoned queries"
+        print(f"remote: cheap max {max(cheap):.2f} s, slowest 408 after {max(took for _, took in results):.2f} s "
+              f"(limit {LIMIT_S:g} s), server idle at {time.monotonic() - t_running:.1f} s")
