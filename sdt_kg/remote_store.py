@@ -25,6 +25,7 @@ import json
 import re
 import select
 import socket
+import ssl
 import threading
 import time
 from typing import Iterable, Iterator, Mapping
@@ -438,8 +439,6 @@ class _Conn:
         # the server answers small queries in one segment: without this, Nagle + delayed ACK add tens of ms
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         if scheme == "https":
-            import ssl
-
             sock = ssl.create_default_context().wrap_socket(sock, server_hostname=host)
         self.sock = sock
         self.rfile = sock.makefile("rb")
@@ -456,6 +455,8 @@ class _Conn:
                 return True
             self.sock.settimeout(0)  # a non-blocking peek: bytes the reader buffered past the last answer
             return bool(self.rfile.peek(1))
+        except (BlockingIOError, ssl.SSLWantReadError):  # nothing buffered, nothing to read: reusable
+            return False
         except (OSError, ValueError):
             return True
 

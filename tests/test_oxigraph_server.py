@@ -159,8 +159,6 @@ def test_the_service_serves_an_external_store(pair: tuple[SDT, SDT]) -> None:
 
 
 def test_open_store_knows_the_sparql_backend(server: str) -> None:
-    from rdflib import Literal, URIRef
-
     from sdt_kg.namespaces import SDT as NS
 
     st = open_store(f"sparql:{server}")
