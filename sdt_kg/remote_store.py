@@ -510,6 +510,8 @@ class _Conn:
             parts = []
             while True:
                 size = int(self._line(deadline).split(b";", 1)[0].strip(), 16)
+                if size < 0:
+                    raise ValueError("a negative chunk size")
                 if size == 0:
                     while self._line(deadline) not in (b"\r\n", b"\n"):  # trailers
                         pass
