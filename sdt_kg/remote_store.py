@@ -28,6 +28,7 @@ import socket
 import ssl
 import threading
 import time
+import weakref
 from typing import Iterable, Iterator, Mapping
 from urllib.parse import urlencode, urlsplit
 
@@ -151,7 +152,8 @@ class RemoteStore(Store):
         self.timeout = timeout
         self.max_idle_s = max_idle_s
         self.headers = dict(headers or {})
-        self._conns_all: set[_Conn] = set()  # every open query connection, for close()
+        # every open query connection, for close(); weak, so a finished thread's connection is freed with it
+        self._conns_all: weakref.WeakSet[_Conn] = weakref.WeakSet()
         self._local = threading.local()  # one keep-alive connection per thread for queries (the hot path)
         self._own: set[str] = set()  # graphs this store wrote: its query dataset when scope == "own"
         self._pending_clear: set[str] = set()  # a clear followed by an add becomes one atomic PUT
@@ -430,7 +432,8 @@ class _Limit(TimeLimit):
 class _Conn:
     """One kept-alive HTTP/1.1 connection: a request is one write; the answer is read by length or chunks."""
 
-    def __init__(self, scheme: str, host: str, port: int | None, deadline: float, registry: set["_Conn"]) -> None:
+    def __init__(self, scheme: str, host: str, port: int | None, deadline: float,
+                 registry: "weakref.WeakSet[_Conn]") -> None:
         wait = deadline - time.monotonic()
         if wait <= 0:
             raise TimeoutError("the time limit passed before the connection was made")

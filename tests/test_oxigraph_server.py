@@ -236,6 +236,22 @@ def short_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         yield url
 
 
+def test_the_connection_of_a_finished_thread_is_closed(server: str) -> None:
+    import os
+
+    st = open_remote(server)
+    st.ask("ASK {}")
+    before = len(os.listdir("/proc/self/fd")) if os.path.isdir("/proc/self/fd") else None
+    for _ in range(50):  # the service runs each query on a thread of its own
+        t = threading.Thread(target=st.ask, args=("ASK {}",))
+        t.start()
+        t.join()
+    if before is not None:
+        assert len(os.listdir("/proc/self/fd")) <= before + 2  # not one socket left per thread
+    assert len(st._conns_all) <= 2
+    st.close()
+
+
 def test_connections_the_server_times_out_while_idle_are_replaced(short_server: str) -> None:
     # oxigraph serve --timeout-s answers an idle kept-alive connection with an unasked-for 500 and closes it
     for max_idle in (0.9, 60.0):  # replaced for its age, or (reused too long) for being readable
