@@ -338,3 +338,22 @@ def test_hostile_corpus_and_probes_on_one_live_connection_against_the_server_sto
             assert c.get("/health").status_code == 200, label  # the same connection still serves
         assert _snapshot(sdt) == before
     sdt.drop_scene("live-probe")
+
+
+def test_a_server_gone_away_is_a_502_with_a_message_on_every_route(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from fastapi.testclient import TestClient
+
+    from tests.test_service_hostile import build_app
+
+    with oxigraph_served(tmp_path / "db", "--timeout-s", "11") as (url, proc):
+        sdt = SDT.load(backend=open_remote(url))
+        sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="FloorPlan1")
+        client = TestClient(build_app(sdt), raise_server_exceptions=False)
+        assert client.post("/check", json={"action": "OpenObject", "object": "Fridge"}).json()["valid"] is True
+        proc.terminate()
+        proc.wait(10)
+        for method, path, kw in (("POST", "/check", {"json": {"action": "OpenObject", "object": "Fridge"}}),
+                                 ("GET", "/sparql", {"params": {"query": "ASK {}"}}),
+                                 ("GET", "/scenes/FloorPlan1", {})):
+            r = client.request(method, path, **kw)
+            assert r.status_code == 502 and url in r.json()["detail"] and "Traceback" not in r.text, (path, r.text)
