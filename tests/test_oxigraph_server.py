@@ -6,71 +6,29 @@ and against the embedded store, and the answers must be equal.
 """
 from __future__ import annotations
 
-import os
-import shutil
-import socket
-import subprocess
-import sys
+import threading
 import time
-from pathlib import Path
 from typing import Iterator
 
 import httpx
 import pytest
-from rdflib import URIRef
+from rdflib import Literal, URIRef
 
 from sdt_kg import SDT, SDTError, scene_graph
+from sdt_kg.errors import QueryTimeout, RemoteStoreError
 from sdt_kg.remote_store import RemoteStore, open_remote, query_form, substitute
 from sdt_kg.store import open_store
 from sim.scenes import load_scene_metadata
-from tests.proc_utils import stop
+from tests.proc_utils import free_port, oxigraph_served
 
 pytestmark = pytest.mark.oxigraph_server
 
 
-def _oxigraph_binary() -> str | None:
-    """``oxigraph`` on PATH, else next to this interpreter (a virtualenv's bin/ need not be on PATH)."""
-    found = shutil.which("oxigraph")
-    if found:
-        return found
-    local = Path(sys.executable).parent / ("oxigraph.exe" if os.name == "nt" else "oxigraph")
-    return str(local) if local.exists() else None
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    binary = _oxigraph_binary()
-    if binary is None:
-        pytest.skip("the `oxigraph` server binary is not installed (pip install oxigraph, part of the test extras)")
-    port = _free_port()
-    location = tmp_path_factory.mktemp("oxigraph-db")
-    log = open(location.parent / "oxigraph.log", "wb")
-    proc = subprocess.Popen([binary, "serve", "--location", str(location), "--bind", f"127.0.0.1:{port}"],
-                            stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"oxigraph serve exited with {proc.returncode}: {(location.parent / 'oxigraph.log').read_text()}")
-            try:
-                if httpx.get(url + "/query", params={"query": "ASK {}"}, timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail("oxigraph serve did not answer within 30 s")
-            time.sleep(0.1)
+    # with a request timeout, as docs/SERVICE.md recommends: idle kept-alive connections then get closed
+    with oxigraph_served(tmp_path_factory.mktemp("oxigraph-db"), "--timeout-s", "30") as (url, _):
         yield url
-    finally:
-        stop(proc)
-        log.close()
 
 
 def _holding(scene: str, object_type: str) -> dict:
@@ -201,8 +159,6 @@ def test_the_service_serves_an_external_store(pair: tuple[SDT, SDT]) -> None:
 
 
 def test_open_store_knows_the_sparql_backend(server: str) -> None:
-    from rdflib import URIRef
-
     from sdt_kg.namespaces import SDT as NS
 
     st = open_store(f"sparql:{server}")
@@ -214,9 +170,107 @@ def test_open_store_knows_the_sparql_backend(server: str) -> None:
 
 
 def test_an_unreachable_server_is_an_sdt_error_naming_it() -> None:
-    st = open_remote(f"http://127.0.0.1:{_free_port()}", timeout=2)
-    with pytest.raises(SDTError, match="did not answer"):
+    st = open_remote(f"http://127.0.0.1:{free_port()}", timeout=2)
+    with pytest.raises(RemoteStoreError) as info:
         st.ask("ASK { ?s ?p ?o }")
+    assert st.query_url in str(info.value)
+
+
+# ~10^10 joined rows of the store's triples: only a time limit ends it (and, reading storage at every
+# step, the server's own --timeout-s stops it promptly once the client has gone)
+SLOW = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?d ?x ?y }"
+
+
+def test_batched_asks_answer_as_asked_one_by_one_in_one_request(pair: tuple[SDT, SDT], monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    remote, _ = pair
+    st = remote.store
+    hostile = Literal('x" } } ; DROP ALL ; { {')
+    queries = ["ASK { ?object a sdt:OpenableObject }",
+               "ASK { ?object sdt:objectId ?id . FILTER NOT EXISTS { ?object sdt:isOpen true } }",
+               "PREFIX ex: <urn:ex#>\nASK { BIND(?label AS ?l) FILTER(STR(?l) != \"\") }",
+               "ASK { VALUES ?object { UNDEF } ?object sdt:objectId ?id }"]
+    sent: list[bytes] = []
+    real = RemoteStore._fast_post
+    monkeypatch.setattr(RemoteStore, "_fast_post", lambda self, *a: sent.append(a[1]) or real(self, *a))
+    ids = remote.objects("FloorPlan1")
+    for oid in (ids[0], ids[5], next(i for i in ids if i.startswith("Fridge"))):
+        b = {"object": remote.scene("FloorPlan1").iri(oid), "label": hostile}
+        sent.clear()
+        batched = st.ask_many(queries, b)
+        assert len(sent) == 1  # one round trip for the four
+        assert batched == [st.ask(q, b) for q in queries]
+    assert batched[0] is True and batched[2] is True  # a fridge opens; the hostile literal stayed a literal
+    assert st.ask("ASK { GRAPH ?g { ?s ?p ?o } }")  # and nothing was dropped
+
+
+def test_a_query_naming_the_template_sentinel_is_asked_on_its_own(pair: tuple[SDT, SDT]) -> None:
+    remote, _ = pair
+    q = "ASK { FILTER(<urn:x-sdt-slot:object> != ?object) }"
+    obj = remote.scene("FloorPlan1").iri(remote.objects("FloorPlan1")[0])
+    assert remote.store.ask_many([q, q], {"object": obj}) == [True, True]
+
+
+def test_a_time_limit_closes_the_connection_and_raises_query_timeout(server: str, pair: tuple[SDT, SDT]) -> None:
+    st = open_remote(server)  # no graphs of its own: it queries every graph, the pair's ~20k triples
+    t0 = time.monotonic()
+    with pytest.raises(QueryTimeout), st.time_limit(1.0):
+        st.select(SLOW)
+    assert time.monotonic() - t0 < 1.0 + 0.5
+    with st.time_limit(30.0) as limit:  # cancel() from another thread ends the wait at once
+        threading.Timer(0.5, limit.cancel).start()
+        t0 = time.monotonic()
+        with pytest.raises(QueryTimeout):
+            st.select(SLOW)
+        assert time.monotonic() - t0 < 0.5 + 0.5
+    assert st.ask("ASK {}") is True  # the store answers again on a new connection
+    st.close()
+
+
+@pytest.fixture(scope="module")
+def short_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A server with a 1 s request timeout holding 3,000 triples on 100 subjects."""
+    with oxigraph_served(tmp_path_factory.mktemp("oxigraph-short"), "--timeout-s", "1") as (url, _):
+        st = open_remote(url)
+        st.add(URIRef("urn:g"), [(URIRef(f"urn:s{i % 100}"), URIRef("urn:p"), Literal(i)) for i in range(3000)])
+        st.close()
+        yield url
+
+
+def test_the_connection_of_a_finished_thread_is_closed(server: str) -> None:
+    import os
+
+    st = open_remote(server)
+    st.ask("ASK {}")
+    before = len(os.listdir("/proc/self/fd")) if os.path.isdir("/proc/self/fd") else None
+    for _ in range(50):  # the service runs each query on a thread of its own
+        t = threading.Thread(target=st.ask, args=("ASK {}",))
+        t.start()
+        t.join()
+    if before is not None:
+        assert len(os.listdir("/proc/self/fd")) <= before + 2  # not one socket left per thread
+    assert len(st._conns_all) <= 2
+    st.close()
+
+
+def test_connections_the_server_times_out_while_idle_are_replaced(short_server: str) -> None:
+    # oxigraph serve --timeout-s answers an idle kept-alive connection with an unasked-for 500 and closes it
+    for max_idle in (0.9, 60.0):  # replaced for its age, or (reused too long) for being readable
+        st = open_remote(short_server, max_idle_s=max_idle)
+        for _ in range(3):
+            assert st.ask("ASK {}") is True
+            time.sleep(1.6)
+        st.close()
+
+
+def test_an_answer_the_server_cut_short_at_its_time_limit_is_a_remote_store_error(short_server: str) -> None:
+    # oxigraph ends a query it stops with a 200 whose body breaks off: never taken for results, never a 400
+    st = open_remote(short_server, scope="all")
+    with pytest.raises(RemoteStoreError):
+        st.select("SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?d ?x ?y }")
+    with pytest.raises(RemoteStoreError):
+        st.construct("CONSTRUCT { ?a <urn:q> ?y } WHERE { ?a ?b ?c . ?d ?e ?f . ?d ?x ?y }")
+    assert st.ask("ASK { <urn:s1> <urn:p> 1 }") is True
+    st.close()
 
 
 def test_a_url_that_is_not_http_is_refused_with_a_message() -> None:
@@ -264,3 +318,42 @@ def test_hostile_corpus_against_the_server_store_gives_4xx_and_leaves_it(server:
         sdt.store.update("LOAD <http://127.0.0.1:1/x>")
     assert _snapshot(sdt) == before
     sdt.drop_scene("hostile-probe")
+
+
+def test_hostile_corpus_and_probes_on_one_live_connection_against_the_server_store(server: str) -> None:
+    """0 x 500, no trace, no dropped connection: the corpus over a real socket, the store a real server."""
+    from tests.proc_utils import served_in_thread
+    from tests.test_service_hostile import PROBES, _snapshot, build_app, run_corpus
+
+    sdt = SDT.load(backend=open_remote(server))
+    sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="live-probe")  # the pair's graphs stay untouched
+    with served_in_thread(build_app(sdt)) as url, httpx.Client(base_url=url, timeout=60) as c:
+        assert run_corpus(lambda m, p, **kw: c.request(m, p, **kw), sdt) == []  # a reset connection raises
+        before = _snapshot(sdt)
+        # the memory bomb stays out: a remote server has no memory budget (docs/SERVICE.md says how to cap it)
+        for label, how, kw in [p for p in PROBES if p[0] != "memory bomb"]:
+            method, _, path = how.partition(" ")
+            r = c.request(method, path or "/sparql", **kw)
+            assert r.status_code != 500 and "Traceback" not in r.text, (label, r.status_code, r.text[:300])
+            assert c.get("/health").status_code == 200, label  # the same connection still serves
+        assert _snapshot(sdt) == before
+    sdt.drop_scene("live-probe")
+
+
+def test_a_server_gone_away_is_a_502_with_a_message_on_every_route(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from fastapi.testclient import TestClient
+
+    from tests.test_service_hostile import build_app
+
+    with oxigraph_served(tmp_path / "db", "--timeout-s", "11") as (url, proc):
+        sdt = SDT.load(backend=open_remote(url))
+        sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="FloorPlan1")
+        client = TestClient(build_app(sdt), raise_server_exceptions=False)
+        assert client.post("/check", json={"action": "OpenObject", "object": "Fridge"}).json()["valid"] is True
+        proc.terminate()
+        proc.wait(10)
+        for method, path, kw in (("POST", "/check", {"json": {"action": "OpenObject", "object": "Fridge"}}),
+                                 ("GET", "/sparql", {"params": {"query": "ASK {}"}}),
+                                 ("GET", "/scenes/FloorPlan1", {})):
+            r = client.request(method, path, **kw)
+            assert r.status_code == 502 and url in r.json()["detail"] and "Traceback" not in r.text, (path, r.text)
