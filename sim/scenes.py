@@ -49,8 +49,31 @@ def _load_raw(name: str) -> dict[str, Any]:
         return json.load(fh)
 
 
+def json_copy(value: Any) -> Any:
+    """A deep copy of JSON-shaped data (dicts, lists, scalars), several times faster than ``copy.deepcopy``.
+
+    Anything else is handed to ``copy.deepcopy``; unlike it, a list or dict reached twice is copied twice
+    (JSON data has no shared parts).
+    """
+    if isinstance(value, dict):
+        return {k: v if v is None or type(v) in _SCALARS else json_copy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [v if v is None or type(v) in _SCALARS else json_copy(v) for v in value]
+    if value is None or type(value) in _SCALARS:
+        return value
+    return copy.deepcopy(value)
+
+
+_SCALARS = frozenset({str, int, float, bool})
+
+
+def scene_objects_raw(name: str) -> list[dict[str, Any]]:
+    """The vendored objects of a canonical scene name, shared and read-only (copy before changing them)."""
+    return _load_raw(name)["objects"]
+
+
 def load_scene_metadata(name: str) -> dict[str, Any]:
     """Return ``{"sceneName": name, "objects": [...]}`` for a scene (a fresh deep copy each call)."""
     canonical = normalize_scene_name(name)
     raw = _load_raw(canonical)
-    return {"sceneName": canonical, "ai2thor_version": raw.get("ai2thor_version"), "objects": copy.deepcopy(raw["objects"])}
+    return {"sceneName": canonical, "ai2thor_version": raw.get("ai2thor_version"), "objects": json_copy(raw["objects"])}

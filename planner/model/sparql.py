@@ -117,9 +117,19 @@ class Domain:
     instances: frozenset  # IRIs of the task's objects and the agent
     excluded: frozenset  # IRIs of scene instances outside the task (bindings to them are dropped)
     values: Mapping[Any, frozenset] = field(default_factory=dict)  # dynamic property → literal values it takes
+    # results already computed over this domain (a template's value depends on the parameters it names only)
+    memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     def allowed(self, term: Any) -> bool:
         return term not in self.excluded
+
+    def sorted_terms(self, prop: Any) -> list[Any]:
+        """What a dynamic pattern's unbound position ranges over, in a fixed order (sorted once per domain)."""
+        key = ("terms", prop)
+        out = self.memo.get(key)
+        if out is None:
+            out = self.memo[key] = sorted(self.values.get(prop) or self.instances, key=str)
+        return out
 
 
 Binding = dict
@@ -160,9 +170,9 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
                 nb[o] = mo
             yield from _bgp(rest, nb, f, dom)
         return
-    subjects = [ps] if ps is not None else sorted(dom.instances, key=str)
+    subjects = [ps] if ps is not None else dom.sorted_terms(None)
     for sv in subjects:
-        objects = [po] if po is not None else sorted(dom.values.get(pp) or dom.instances, key=str)
+        objects = [po] if po is not None else dom.sorted_terms(pp)
         for ov in objects:
             nb = dict(b)
             if ps is None:
@@ -249,9 +259,14 @@ def pattern(node: tuple, b: Binding, dom: Domain) -> Iterator[tuple[Binding, For
 
 def compile_ask(template: str, params: Mapping[str, Any], dom: Domain) -> Formula:
     """An ASK template with ``?agent ?object ?target`` bound → a formula over dynamic atoms."""
-    q = _parsed_ask(template)
+    q, names = _parsed_ask_vars(template)
+    key = ("ask", template, tuple((k, v) for k, v in params.items() if v is not None and k in names))
+    hit = dom.memo.get(key)
+    if hit is not None:
+        return hit
     b = {Variable(k): v for k, v in params.items() if v is not None}
-    return disj(f for _, f in pattern(q, b, dom))
+    out = dom.memo[key] = disj(f for _, f in pattern(q, b, dom))
+    return out
 
 
 @dataclass(frozen=True)
@@ -268,18 +283,27 @@ def compile_update(template: str, params: Mapping[str, Any], dom: Domain) -> lis
     ops = _parsed_update(template)
     b0 = {Variable(k): v for k, v in params.items() if v is not None}
     out: list[CondEffect] = []
-    for op in ops:
-        if op.name in ("InsertData", "DeleteData"):
-            ts = frozenset(_ground(t, b0, template) for t in op.triples or [])
-            out.append(CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset()))
-            continue
-        dels = op.dels
-        adds = op.adds
-        for b, f in pattern(op.where, b0, dom):
-            ce = CondEffect(f, frozenset(_ground(t, b, template) for t in adds), frozenset(_ground(t, b, template) for t in dels))
-            if ce.add or ce.delete:
-                out.append(ce)
+    for i, op in enumerate(ops):
+        # an operation's effects depend on the parameters it names only: PutObject's first operation
+        # is the same for every target of one object
+        key = ("update", template, i, tuple((k, v) for k, v in params.items() if v is not None and k in op.variables))
+        hit = dom.memo.get(key)
+        if hit is None:
+            hit = dom.memo[key] = _compile_op(op, b0, dom, template)
+        out.extend(hit)
     return merge_effects(out)
+
+
+def _compile_op(op: "_Op", b0: Binding, dom: Domain, template: str) -> list[CondEffect]:
+    if op.name in ("InsertData", "DeleteData"):
+        ts = frozenset(_ground(t, b0, template) for t in op.triples or [])
+        return [CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset())]
+    out = []
+    for b, f in pattern(op.where, b0, dom):
+        ce = CondEffect(f, frozenset(_ground(t, b, template) for t in op.adds), frozenset(_ground(t, b, template) for t in op.dels))
+        if ce.add or ce.delete:
+            out.append(ce)
+    return out
 
 
 def merge_effects(effects: Sequence[CondEffect]) -> list[CondEffect]:
@@ -353,12 +377,33 @@ class _Op:
     adds: tuple
     dels: tuple
     triples: tuple  # INSERT DATA / DELETE DATA
+    variables: frozenset = frozenset()  # the names it mentions (its effects depend on those parameters only)
+
+
+def _variables(node: Any) -> frozenset[str]:
+    """The names of the SPARQL variables a lowered template (nested tuples, lists, dicts of terms) mentions."""
+    out: set[str] = set()
+    stack = [node]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, Variable):
+            out.add(str(x))
+        elif isinstance(x, (tuple, list)):
+            stack.extend(x)
+        elif isinstance(x, dict):  # an rdflib CompValue left inside an expression
+            stack.extend(x.values())
+    return frozenset(out)
 
 
 def _parsed_ask(template: str) -> tuple:
+    return _parsed_ask_vars(template)[0]
+
+
+def _parsed_ask_vars(template: str) -> tuple[tuple, frozenset]:
     q = _ASK_CACHE.get(template)
     if q is None:
-        q = _ASK_CACHE[template] = lower(prepareQuery(template, initNs=PREFIXES).algebra)
+        node = lower(prepareQuery(template, initNs=PREFIXES).algebra)
+        q = _ASK_CACHE[template] = (node, _variables(node))
     return q
 
 
@@ -368,14 +413,16 @@ def _parsed_update(template: str) -> list[_Op]:
         ops = []
         for op in translateUpdate(parseUpdate(_PROLOGUE + template)).algebra:
             if op.name in ("InsertData", "DeleteData"):
-                ops.append(_Op(op.name, None, (), (), tuple(tuple(t) for t in op.triples or [])))
+                triples = tuple(tuple(t) for t in op.triples or [])
+                ops.append(_Op(op.name, None, (), (), triples, _variables(triples)))
                 continue
             if op.name != "Modify":
                 raise UnsupportedTemplate(f"SPARQL Update {op.name} is not supported in an effect template")
             if op.withClause or op.using:
                 raise UnsupportedTemplate("WITH / USING are not supported in an effect template")
-            ops.append(_Op("Modify", lower(op.where),
-                           tuple(tuple(t) for t in (op.insert.triples or []) if op.insert) if op.insert else (),
-                           tuple(tuple(t) for t in (op.delete.triples or []) if op.delete) if op.delete else (), ()))
+            where = lower(op.where)
+            adds = tuple(tuple(t) for t in (op.insert.triples or []) if op.insert) if op.insert else ()
+            dels = tuple(tuple(t) for t in (op.delete.triples or []) if op.delete) if op.delete else ()
+            ops.append(_Op("Modify", where, adds, dels, (), _variables((where, adds, dels))))
         u = _UPDATE_CACHE[template] = ops
     return u

@@ -34,7 +34,6 @@ the type; anything else is reported as unmapped.
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
@@ -42,7 +41,7 @@ from typing import Any, Iterable, Mapping
 from sim.alfred.ids import alfred_type, make_object_id, parse_object_id, thor_type
 from sim.alfred.tasks import AlfredTask, SceneInit
 from sim.emulator.typefacts import TypeFacts, load_type_facts
-from sim.scenes import load_scene_metadata
+from sim.scenes import json_copy, load_scene_metadata
 
 ABOVE_SURFACE_M = 0.30  # receptacle trigger volumes sit on top of the surface box
 BOX_TOLERANCE_M = 0.03  # float slack on the box sides
@@ -332,7 +331,7 @@ def build_initial_state(task: AlfredTask | SceneInit, task_key: str | None = Non
         if oid in seen_ids:  # two poses on the same centimetre: ALFRED would have one id too
             continue
         seen_ids.add(oid)
-        o = copy.deepcopy(tmpl)
+        o = json_copy(tmpl)
         o["objectId"] = oid
         o["position"] = {k: float(p["position"][k]) for k in ("x", "y", "z")}
         o["rotation"] = {k: float(p["rotation"][k]) for k in ("x", "y", "z")}

@@ -15,7 +15,6 @@ described in ``sim/emulator/README.md``.
 """
 from __future__ import annotations
 
-import copy
 import math
 from collections import deque
 from typing import Any, Callable
@@ -25,7 +24,7 @@ from sim.emulator.typefacts import TypeFacts, load_type_facts
 from sim.emulator.visibility import VisibilityModel
 from sim.emulator.world import AGENT_Y_DEFAULT, CAMERA_STANDING_OFFSET, HAND_DOWN, HAND_FORWARD, World, aabb_dict, vec
 from sim.event import Event, MetadataWrapper
-from sim.scenes import list_scenes, load_scene_metadata
+from sim.scenes import json_copy, list_scenes, load_scene_metadata, normalize_scene_name, scene_objects_raw
 
 TRACE = "  at UnityStandardAssets.Characters.FirstPerson.PhysicsRemoteFPSAgentController.{a} () [0x00000] in <emulator>:0"
 LIQUIDS = ("water", "coffee", "wine")  # §2.4
@@ -53,8 +52,8 @@ def _complete_from_scene(md: dict[str, Any]) -> None:
     The AABB is taken from the scene file and shifted by the object's displacement, so
     recorded metadata without boxes still drives the capacity and visibility models.
     """
-    try:
-        base = {o["objectId"]: o for o in load_scene_metadata(md["sceneName"])["objects"]}
+    try:  # read-only: what is taken from it is copied below
+        base = {o["objectId"]: o for o in scene_objects_raw(normalize_scene_name(md["sceneName"]))}
     except ValueError:
         return
     for o in md["objects"]:
@@ -63,7 +62,7 @@ def _complete_from_scene(md: dict[str, Any]) -> None:
             continue
         for k, v in b.items():
             if k not in o:
-                o[k] = copy.deepcopy(v)
+                o[k] = json_copy(v)
         if "axisAlignedBoundingBox" in b and o.get("position") and b.get("position"):
             d = {k: o["position"][k] - b["position"][k] for k in ("x", "y", "z")}
             c = b["axisAlignedBoundingBox"]["center"]
@@ -110,7 +109,7 @@ class Emulator:
         elif isinstance(scene, dict):
             if "objects" not in scene:
                 raise ValueError("metadata dict needs an 'objects' list")
-            md = copy.deepcopy(scene)
+            md = json_copy(scene)
             name = str(md.get("sceneName") or md.get("scene") or "FloorPlan1")
             md["sceneName"] = name if name.endswith("_physics") or not name.startswith("FloorPlan") else f"{name}_physics"
             _complete_from_scene(md)
