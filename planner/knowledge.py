@@ -518,23 +518,15 @@ class SceneState:
     @classmethod
     def _from_abox(cls, box: Any) -> "SceneState":
         objs: dict[str, ObjState] = {}
+        view = getattr(box, "view", None)
         for oid, triples in box.object_triples.items():
-            o = objs[oid] = ObjState(oid, box.types.get(oid, oid.split("|", 1)[0]))
-            for _, p, v in triples:
-                name = local(p)
-                if name in _REL_PROPS:
-                    getattr(o, _REL_PROPS[name]).append(object_id_of(v))
-                elif name == "sliceOf":
-                    o.slice_of = object_id_of(v)
-                elif name in ("type", "objectId", "objectType"):
-                    continue
-                else:
-                    o.props[name] = v.toPython() if hasattr(v, "toPython") else v
-        for o in objs.values():
-            for rel in ("parents", "contains", "controls"):
-                getattr(o, rel).sort()  # deterministic order, as the SELECT gave
-            if all(k in o.props for k in ("posX", "posY", "posZ")):
-                o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+            otype = box.types.get(oid, oid.split("|", 1)[0])
+            if view is None:
+                objs[oid] = _obj_state(oid, otype, triples)
+            else:  # unchanged objects come from the box's remembered view; callers get their own copy
+                o = view(oid, "scene-state", lambda ts, oid=oid, otype=otype: _obj_state(oid, otype, ts))
+                objs[oid] = ObjState(o.object_id, o.object_type, dict(o.props), list(o.parents), list(o.contains),
+                                     list(o.controls), o.slice_of, o.pos)
         agent = AgentState()
         pos: dict[str, float] = {}
         for _, p, v in box.agent:
@@ -574,6 +566,26 @@ class SceneState:
         if pa is None or pb is None or pa.pos is None or pb.pos is None:
             return math.inf
         return math.dist(pa.pos, pb.pos)
+
+
+def _obj_state(oid: str, otype: str, triples: Iterable[Any]) -> ObjState:
+    """One object's snapshot from its ABox triples."""
+    o = ObjState(oid, otype)
+    for _, p, v in triples:
+        name = local(p)
+        if name in _REL_PROPS:
+            getattr(o, _REL_PROPS[name]).append(object_id_of(v))
+        elif name == "sliceOf":
+            o.slice_of = object_id_of(v)
+        elif name in ("type", "objectId", "objectType"):
+            continue
+        else:
+            o.props[name] = v.toPython() if hasattr(v, "toPython") else v
+    for rel in ("parents", "contains", "controls"):
+        getattr(o, rel).sort()  # deterministic order, as the SELECT gave
+    if all(k in o.props for k in ("posX", "posY", "posZ")):
+        o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+    return o
 
 
 def innermost_parent(scene: SceneState, object_id: str, knowledge: Knowledge) -> str | None:

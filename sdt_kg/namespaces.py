@@ -127,11 +127,13 @@ def inst_namespace(graph_name: str) -> Namespace:
     return Namespace(f"{INST_BASE}{check_graph_name(graph_name)}/")
 
 
+@functools.lru_cache(maxsize=65536)  # one term object per id: every episode's ABox and the store's term cache share it
 def inst_iri(object_id: str, graph_name: str) -> URIRef:
     """IRI of the instance for an ai2thor objectId: ``inst:`` + percent-encoded id."""
     return URIRef(f"{INST_BASE}{check_graph_name(graph_name)}/{quote(object_id, safe='')}")
 
 
+@functools.lru_cache(maxsize=1024)
 def agent_iri(graph_name: str) -> URIRef:
     """IRI of the agent of one scene graph (``inst:agent``)."""
     return URIRef(f"{INST_BASE}{check_graph_name(graph_name)}/agent")
