@@ -411,11 +411,20 @@ _WORKER: dict[str, Any] = {}
 
 
 def _preload() -> None:
-    """What every episode needs once per process: the SDT (a snapshot load) and the resolver's networkx."""
+    """What every episode needs once per process: the SDT (a snapshot load), its parsed action templates and
+    TBox index, the goal reader's lexicon, and the resolver's networkx."""
     import sdt_kg.action_graph  # noqa: F401 - imports networkx (~0.5 s), else paid at a worker's first failure
+    from planner.goal.reader import Lexicon
+    from planner.knowledge import Knowledge
+    from planner.model.compile import warm_up
     from planner.solver import default_sdt
 
-    default_sdt()
+    sdt = default_sdt()
+    warm_up(sdt)
+    knowledge = Knowledge.of(sdt)
+    knowledge.rules()
+    knowledge.state_semantics()
+    Lexicon.of(knowledge)
 
 
 def _worker_init(config: EvalConfig, items: Sequence[Any], solve_fn: SolveFn | None, preload: bool) -> None:
@@ -424,8 +433,24 @@ def _worker_init(config: EvalConfig, items: Sequence[Any], solve_fn: SolveFn | N
         _preload()
 
 
-def _worker_run(job: Job) -> dict[str, Any]:
-    return run_job(_WORKER["config"], _WORKER["items"][job.item], job, _WORKER["solve_fn"])
+def _worker_run(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    return [run_job(_WORKER["config"], _WORKER["items"][job.item], job, _WORKER["solve_fn"]) for job in jobs]
+
+
+def _batches(items: Sequence[Any], jobs: Sequence[Job]) -> list[list[Job]]:
+    """Consecutive jobs of one trajectory (its annotations) in one batch: one worker then reuses the
+    trajectory's ground actions instead of each worker grounding it again."""
+    out: list[list[Job]] = []
+    last = None
+    for job in jobs:
+        task = getattr(items[job.item], "task", None)
+        key = (getattr(task, "key", None) or id(items[job.item]), job.setup, job.noise)
+        if out and key == last and len(out[-1]) < 8:
+            out[-1].append(job)
+        else:
+            out.append([job])
+        last = key
+    return out
 
 
 def run_jobs(config: EvalConfig, items: Sequence[Any], jobs: Sequence[Job], solve_fn: SolveFn | None = None,
@@ -433,6 +458,8 @@ def run_jobs(config: EvalConfig, items: Sequence[Any], jobs: Sequence[Job], solv
     """Run every job, in ``config.workers`` processes when > 1; records come back in job order."""
     records: list[dict[str, Any] | None] = [None] * len(jobs)
     if config.workers <= 1 or len(jobs) <= 1:
+        if solve_fn is None:  # the once-per-process load is not the first episode's time
+            _preload()
         for job in jobs:
             records[job.index] = rec = run_job(config, items[job.item], job, solve_fn)
             if progress:
@@ -444,12 +471,12 @@ def run_jobs(config: EvalConfig, items: Sequence[Any], jobs: Sequence[Job], solv
     ctx = multiprocessing.get_context("fork" if fork else "spawn")
     with ProcessPoolExecutor(max_workers=config.workers, mp_context=ctx, initializer=_worker_init,
                              initargs=(config, list(items), solve_fn, not fork and solve_fn is None)) as pool:
-        futures = [pool.submit(_worker_run, job) for job in jobs]
+        futures = [pool.submit(_worker_run, batch) for batch in _batches(items, jobs)]
         for fut in as_completed(futures):
-            rec = fut.result()
-            records[rec["index"]] = rec
-            if progress:
-                progress(rec)
+            for rec in fut.result():
+                records[rec["index"]] = rec
+                if progress:
+                    progress(rec)
     return [r for r in records if r is not None]
 
 

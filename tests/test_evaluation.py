@@ -206,6 +206,19 @@ def test_two_workers_give_the_same_results_as_one() -> None:
     assert json.dumps(ev.without_timings(one), sort_keys=True) == json.dumps(ev.without_timings(two), sort_keys=True)
 
 
+def test_worker_batches_keep_a_trajectorys_annotations_together_and_every_job_once() -> None:
+    c = cfg(suite="valid_seen-chc", setups="planner,replanner", limit=30)
+    items = ev.load_suite(c)
+    jobs = ev.build_jobs(c, items)
+    batches = ev._batches(items, jobs)
+    assert [j for b in batches for j in b] == jobs  # every job once, in job order
+    for b in batches:
+        assert len({(items[j.item].task.key, j.setup, j.noise) for j in b}) == 1 and len(b) <= 8
+    keys = [(items[b[0].item].task.key, b[0].setup) for b in batches]
+    assert all(a != b for a, b in zip(keys, keys[1:]))  # consecutive jobs of one trajectory are never split
+    assert len(batches) < len(jobs)  # the suite has trajectories with several annotations
+
+
 def test_without_timings_drops_only_measured_durations() -> None:
     d = {"wall_time": 1.0, "timings": {"a": 1}, "success": True, "x": [{"wall_time": 2, "k": 1}]}
     assert ev.without_timings(d) == {"success": True, "x": [{"k": 1}]}

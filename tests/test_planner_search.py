@@ -7,7 +7,7 @@ import pytest
 
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, ObjectVar, State
 from planner.model.compile import compile_task
-from planner.model.formula import holds
+from planner.model.formula import atom, compiled, conj, disj, holds, neg
 from planner.model.search import search
 from sim.scenes import load_scene_metadata, list_scenes
 
@@ -148,3 +148,27 @@ def test_ca_and_the_planning_model_agree_on_random_states_in_twenty_scenes(sdt):
     print(f"C_a vs planning model: {agree}/{total} = {rate:.1%} agree")
     assert total >= 600
     assert rate >= 0.99, misses
+
+
+def test_compiled_formulas_agree_with_holds_on_random_formulas_and_states() -> None:
+    rng = random.Random(7)
+
+    def formula(depth: int):
+        r = rng.random()
+        if depth == 0 or r < 0.3:
+            return atom(rng.randrange(6))
+        if r < 0.45:
+            return neg(formula(depth - 1))
+        parts = [formula(depth - 1) for _ in range(rng.randrange(1, 5))]
+        return (conj if rng.random() < 0.5 else disj)(parts)
+
+    for _ in range(2000):
+        f = formula(4)
+        test = compiled(f)
+        assert compiled(f) is test  # built once per formula object
+        for _ in range(6):
+            state = frozenset(i for i in range(6) if rng.random() < 0.5)
+            assert test(state) == holds(f, state) == test(set(state))
+    for f in (True, False, ("and", ()), ("or", ()), ("and", (True, atom(1))), ("or", (False, atom(1)))):
+        for state in (frozenset(), frozenset({1})):
+            assert compiled(f)(state) == holds(f, state)

@@ -34,7 +34,8 @@ from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
-from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, positive_dnf, substitute
+from planner.model.formula import (FALSE, TRUE, Atom, Formula, atom, atoms_of, compiled, conj, disj, neg, positive_dnf,
+                                   substitute)
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
                                   merge_effects, norm, template_properties, written_properties)
 
@@ -104,18 +105,19 @@ class Task:
         """The state after ``action`` (applicable in ``state``), with the world's rules applied."""
         adds: set = set()
         dels: set = set()
-        for ce in action.effects:
-            if holds(ce.cond, state):
-                dels |= ce.delete
-                adds |= ce.add
+        for test, add, delete in _effect_tests(action):
+            if test(state):
+                dels |= delete
+                adds |= add
         after = (state - dels) | adds
         return self.settle(state, after)
 
     def settle(self, before: frozenset, after: frozenset) -> frozenset:
+        rules = self.rules
         for _ in range(3):  # rules do not feed each other in the SDT; a bound keeps a bad edit finite
             changed = False
-            for r in self.rules:
-                if holds(r.cond, after) and (r.trigger is True or not holds(r.trigger, before)):
+            for r in rules:
+                if compiled(r.cond)(after) and (r.trigger is True or not compiled(r.trigger)(before)):
                     nxt = (after - r.delete) | r.add
                     if nxt != after:
                         after, changed = frozenset(nxt), True
@@ -124,10 +126,25 @@ class Task:
         return frozenset(after)
 
     def applicable(self, state: frozenset) -> list[GroundAction]:
-        return [a for a in self.actions if holds(a.pre, state)]
+        return [a for a in self.actions if compiled(a.pre)(state)]
 
     def name(self, term: Any) -> str:
         return self.ids.get(term) or (local(term) if isinstance(term, URIRef) else str(term))
+
+
+_EFFECT_TESTS: dict[int, tuple[GroundAction, tuple[tuple[Any, frozenset, frozenset], ...]]] = {}
+
+
+def _effect_tests(action: GroundAction) -> tuple[tuple[Any, frozenset, frozenset], ...]:
+    """(condition test, add, delete) per conditional effect, built once per action object (it is applied on many states)."""
+    hit = _EFFECT_TESTS.get(id(action))
+    if hit is not None and hit[0] is action:
+        return hit[1]
+    out = tuple((compiled(ce.cond), ce.add, ce.delete) for ce in action.effects)
+    if len(_EFFECT_TESTS) > 200_000:  # bounded: the actions of a few tasks (the action is held, so its id stays its own)
+        _EFFECT_TESTS.clear()
+    _EFFECT_TESTS[id(action)] = (action, out)
+    return out
 
 
 # ------------------------------------------------------------------------------------ model reading
@@ -179,6 +196,20 @@ def _tbox_facts(sdt: Any, models: Sequence[ActionModel]) -> StaticFacts:
     _TBOX_CACHE.clear()  # one SDT at a time: a reload or another SDT replaces it
     _TBOX_CACHE[key] = f
     return f
+
+
+def warm_up(sdt: Any) -> None:
+    """Parse every action template and index the TBox now, so that the first compile (or a forked worker's) does not."""
+    from sdt_kg.conditions import policies_of
+    from planner.model.sparql import _parsed_ask, _parsed_update
+
+    everything = policies_of(getattr(sdt, "actions", {}))
+    for m in action_models(sdt, everything):
+        for t in m.templates:
+            _parsed_ask(t)
+        if m.effect.strip():
+            _parsed_update(m.effect)
+    _tbox_facts(sdt, action_models(sdt, policies_of(getattr(sdt, "actions", {}), "alfred")))  # what ALFRED episodes use
 
 
 # ------------------------------------------------------------------------------------ relevance

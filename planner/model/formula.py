@@ -17,7 +17,7 @@ simplify as they build.
 """
 from __future__ import annotations
 
-from typing import Any, Iterable, Iterator, Mapping
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 Atom = tuple[Any, Any, Any]
 Formula = Any  # bool | ("atom", Atom) | ("not", F) | ("and", tuple[F]) | ("or", tuple[F])
@@ -83,6 +83,71 @@ def holds(f: Formula, state: frozenset | set) -> bool:
     if k == "and":
         return all(holds(x, state) for x in f[1])
     return any(holds(x, state) for x in f[1])
+
+
+Test = Callable[[Any], bool]
+_COMPILED: dict[int, tuple[Formula, Test]] = {}  # id(formula) → (formula, test); the formula is held, so the id stays its own
+
+
+def compiled(f: Formula) -> Test:
+    """``holds(f, ·)`` as a closure built once per formula object: the search tests the same preconditions
+    and effect conditions on thousands of states, and a conjunction of literals becomes two set operations.
+
+    >>> a, b = ("x", "p", 1), ("y", "p", 2)
+    >>> t = compiled(conj([atom(a), neg(atom(b))]))
+    >>> t(frozenset({a})), t(frozenset({a, b}))
+    (True, False)
+    """
+    hit = _COMPILED.get(id(f))
+    if hit is not None and hit[0] is f:
+        return hit[1]
+    test = _build(f)
+    if len(_COMPILED) > 500_000:  # bounded: the formulas of a few tasks
+        _COMPILED.clear()
+    _COMPILED[id(f)] = (f, test)
+    return test
+
+
+def _true(state: Any) -> bool:
+    return True
+
+
+def _false(state: Any) -> bool:
+    return False
+
+
+def _build(f: Formula) -> Test:
+    if f is True:
+        return _true
+    if f is False:
+        return _false
+    k = f[0]
+    if k == "atom":
+        a = f[1]
+        return lambda s: a in s
+    if k == "not":
+        inner = f[1]
+        if inner is not True and inner is not False and inner[0] == "atom":
+            b = inner[1]
+            return lambda s: b not in s
+        g = _build(inner)
+        return lambda s: not g(s)
+    parts = f[1]
+    lits = [x for x in parts if x is not True and x is not False and x[0] == "atom"]
+    nots = [x for x in parts if x is not True and x is not False and x[0] == "not"
+            and x[1] is not True and x[1] is not False and x[1][0] == "atom"]
+    taken = {id(x) for x in lits} | {id(x) for x in nots}
+    rest = tuple(_build(x) for x in parts if id(x) not in taken)
+    pos = frozenset(x[1] for x in lits)
+    negs = frozenset(x[1][1] for x in nots)
+    if k == "and":  # all literals hold, and every other part
+        if not rest:
+            return lambda s: pos <= s and negs.isdisjoint(s)
+        return lambda s: pos <= s and negs.isdisjoint(s) and all(g(s) for g in rest)
+    # or: some positive atom holds, some negated one is absent, or another part holds
+    if not negs and not rest:
+        return lambda s: not pos.isdisjoint(s)
+    return lambda s: (not pos.isdisjoint(s)) or any(x not in s for x in negs) or any(g(s) for g in rest)
 
 
 def atoms_of(f: Formula) -> Iterator[tuple[Atom, bool]]:

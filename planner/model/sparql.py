@@ -136,7 +136,21 @@ Binding = dict
 
 
 def _bind(term: Any, b: Mapping[Variable, Any]) -> Any:
-    return b.get(term) if isinstance(term, Variable) else norm(term)
+    # constants are normalised once, when a template is lowered (:func:`_const`)
+    return b.get(term) if isinstance(term, Variable) else term
+
+
+def _const(term: Any) -> Any:
+    return term if isinstance(term, Variable) else norm(term)
+
+
+def _rank(t: tuple[Any, Any, Any], b: Binding, dom: Domain) -> tuple[int, int]:
+    """Static patterns first, the most bound first; a dynamic pattern only when nothing static is left."""
+    p = _bind(t[1], b)
+    if p is None:
+        raise UnsupportedTemplate(f"a variable in property position ({t[1]}) is not supported")
+    bound = (_bind(t[0], b) is not None) + (_bind(t[2], b) is not None)
+    return (1 if p in dom.dynamic else 0, -bound)
 
 
 def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: Domain) -> Iterator[tuple[Binding, Formula]]:
@@ -145,15 +159,11 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
     if not triples:
         yield b, f
         return
-    # static patterns first, the most bound first; a dynamic pattern only when nothing static is left
-    def rank(t: tuple[Any, Any, Any]) -> tuple[int, int]:
-        p = _bind(t[1], b)
-        if p is None:
-            raise UnsupportedTemplate(f"a variable in property position ({t[1]}) is not supported")
-        bound = sum(_bind(x, b) is not None for x in (t[0], t[2]))
-        return (1 if p in dom.dynamic else 0, -bound)
-
-    i = min(range(len(triples)), key=lambda k: rank(triples[k]))
+    if len(triples) == 1:
+        i = 0
+        _rank(triples[0], b, dom)  # the same checks as a choice among several
+    else:
+        i = min(range(len(triples)), key=lambda k: _rank(triples[k], b, dom))
     s, p, o = triples[i]
     rest = list(triples[:i]) + list(triples[i + 1:])
     ps, pp, po = _bind(s, b), _bind(p, b), _bind(o, b)
@@ -193,7 +203,7 @@ def lower(node: Any) -> tuple:
     if name in ("AskQuery", "SelectQuery", "Project", "Distinct", "Reduced", "ToMultiSet"):
         return lower(node.p)
     if name == "BGP":
-        return ("bgp", tuple(tuple(t) for t in node.triples))
+        return ("bgp", tuple(tuple(_const(x) for x in t) for t in node.triples))
     if name == "Join":
         return ("join", lower(node.p1), lower(node.p2))
     if name == "Filter":
@@ -206,7 +216,7 @@ def lower(node: Any) -> tuple:
     if name == "RelationalExpression":
         if node.op not in ("=", "!="):
             raise UnsupportedTemplate(f"comparison {node.op} is not supported (only = and !=)")
-        return ("cmp", node.op, node.expr, node.other)
+        return ("cmp", node.op, _const(node.expr), _const(node.other))
     if name == "ConditionalAndExpression":
         return ("and", tuple(lower(x) for x in [node.expr, *(node.other or [])]))
     if name == "ConditionalOrExpression":
@@ -413,7 +423,7 @@ def _parsed_update(template: str) -> list[_Op]:
         ops = []
         for op in translateUpdate(parseUpdate(_PROLOGUE + template)).algebra:
             if op.name in ("InsertData", "DeleteData"):
-                triples = tuple(tuple(t) for t in op.triples or [])
+                triples = tuple(tuple(_const(x) for x in t) for t in op.triples or [])
                 ops.append(_Op(op.name, None, (), (), triples, _variables(triples)))
                 continue
             if op.name != "Modify":
@@ -421,8 +431,8 @@ def _parsed_update(template: str) -> list[_Op]:
             if op.withClause or op.using:
                 raise UnsupportedTemplate("WITH / USING are not supported in an effect template")
             where = lower(op.where)
-            adds = tuple(tuple(t) for t in (op.insert.triples or []) if op.insert) if op.insert else ()
-            dels = tuple(tuple(t) for t in (op.delete.triples or []) if op.delete) if op.delete else ()
+            adds = tuple(tuple(_const(x) for x in t) for t in (op.insert.triples or []) if op.insert) if op.insert else ()
+            dels = tuple(tuple(_const(x) for x in t) for t in (op.delete.triples or []) if op.delete) if op.delete else ()
             ops.append(_Op("Modify", where, adds, dels, (), _variables((where, adds, dels))))
         u = _UPDATE_CACHE[template] = ops
     return u
