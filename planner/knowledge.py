@@ -518,15 +518,11 @@ class SceneState:
     @classmethod
     def _from_abox(cls, box: Any) -> "SceneState":
         objs: dict[str, ObjState] = {}
-        view = getattr(box, "view", None)
+        parts_of = getattr(box, "parts", None)
         for oid, triples in box.object_triples.items():
             otype = box.types.get(oid, oid.split("|", 1)[0])
-            if view is None:
-                objs[oid] = _obj_state(oid, otype, triples)
-            else:  # unchanged objects come from the box's remembered view; callers get their own copy
-                o = view(oid, "scene-state", lambda ts, oid=oid, otype=otype: _obj_state(oid, otype, ts))
-                objs[oid] = ObjState(o.object_id, o.object_type, dict(o.props), list(o.parents), list(o.contains),
-                                     list(o.controls), o.slice_of, o.pos)
+            parts = parts_of(oid) if parts_of is not None else None
+            objs[oid] = _obj_state(oid, otype, triples) if parts is None else _obj_state_of_parts(oid, otype, parts)
         agent = AgentState()
         pos: dict[str, float] = {}
         for _, p, v in box.agent:
@@ -585,6 +581,49 @@ def _obj_state(oid: str, otype: str, triples: Iterable[Any]) -> ObjState:
         getattr(o, rel).sort()  # deterministic order, as the SELECT gave
     if all(k in o.props for k in ("posX", "posY", "posZ")):
         o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+    return o
+
+
+_PART_FACTS: dict[int, tuple[frozenset, tuple[tuple[int, str, Any], ...]]] = {}  # id(part) → (part, its facts)
+
+
+def _part_facts(part: frozenset) -> tuple[tuple[int, str, Any], ...]:
+    """What one field group's triples say, read once per group frozenset (a step replaces only the groups it changes)."""
+    hit = _PART_FACTS.get(id(part))
+    if hit is not None and hit[0] is part:
+        return hit[1]
+    out = []
+    for _, p, v in part:
+        name = local(p)
+        if name in _REL_PROPS:
+            out.append((1, _REL_PROPS[name], object_id_of(v)))
+        elif name == "sliceOf":
+            out.append((2, name, object_id_of(v)))
+        elif name not in ("type", "objectId", "objectType"):
+            out.append((0, name, v.toPython() if hasattr(v, "toPython") else v))
+    facts = tuple(out)
+    if len(_PART_FACTS) > 200_000:  # bounded; the part is held, so its id stays its own
+        _PART_FACTS.clear()
+    _PART_FACTS[id(part)] = (part, facts)
+    return facts
+
+
+def _obj_state_of_parts(oid: str, otype: str, parts: Iterable[frozenset]) -> ObjState:
+    """:func:`_obj_state` from an object's field groups (the same snapshot: each property comes from one group)."""
+    o = ObjState(oid, otype)
+    props = o.props
+    for part in parts:
+        for kind, name, value in _part_facts(part):
+            if kind == 0:
+                props[name] = value
+            elif kind == 1:
+                getattr(o, name).append(value)
+            else:
+                o.slice_of = value
+    for rel in ("parents", "contains", "controls"):
+        getattr(o, rel).sort()  # deterministic order, as the SELECT gave
+    if "posX" in props and "posY" in props and "posZ" in props:
+        o.pos = (float(props["posX"]), float(props["posY"]), float(props["posZ"]))
     return o
 
 

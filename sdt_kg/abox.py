@@ -289,24 +289,6 @@ class SceneABox:
         self.metadata: dict[str, Any] = {}
         self.derived: set[Triple] = set()  # relations the SDT infers from the scene once (e.g. flowsInto)
         self._iris: dict[str, URIRef] = {}
-        self._views: dict[tuple[str, str], tuple[tuple[frozenset[Triple], ...], Any]] = {}
-
-    def view(self, object_id: str, kind: str, build: Callable[[set[Triple]], Any]) -> Any:
-        """``build(object's triples)``, remembered until one of the object's field groups changes.
-
-        A reader that turns triples into its own record (the planner's scene snapshot) rebuilds only the
-        objects a step changed. The remembered groups are held, so an identity check is exact.
-        """
-        parts = self._parts.get(object_id)
-        if parts is None:
-            return build(self.object_triples[object_id])
-        key = (object_id, kind)
-        hit = self._views.get(key)
-        if hit is not None and len(hit[0]) == len(parts) and all(a is b for a, b in zip(hit[0], parts)):
-            return hit[1]
-        out = build(self.object_triples[object_id])
-        self._views[key] = (tuple(parts), out)
-        return out
 
     def iri(self, object_id: str) -> URIRef:
         """Instance IRI of an objectId in this scene (cached: it is on C_a's hot path)."""
@@ -314,6 +296,14 @@ class SceneABox:
         if u is None:
             u = self._iris[object_id] = inst_iri(object_id, self.graph_name)
         return u
+
+    def parts(self, object_id: str) -> tuple[frozenset[Triple], ...] | None:
+        """An object's triples per :data:`OBJECT_FIELDS` group (None for an object built otherwise).
+
+        A group's frozenset is replaced, never changed, so a reader may remember what it derived from one.
+        """
+        parts = self._parts.get(object_id)
+        return tuple(parts) if parts is not None else None
 
     def delta(self, metadata: Mapping[str, Any]) -> tuple[set[Triple], set[Triple]]:
         """Update the remembered state to ``metadata``; return (triples to add, triples to remove).
@@ -366,8 +356,6 @@ class SceneABox:
             self.snapshots.pop(gone, None)
             self._parts.pop(gone, None)
             self.types.pop(gone, None)
-            for key in [k for k in self._views if k[0] == gone]:
-                del self._views[key]
         new_agent = agent_triples(metadata, self.graph_name)
         added |= new_agent - self.agent
         removed |= self.agent - new_agent
