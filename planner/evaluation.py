@@ -417,7 +417,7 @@ def _preload() -> None:
     from planner.goal.reader import Lexicon
     from planner.knowledge import Knowledge
     from planner.model.compile import warm_up
-    from planner.solver import default_sdt
+    from planner.solver import default_sdt, settle_heap
 
     sdt = default_sdt()
     warm_up(sdt)
@@ -425,6 +425,7 @@ def _preload() -> None:
     knowledge.rules()
     knowledge.state_semantics()
     Lexicon.of(knowledge)
+    settle_heap()
 
 
 def _worker_init(config: EvalConfig, items: Sequence[Any], solve_fn: SolveFn | None, preload: bool) -> None:

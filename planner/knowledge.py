@@ -522,7 +522,7 @@ class SceneState:
         for oid, triples in box.object_triples.items():
             otype = box.types.get(oid, oid.split("|", 1)[0])
             parts = parts_of(oid) if parts_of is not None else None
-            objs[oid] = _obj_state(oid, otype, triples) if parts is None else _obj_state_of_parts(oid, otype, parts)
+            objs[oid] = _obj_state(oid, otype, triples) if parts is None else _obj_state_view(box, oid, otype, parts, triples)
         agent = AgentState()
         pos: dict[str, float] = {}
         for _, p, v in box.agent:
@@ -608,22 +608,51 @@ def _part_facts(part: frozenset) -> tuple[tuple[int, str, Any], ...]:
     return facts
 
 
-def _obj_state_of_parts(oid: str, otype: str, parts: Iterable[frozenset]) -> ObjState:
-    """:func:`_obj_state` from an object's field groups (the same snapshot: each property comes from one group)."""
-    o = ObjState(oid, otype)
-    props = o.props
-    for part in parts:
+_VIEWS: dict[str, tuple[tuple[frozenset, ...], ObjState]] = {}  # objectId → (its field groups, its snapshot)
+_VIEWS_OF: list[Any] = [None]  # the box _VIEWS describes (one scene at a time: another box starts afresh)
+
+
+def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...], triples: Iterable[Any]) -> ObjState:
+    """:func:`_obj_state`, rebuilt only in the field groups a step replaced (each property comes from one group)."""
+    if _VIEWS_OF[0] is not box:
+        _VIEWS.clear()
+        _VIEWS_OF[0] = box
+    hit = _VIEWS.get(oid)
+    if hit is None or len(hit[0]) != len(parts) or hit[1].object_type != otype:
+        o = _obj_state(oid, otype, triples)
+    else:
+        old_parts, o = hit
+        changed = [i for i, (a, b) in enumerate(zip(old_parts, parts)) if a is not b]
+        if changed:
+            o = _patched(o, [old_parts[i] for i in changed], [parts[i] for i in changed])
+    _VIEWS[oid] = (parts, o)
+    return ObjState(o.object_id, o.object_type, dict(o.props), list(o.parents), list(o.contains), list(o.controls),
+                    o.slice_of, o.pos)  # callers get their own copy
+
+
+def _patched(old: ObjState, gone: Iterable[frozenset], new: Iterable[frozenset]) -> ObjState:
+    o = ObjState(old.object_id, old.object_type, dict(old.props), list(old.parents), list(old.contains),
+                 list(old.controls), old.slice_of, None)
+    for part in gone:
         for kind, name, value in _part_facts(part):
             if kind == 0:
-                props[name] = value
+                o.props.pop(name, None)
+            elif kind == 1:
+                getattr(o, name).remove(value)
+            else:
+                o.slice_of = None
+    for part in new:
+        for kind, name, value in _part_facts(part):
+            if kind == 0:
+                o.props[name] = value
             elif kind == 1:
                 getattr(o, name).append(value)
             else:
                 o.slice_of = value
     for rel in ("parents", "contains", "controls"):
         getattr(o, rel).sort()  # deterministic order, as the SELECT gave
-    if "posX" in props and "posY" in props and "posZ" in props:
-        o.pos = (float(props["posX"]), float(props["posY"]), float(props["posZ"]))
+    if all(k in o.props for k in ("posX", "posY", "posZ")):
+        o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
     return o
 
 

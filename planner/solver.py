@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import gc
 import time
 from typing import Any, Iterable, Mapping
 
@@ -30,7 +31,19 @@ def default_sdt(backend: str = "oxigraph", reasoner: str = "hermit") -> Any:
     """The SDT shared by the episodes of a process (TBox and closure are loaded once)."""
     from sdt_kg import SDT
 
-    return SDT.load(backend=backend, reasoner=reasoner)
+    sdt = SDT.load(backend=backend, reasoner=reasoner)
+    settle_heap()
+    return sdt
+
+
+def settle_heap() -> None:
+    """Move what is alive now (the SDT, parsed templates, caches) out of the garbage collector's scans.
+
+    Every full collection walks all tracked objects; with the SDT's hundreds of thousands of terms
+    that doubled the cost of an episode's allocations. Forked workers also keep those pages shared.
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def _is_alfred(task: Any) -> bool:
