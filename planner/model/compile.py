@@ -37,7 +37,7 @@ from planner.knowledge import Knowledge, local
 from planner.model.formula import (FALSE, TRUE, Atom, Formula, atom, atoms_of, compiled, conj, disj, neg, positive_dnf,
                                    substitute)
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
-                                  merge_effects, norm, template_properties, written_properties)
+                                  merge_effects, norm, template_properties, template_variables, written_properties)
 
 SDT = lambda n: URIRef(SDT_NS + n)  # noqa: E731  (one namespace, read like a prefix)
 PRODUCED = SDT("producedState")  # planning history: (object, producedState, State) once a rule produced it
@@ -379,7 +379,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     # no action can ever add (a held Drawer) is dropped; instances deferred for want of an atom are
     # retried once the atoms the other instances add are known
     possible: set[Atom] = set(init_f)
-    pending = [(m, args) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs)]
+    pending = [(m, args) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs, _dead_args(m, objs, agent, dom))]
     for _ in range(4):
         deferred = []
         grew = False
@@ -509,12 +509,33 @@ def _attach_activated_rules(actions: list[GroundAction], rules: Sequence[GroundR
     return out
 
 
-def _arg_tuples(arity: int, objs: Sequence[Any]) -> Iterable[tuple[Any, ...]]:
+def _arg_tuples(arity: int, objs: Sequence[Any], dead: tuple[set, set] = (set(), set())) -> Iterable[tuple[Any, ...]]:
     if arity == 0:
         return [()]
     if arity == 1:
         return [(o,) for o in objs]
-    return [(a, b) for a in objs for b in objs if a != b]
+    return [(a, b) for a in objs if a not in dead[0] for b in objs if a != b and b not in dead[1]]
+
+
+def _dead_args(m: ActionModel, objs: Sequence[Any], agent: Any, dom: Domain) -> tuple[set, set]:
+    """Objects that make a two-argument action's precondition false whatever the other argument is: a C_a
+    part naming only one of them is false for it (a non-receptacle as PutObject's target). Those pairs would
+    all be dropped, one by one; the parts' values are the ones the pairs' grounding reads (the same memo)."""
+    dead: tuple[set, set] = (set(), set())
+    if m.arity != 2:
+        return dead
+    try:
+        for t in m.templates:
+            names = template_variables(t)
+            for pos, name in enumerate(("object", "target")):
+                if name in names and ("target", "object")[pos] not in names:
+                    for o in objs:
+                        params = {"agent": agent, "object": o if pos == 0 else None, "target": o if pos == 1 else None}
+                        if compile_ask(t, params, dom) is False:
+                            dead[pos].add(o)
+    except UnsupportedTemplate as exc:
+        raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
+    return dead
 
 
 def _state_atoms(o: Any, state: str, sem: Mapping[str, Any]) -> tuple[frozenset, frozenset]:

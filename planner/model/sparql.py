@@ -60,8 +60,12 @@ class StaticFacts:
     by_po: dict[tuple[Any, Any], set[Any]] = field(default_factory=dict)
     by_p: dict[Any, set[tuple[Any, Any]]] = field(default_factory=dict)
     base: "StaticFacts | None" = None  # a shared lower layer (the TBox), read but never written
+    # pattern → its matches: the grounding asks the same static patterns for every action instance
+    matches: dict = field(default_factory=dict, compare=False, repr=False)
 
     def add(self, s: Any, p: Any, o: Any) -> None:
+        if self.matches:
+            self.matches.clear()
         o = norm(o)
         self.by_ps.setdefault((p, s), set()).add(o)
         self.by_po.setdefault((p, o), set()).add(s)
@@ -83,8 +87,17 @@ class StaticFacts:
         own = self.by_po.get((p, o), set())
         return own | self.base.subjects(p, o) if self.base is not None else own
 
-    def match(self, s: Any, p: Any, o: Any) -> Iterator[tuple[Any, Any]]:
+    def match(self, s: Any, p: Any, o: Any) -> tuple[tuple[Any, Any], ...]:
         """(s, o) pairs matching a pattern whose unbound positions are None (the property is bound)."""
+        key = (s, p, o)
+        hit = self.matches.get(key)
+        if hit is None:
+            if len(self.matches) > 100_000:  # bounded: the shared TBox layer sees every episode's instances
+                self.matches.clear()
+            hit = self.matches[key] = tuple(self._layered(s, p, o))
+        return hit
+
+    def _layered(self, s: Any, p: Any, o: Any) -> Iterator[tuple[Any, Any]]:
         if self.base is not None:
             seen = set(self._match(s, p, o))
             yield from seen
@@ -140,8 +153,27 @@ def _bind(term: Any, b: Mapping[Variable, Any]) -> Any:
     return b.get(term) if isinstance(term, Variable) else term
 
 
+_VARS: dict[str, Variable] = {}  # one object per variable name: bindings are dicts keyed by variables
+
+
+def _var(name: str) -> Variable:
+    v = _VARS.get(name)
+    if v is None:
+        v = _VARS[name] = Variable(name)
+    return v
+
+
+_IRIS: dict[URIRef, URIRef] = {}  # one object per IRI the templates name (equal atoms of two templates are then identical)
+
+
 def _const(term: Any) -> Any:
-    return term if isinstance(term, Variable) else norm(term)
+    # rdflib's Identifier.__eq__ runs in Python: with one object per variable name and per IRI, binding
+    # lookups and the comparison of atoms built from two templates are identity hits
+    if isinstance(term, Variable):
+        return _var(str(term))
+    if isinstance(term, URIRef):
+        return _IRIS.setdefault(term, term)
+    return norm(term)
 
 
 def _rank(t: tuple[Any, Any, Any], b: Binding, dom: Domain) -> tuple[int, int]:
@@ -274,7 +306,7 @@ def compile_ask(template: str, params: Mapping[str, Any], dom: Domain) -> Formul
     hit = dom.memo.get(key)
     if hit is not None:
         return hit
-    b = {Variable(k): v for k, v in params.items() if v is not None}
+    b = {_var(k): v for k, v in params.items() if v is not None}
     out = dom.memo[key] = disj(f for _, f in pattern(q, b, dom))
     return out
 
@@ -291,7 +323,7 @@ class CondEffect:
 def compile_update(template: str, params: Mapping[str, Any], dom: Domain) -> list[CondEffect]:
     """An effect template (SPARQL Update) → conditional effects over dynamic atoms."""
     ops = _parsed_update(template)
-    b0 = {Variable(k): v for k, v in params.items() if v is not None}
+    b0 = {_var(k): v for k, v in params.items() if v is not None}
     out: list[CondEffect] = []
     for i, op in enumerate(ops):
         # an operation's effects depend on the parameters it names only: PutObject's first operation
@@ -403,6 +435,11 @@ def _variables(node: Any) -> frozenset[str]:
         elif isinstance(x, dict):  # an rdflib CompValue left inside an expression
             stack.extend(x.values())
     return frozenset(out)
+
+
+def template_variables(template: str) -> frozenset[str]:
+    """The names of the variables an ASK template mentions (its value depends on those parameters only)."""
+    return _parsed_ask_vars(template)[1]
 
 
 def _parsed_ask(template: str) -> tuple:
