@@ -14,6 +14,7 @@ bench_graph.py         ActionSearch Graph build time per scene    copying the sa
 bench_sync.py          SDT sync time per step (field-level delta) object-level delta; full rebuild
 bench_emulator.py      emulator step time                         a dict copy of one object
 bench_episode.py       episode wall time and per-stage split      the ALFRED expert replay of the task
+bench_episode_ab.py    the episode target (paper tasks, faults)   a baseline git revision, alternating
 bench_throughput.py    episodes/s over the 345 instructions       1 worker (vs 2 workers)
 bench_memory.py        peak RSS and tracemalloc peak              the interpreter with imports only
 bench_planning.py      planning step per task, gbfs and FD        the old template planner; its episodes
@@ -43,6 +44,7 @@ BENCHES: tuple[tuple[str, str, list[str], list[str], bool], ...] = (
     ("sync", "bench_sync.py", ["--cycles", "20"], ["--cycles", "3"], True),
     ("emulator", "bench_emulator.py", ["--n", "2000"], ["--n", "200"], False),
     ("episode", "bench_episode.py", [], ["--limit", "4"], True),
+    ("episode_ab", "bench_episode_ab.py", ["--rounds", "3"], ["--rounds", "1"], True),
     ("throughput", "bench_throughput.py", [], ["--limit", "20"], True),
     ("memory", "bench_memory.py", [], ["--episodes", "3"], True),
     ("planning", "bench_planning.py", ["--per-type", "10"], ["--per-type", "1", "--no-fd", "--no-episodes"], True),
