@@ -18,6 +18,7 @@ seeded by the configuration only and sorted back into job order.
 """
 from __future__ import annotations
 
+import gc
 import json
 import math
 import multiprocessing
@@ -408,6 +409,7 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
 # ---------------------------------------------------------------------------- workers
 
 _WORKER: dict[str, Any] = {}
+EVAL_GC_THRESHOLDS = (10_000, 10, 50)  # gc.set_threshold in an evaluation process (see _preload)
 
 
 def _preload() -> None:
@@ -426,6 +428,9 @@ def _preload() -> None:
     knowledge.state_semantics()
     Lexicon.of(knowledge)
     settle_heap()
+    # an episode allocates a few hundred thousand short-lived objects: with the default threshold (700) the
+    # collector ran some 60 times an episode, a fifth of its time; episodes keep no garbage between them
+    gc.set_threshold(*EVAL_GC_THRESHOLDS)
 
 
 def _worker_init(config: EvalConfig, items: Sequence[Any], solve_fn: SolveFn | None, preload: bool) -> None:

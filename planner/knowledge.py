@@ -584,7 +584,8 @@ def _obj_state(oid: str, otype: str, triples: Iterable[Any]) -> ObjState:
     return o
 
 
-_PART_FACTS: dict[int, tuple[frozenset, tuple[tuple[int, str, Any], ...]]] = {}  # id(part) → (part, its facts)
+# id(part) → (part, its facts), for the scene of _VIEWS_OF; the part is held, so its id stays its own
+_PART_FACTS: dict[int, tuple[frozenset, tuple[tuple[int, str, Any], ...]]] = {}
 
 
 def _part_facts(part: frozenset) -> tuple[tuple[int, str, Any], ...]:
@@ -602,8 +603,6 @@ def _part_facts(part: frozenset) -> tuple[tuple[int, str, Any], ...]:
         elif name not in ("type", "objectId", "objectType"):
             out.append((0, name, v.toPython() if hasattr(v, "toPython") else v))
     facts = tuple(out)
-    if len(_PART_FACTS) > 200_000:  # bounded; the part is held, so its id stays its own
-        _PART_FACTS.clear()
     _PART_FACTS[id(part)] = (part, facts)
     return facts
 
@@ -614,8 +613,9 @@ _VIEWS_OF: list[Any] = [None]  # the box _VIEWS describes (one scene at a time: 
 
 def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...], triples: Iterable[Any]) -> ObjState:
     """:func:`_obj_state`, rebuilt only in the field groups a step replaced (each property comes from one group)."""
-    if _VIEWS_OF[0] is not box:
+    if _VIEWS_OF[0] is not box:  # a new scene: what was remembered of the last one goes
         _VIEWS.clear()
+        _PART_FACTS.clear()
         _VIEWS_OF[0] = box
     hit = _VIEWS.get(oid)
     if hit is None or len(hit[0]) != len(parts) or hit[1].object_type != otype:

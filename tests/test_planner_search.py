@@ -7,7 +7,7 @@ import pytest
 
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, ObjectVar, State
 from planner.model.compile import compile_task
-from planner.model.formula import atom, compiled, conj, disj, holds, neg
+from planner.model.formula import Tests, atom, compiled, conj, disj, holds, neg
 from planner.model.search import search
 from sim.scenes import load_scene_metadata, list_scenes
 
@@ -162,10 +162,11 @@ def test_compiled_formulas_agree_with_holds_on_random_formulas_and_states() -> N
         parts = [formula(depth - 1) for _ in range(rng.randrange(1, 5))]
         return (conj if rng.random() < 0.5 else disj)(parts)
 
+    tests = Tests()
     for _ in range(2000):
         f = formula(4)
-        test = compiled(f)
-        assert compiled(f) is test  # built once per formula object
+        test = tests(f)
+        assert tests(f) is test  # built once per formula object
         for _ in range(6):
             state = frozenset(i for i in range(6) if rng.random() < 0.5)
             assert test(state) == holds(f, state) == test(set(state))

@@ -34,7 +34,7 @@ from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
-from planner.model.formula import (FALSE, TRUE, Atom, Formula, atom, atoms_of, compiled, conj, disj, neg, positive_dnf,
+from planner.model.formula import (FALSE, TRUE, Atom, Formula, Tests, atom, atoms_of, conj, disj, neg, positive_dnf,
                                    substitute)
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
                                   merge_effects, norm, template_properties, template_variables, written_properties)
@@ -92,6 +92,8 @@ class Task:
     atoms: list[Atom] = field(default_factory=list)  # atom id → (subject, property, value); states hold ids
     atom_ids: dict[Atom, int] = field(default_factory=dict)
     action_key: Any = None  # equal keys: the same ground actions and rules (the heuristic's operators are reused)
+    tests: Tests = field(default_factory=Tests, compare=False, repr=False)  # formula → its closure, for this task
+    _effects: dict = field(default_factory=dict, compare=False, repr=False)  # id(action) → (action, its effect tests)
 
     def atom(self, i: int) -> Atom:
         return self.atoms[i]
@@ -105,7 +107,7 @@ class Task:
         """The state after ``action`` (applicable in ``state``), with the world's rules applied."""
         adds: set = set()
         dels: set = set()
-        for test, add, delete in _effect_tests(action):
+        for test, add, delete in self.effect_tests(action):
             if test(state):
                 dels |= delete
                 adds |= add
@@ -113,11 +115,11 @@ class Task:
         return self.settle(state, after)
 
     def settle(self, before: frozenset, after: frozenset) -> frozenset:
-        rules = self.rules
+        rules, test = self.rules, self.tests
         for _ in range(3):  # rules do not feed each other in the SDT; a bound keeps a bad edit finite
             changed = False
             for r in rules:
-                if compiled(r.cond)(after) and (r.trigger is True or not compiled(r.trigger)(before)):
+                if test(r.cond)(after) and (r.trigger is True or not test(r.trigger)(before)):
                     nxt = (after - r.delete) | r.add
                     if nxt != after:
                         after, changed = frozenset(nxt), True
@@ -126,25 +128,19 @@ class Task:
         return frozenset(after)
 
     def applicable(self, state: frozenset) -> list[GroundAction]:
-        return [a for a in self.actions if compiled(a.pre)(state)]
+        return [a for a in self.actions if self.tests(a.pre)(state)]
+
+    def effect_tests(self, action: GroundAction) -> tuple[tuple[Any, frozenset, frozenset], ...]:
+        """(condition test, add, delete) per conditional effect, built once per action (applied on many states)."""
+        hit = self._effects.get(id(action))
+        if hit is not None and hit[0] is action:
+            return hit[1]
+        out = tuple((self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
+        self._effects[id(action)] = (action, out)
+        return out
 
     def name(self, term: Any) -> str:
         return self.ids.get(term) or (local(term) if isinstance(term, URIRef) else str(term))
-
-
-_EFFECT_TESTS: dict[int, tuple[GroundAction, tuple[tuple[Any, frozenset, frozenset], ...]]] = {}
-
-
-def _effect_tests(action: GroundAction) -> tuple[tuple[Any, frozenset, frozenset], ...]:
-    """(condition test, add, delete) per conditional effect, built once per action object (it is applied on many states)."""
-    hit = _EFFECT_TESTS.get(id(action))
-    if hit is not None and hit[0] is action:
-        return hit[1]
-    out = tuple((compiled(ce.cond), ce.add, ce.delete) for ce in action.effects)
-    if len(_EFFECT_TESTS) > 200_000:  # bounded: the actions of a few tasks (the action is held, so its id stays its own)
-        _EFFECT_TESTS.clear()
-    _EFFECT_TESTS[id(action)] = (action, out)
-    return out
 
 
 # ------------------------------------------------------------------------------------ model reading

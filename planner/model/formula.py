@@ -86,26 +86,34 @@ def holds(f: Formula, state: frozenset | set) -> bool:
 
 
 Test = Callable[[Any], bool]
-_COMPILED: dict[int, tuple[Formula, Test]] = {}  # id(formula) → (formula, test); the formula is held, so the id stays its own
 
 
 def compiled(f: Formula) -> Test:
-    """``holds(f, ·)`` as a closure built once per formula object: the search tests the same preconditions
-    and effect conditions on thousands of states, and a conjunction of literals becomes two set operations.
+    """``holds(f, ·)`` as a closure: the search tests the same preconditions and effect conditions on
+    thousands of states, and a conjunction of literals becomes two set operations.
 
     >>> a, b = ("x", "p", 1), ("y", "p", 2)
     >>> t = compiled(conj([atom(a), neg(atom(b))]))
     >>> t(frozenset({a})), t(frozenset({a, b}))
     (True, False)
     """
-    hit = _COMPILED.get(id(f))
-    if hit is not None and hit[0] is f:
-        return hit[1]
-    test = _build(f)
-    if len(_COMPILED) > 500_000:  # bounded: the formulas of a few tasks
-        _COMPILED.clear()
-    _COMPILED[id(f)] = (f, test)
-    return test
+    return _build(f)
+
+
+class Tests:
+    """The closures of one task's formulas, built once per formula object (the task holds its formulas,
+    so an id stays its formula's while the task lives; the cache goes with the task)."""
+
+    def __init__(self) -> None:
+        self._by_id: dict[int, tuple[Formula, Test]] = {}
+
+    def __call__(self, f: Formula) -> Test:
+        hit = self._by_id.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        test = _build(f)
+        self._by_id[id(f)] = (f, test)
+        return test
 
 
 def _true(state: Any) -> bool:

@@ -25,7 +25,7 @@ from typing import Any
 from rdflib import Literal
 
 from planner.model.compile import GroundAction, Task
-from planner.model.formula import compiled, holds, positive_dnf
+from planner.model.formula import holds, positive_dnf
 
 _GOAL = ("__goal__", "", "")
 WEIGHT = 5.0  # of the heuristic in f = g + WEIGHT·h (measured on valid_seen: 2 stalls on plateaus, 5 does not)
@@ -189,8 +189,8 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
         if w is False:
             continue
         (free if w is None else watched.setdefault(w, [])).append(a)
-    pre = {id(a): compiled(a.pre) for a in task.actions}  # each precondition is tested on many states
-    at_goal = compiled(task.goal)
+    pre = {id(a): task.tests(a.pre) for a in task.actions}  # each precondition is tested on many states
+    at_goal = task.tests(task.goal)
     parent: dict[frozenset, tuple[frozenset | None, GroundAction | None]] = {task.init: (None, None)}
     tie = itertools.count()
     index = {id(a): k for k, a in enumerate(task.actions)}

@@ -92,7 +92,7 @@ class StaticFacts:
         key = (s, p, o)
         hit = self.matches.get(key)
         if hit is None:
-            if len(self.matches) > 100_000:  # bounded: the shared TBox layer sees every episode's instances
+            if len(self.matches) > 20_000:  # bounded: the shared TBox layer sees every episode's instances
                 self.matches.clear()
             hit = self.matches[key] = tuple(self._layered(s, p, o))
         return hit
