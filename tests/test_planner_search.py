@@ -170,6 +170,18 @@ def test_compiled_formulas_agree_with_holds_on_random_formulas_and_states() -> N
         for _ in range(6):
             state = frozenset(i for i in range(6) if rng.random() < 0.5)
             assert test(state) == holds(f, state) == test(set(state))
+    def literal():
+        a = atom(rng.randrange(12))
+        return a if rng.random() < 0.75 else neg(a)
+
+    for _ in range(300):  # a goal-sized disjunction of conjunctions (the indexed form)
+        parts = [conj([literal() for _ in range(rng.randrange(1, 5))]) for _ in range(rng.randrange(16, 60))]
+        parts += [literal() for _ in range(rng.randrange(0, 3))] + [disj([literal(), conj([literal(), literal()])])]
+        f = disj(parts)
+        test = compiled(f)
+        for _ in range(10):
+            state = frozenset(i for i in range(12) if rng.random() < 0.6)
+            assert test(state) == holds(f, state)
     for f in (True, False, ("and", ()), ("or", ()), ("and", (True, atom(1))), ("or", (False, atom(1)))):
         for state in (frozenset(), frozenset({1})):
             assert compiled(f)(state) == holds(f, state)

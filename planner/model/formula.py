@@ -155,7 +155,60 @@ def _build(f: Formula) -> Test:
     # or: some positive atom holds, some negated one is absent, or another part holds
     if not negs and not rest:
         return lambda s: not pos.isdisjoint(s)
+    others = [x for x in parts if id(x) not in taken]
+    if len(others) >= _INDEXED_OR:
+        return _indexed_or(pos, negs, others)
     return lambda s: (not pos.isdisjoint(s)) or any(x not in s for x in negs) or any(g(s) for g in rest)
+
+
+_INDEXED_OR = 16  # a disjunction of this many conjunctions (a goal over object assignments) is indexed
+
+
+def _literals(f: Formula) -> tuple[frozenset, frozenset] | None:
+    """(positive atoms, negated atoms) of a conjunction of literals; None for anything else."""
+    if f is True or f is False or f[0] != "and":
+        return None
+    pos, negs = [], []
+    for x in f[1]:
+        if x is not True and x is not False and x[0] == "atom":
+            pos.append(x[1])
+        elif x is not True and x is not False and x[0] == "not" and x[1] is not True and x[1] is not False and x[1][0] == "atom":
+            negs.append(x[1][1])
+        else:
+            return None
+    return frozenset(pos), frozenset(negs)
+
+
+def _indexed_or(pos: frozenset, negs: frozenset, parts: list) -> Test:
+    """A disjunction whose many conjunctions of literals are filed under one of their atoms: only those
+    whose atom holds are tested (the goal is tested on every state the search generates)."""
+    count: dict[Any, int] = {}
+    conjs, rest = [], []
+    for x in parts:
+        lit = _literals(x)
+        if lit is None or not lit[0]:
+            rest.append(_build(x))
+        else:
+            conjs.append(lit)
+            for a in lit[0]:
+                count[a] = count.get(a, 0) + 1
+    index: dict[Any, list[tuple[frozenset, frozenset]]] = {}
+    for p, n in conjs:
+        key = min(p, key=lambda a: (count[a], str(a)))  # the rarest: the fewest conjunctions to test
+        index.setdefault(key, []).append((p, n))
+    keys = frozenset(index)
+    rest_t = tuple(rest)
+
+    def test(s: Any) -> bool:
+        if not pos.isdisjoint(s) or any(x not in s for x in negs):
+            return True
+        for k in keys.intersection(s):
+            for p, n in index[k]:
+                if p <= s and n.isdisjoint(s):
+                    return True
+        return any(g(s) for g in rest_t)
+
+    return test
 
 
 def atoms_of(f: Formula) -> Iterator[tuple[Atom, bool]]:
