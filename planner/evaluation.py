@@ -465,7 +465,10 @@ def run_jobs(config: EvalConfig, items: Sequence[Any], jobs: Sequence[Job], solv
     records: list[dict[str, Any] | None] = [None] * len(jobs)
     if config.workers <= 1 or len(jobs) <= 1:
         if solve_fn is None:  # the once-per-process load is not the first episode's time
-            _preload()
+            try:
+                _preload()
+            except Exception:  # noqa: BLE001 - a load that fails is reported by each episode, as without the preload
+                pass
         for job in jobs:
             records[job.index] = rec = run_job(config, items[job.item], job, solve_fn)
             if progress:

@@ -39,8 +39,8 @@ def default_sdt(backend: str = "oxigraph", reasoner: str = "hermit") -> Any:
 def settle_heap() -> None:
     """Move what is alive now (the SDT, parsed templates, caches) out of the garbage collector's scans.
 
-    Every full collection walks all tracked objects; with the SDT's hundreds of thousands of terms
-    that doubled the cost of an episode's allocations. Forked workers also keep those pages shared.
+    Every full collection walks all tracked objects, the SDT's ~90,000 among them, though they live as
+    long as the process; forked workers also keep those pages shared instead of touching them.
     """
     gc.collect()
     gc.freeze()
