@@ -534,23 +534,11 @@ class SceneState:
     @classmethod
     def _from_abox(cls, box: Any) -> "SceneState":
         objs: dict[str, ObjState] = {}
+        parts_of = getattr(box, "parts", None)
         for oid, triples in box.object_triples.items():
-            o = objs[oid] = ObjState(oid, box.types.get(oid, oid.split("|", 1)[0]))
-            for _, p, v in triples:
-                name = local(p)
-                if name in _REL_PROPS:
-                    getattr(o, _REL_PROPS[name]).append(object_id_of(v))
-                elif name == "sliceOf":
-                    o.slice_of = object_id_of(v)
-                elif name in ("type", "objectId", "objectType"):
-                    continue
-                else:
-                    o.props[name] = v.toPython() if hasattr(v, "toPython") else v
-        for o in objs.values():
-            for rel in ("parents", "contains", "controls"):
-                getattr(o, rel).sort()  # deterministic order, as the SELECT gave
-            if all(k in o.props for k in ("posX", "posY", "posZ")):
-                o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+            otype = box.types.get(oid, oid.split("|", 1)[0])
+            parts = parts_of(oid) if parts_of is not None else None
+            objs[oid] = _obj_state(oid, otype, triples) if parts is None else _obj_state_view(box, oid, otype, parts, triples)
         agent = AgentState()
         pos: dict[str, float] = {}
         for _, p, v in box.agent:
@@ -590,6 +578,98 @@ class SceneState:
         if pa is None or pb is None or pa.pos is None or pb.pos is None:
             return math.inf
         return math.dist(pa.pos, pb.pos)
+
+
+def _obj_state(oid: str, otype: str, triples: Iterable[Any]) -> ObjState:
+    """One object's snapshot from its ABox triples."""
+    o = ObjState(oid, otype)
+    for _, p, v in triples:
+        name = local(p)
+        if name in _REL_PROPS:
+            getattr(o, _REL_PROPS[name]).append(object_id_of(v))
+        elif name == "sliceOf":
+            o.slice_of = object_id_of(v)
+        elif name in ("type", "objectId", "objectType"):
+            continue
+        else:
+            o.props[name] = v.toPython() if hasattr(v, "toPython") else v
+    for rel in ("parents", "contains", "controls"):
+        getattr(o, rel).sort()  # deterministic order, as the SELECT gave
+    if all(k in o.props for k in ("posX", "posY", "posZ")):
+        o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+    return o
+
+
+# id(part) → (part, its facts), for the scene of _VIEWS_OF; the part is held, so its id stays its own
+_PART_FACTS: dict[int, tuple[frozenset, tuple[tuple[int, str, Any], ...]]] = {}
+
+
+def _part_facts(part: frozenset) -> tuple[tuple[int, str, Any], ...]:
+    """What one field group's triples say, read once per group frozenset (a step replaces only the groups it changes)."""
+    hit = _PART_FACTS.get(id(part))
+    if hit is not None and hit[0] is part:
+        return hit[1]
+    out = []
+    for _, p, v in part:
+        name = local(p)
+        if name in _REL_PROPS:
+            out.append((1, _REL_PROPS[name], object_id_of(v)))
+        elif name == "sliceOf":
+            out.append((2, name, object_id_of(v)))
+        elif name not in ("type", "objectId", "objectType"):
+            out.append((0, name, v.toPython() if hasattr(v, "toPython") else v))
+    facts = tuple(out)
+    _PART_FACTS[id(part)] = (part, facts)
+    return facts
+
+
+_VIEWS: dict[str, tuple[tuple[frozenset, ...], ObjState]] = {}  # objectId → (its field groups, its snapshot)
+_VIEWS_OF: list[Any] = [None]  # the box _VIEWS describes (one scene at a time: another box starts afresh)
+
+
+def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...], triples: Iterable[Any]) -> ObjState:
+    """:func:`_obj_state`, rebuilt only in the field groups a step replaced (each property comes from one group)."""
+    if _VIEWS_OF[0] is not box:  # a new scene: what was remembered of the last one goes
+        _VIEWS.clear()
+        _PART_FACTS.clear()
+        _VIEWS_OF[0] = box
+    hit = _VIEWS.get(oid)
+    if hit is None or len(hit[0]) != len(parts) or hit[1].object_type != otype:
+        o = _obj_state(oid, otype, triples)
+    else:
+        old_parts, o = hit
+        changed = [i for i, (a, b) in enumerate(zip(old_parts, parts)) if a is not b]
+        if changed:
+            o = _patched(o, [old_parts[i] for i in changed], [parts[i] for i in changed])
+    _VIEWS[oid] = (parts, o)
+    return ObjState(o.object_id, o.object_type, dict(o.props), list(o.parents), list(o.contains), list(o.controls),
+                    o.slice_of, o.pos)  # callers get their own copy
+
+
+def _patched(old: ObjState, gone: Iterable[frozenset], new: Iterable[frozenset]) -> ObjState:
+    o = ObjState(old.object_id, old.object_type, dict(old.props), list(old.parents), list(old.contains),
+                 list(old.controls), old.slice_of, None)
+    for part in gone:
+        for kind, name, value in _part_facts(part):
+            if kind == 0:
+                o.props.pop(name, None)
+            elif kind == 1:
+                getattr(o, name).remove(value)
+            else:
+                o.slice_of = None
+    for part in new:
+        for kind, name, value in _part_facts(part):
+            if kind == 0:
+                o.props[name] = value
+            elif kind == 1:
+                getattr(o, name).append(value)
+            else:
+                o.slice_of = value
+    for rel in ("parents", "contains", "controls"):
+        getattr(o, rel).sort()  # deterministic order, as the SELECT gave
+    if all(k in o.props for k in ("posX", "posY", "posZ")):
+        o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
+    return o
 
 
 def innermost_parent(scene: SceneState, object_id: str, knowledge: Knowledge) -> str | None:

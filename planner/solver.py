@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import gc
 import time
 from typing import Any, Iterable, Mapping
 
@@ -30,7 +31,19 @@ def default_sdt(backend: str = "oxigraph", reasoner: str = "hermit") -> Any:
     """The SDT shared by the episodes of a process (TBox and closure are loaded once)."""
     from sdt_kg import SDT
 
-    return SDT.load(backend=backend, reasoner=reasoner)
+    sdt = SDT.load(backend=backend, reasoner=reasoner)
+    settle_heap()
+    return sdt
+
+
+def settle_heap() -> None:
+    """Move what is alive now (the SDT, parsed templates, caches) out of the garbage collector's scans.
+
+    Every full collection walks all tracked objects, the SDT's ~90,000 among them, though they live as
+    long as the process; forked workers also keep those pages shared instead of touching them.
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def _is_alfred(task: Any) -> bool:

@@ -297,6 +297,14 @@ class SceneABox:
             u = self._iris[object_id] = inst_iri(object_id, self.graph_name)
         return u
 
+    def parts(self, object_id: str) -> tuple[frozenset[Triple], ...] | None:
+        """An object's triples per :data:`OBJECT_FIELDS` group (None for an object built otherwise).
+
+        A group's frozenset is replaced, never changed, so a reader may remember what it derived from one.
+        """
+        parts = self._parts.get(object_id)
+        return tuple(parts) if parts is not None else None
+
     def delta(self, metadata: Mapping[str, Any]) -> tuple[set[Triple], set[Triple]]:
         """Update the remembered state to ``metadata``; return (triples to add, triples to remove).
 

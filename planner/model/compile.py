@@ -34,9 +34,10 @@ from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
-from planner.model.formula import FALSE, TRUE, Atom, Formula, atom, atoms_of, conj, disj, holds, neg, positive_dnf, substitute
+from planner.model.formula import (FALSE, TRUE, Atom, Formula, Tests, atom, atoms_of, conj, disj, neg, positive_dnf,
+                                   substitute)
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
-                                  merge_effects, norm, template_properties, written_properties)
+                                  merge_effects, norm, template_properties, template_variables, written_properties)
 
 SDT = lambda n: URIRef(SDT_NS + n)  # noqa: E731  (one namespace, read like a prefix)
 PRODUCED = SDT("producedState")  # planning history: (object, producedState, State) once a rule produced it
@@ -91,6 +92,8 @@ class Task:
     atoms: list[Atom] = field(default_factory=list)  # atom id → (subject, property, value); states hold ids
     atom_ids: dict[Atom, int] = field(default_factory=dict)
     action_key: Any = None  # equal keys: the same ground actions and rules (the heuristic's operators are reused)
+    tests: Tests = field(default_factory=Tests, compare=False, repr=False)  # formula → its closure, for this task
+    _effects: dict = field(default_factory=dict, compare=False, repr=False)  # id(action) → (action, its effect tests)
 
     def atom(self, i: int) -> Atom:
         return self.atoms[i]
@@ -104,18 +107,19 @@ class Task:
         """The state after ``action`` (applicable in ``state``), with the world's rules applied."""
         adds: set = set()
         dels: set = set()
-        for ce in action.effects:
-            if holds(ce.cond, state):
-                dels |= ce.delete
-                adds |= ce.add
+        for test, add, delete in self.effect_tests(action):
+            if test(state):
+                dels |= delete
+                adds |= add
         after = (state - dels) | adds
         return self.settle(state, after)
 
     def settle(self, before: frozenset, after: frozenset) -> frozenset:
+        rules, test = self.rules, self.tests
         for _ in range(3):  # rules do not feed each other in the SDT; a bound keeps a bad edit finite
             changed = False
-            for r in self.rules:
-                if holds(r.cond, after) and (r.trigger is True or not holds(r.trigger, before)):
+            for r in rules:
+                if test(r.cond)(after) and (r.trigger is True or not test(r.trigger)(before)):
                     nxt = (after - r.delete) | r.add
                     if nxt != after:
                         after, changed = frozenset(nxt), True
@@ -124,7 +128,16 @@ class Task:
         return frozenset(after)
 
     def applicable(self, state: frozenset) -> list[GroundAction]:
-        return [a for a in self.actions if holds(a.pre, state)]
+        return [a for a in self.actions if self.tests(a.pre)(state)]
+
+    def effect_tests(self, action: GroundAction) -> tuple[tuple[Any, frozenset, frozenset], ...]:
+        """(condition test, add, delete) per conditional effect, built once per action (applied on many states)."""
+        hit = self._effects.get(id(action))
+        if hit is not None and hit[0] is action:
+            return hit[1]
+        out = tuple((self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
+        self._effects[id(action)] = (action, out)
+        return out
 
     def name(self, term: Any) -> str:
         return self.ids.get(term) or (local(term) if isinstance(term, URIRef) else str(term))
@@ -179,6 +192,20 @@ def _tbox_facts(sdt: Any, models: Sequence[ActionModel]) -> StaticFacts:
     _TBOX_CACHE.clear()  # one SDT at a time: a reload or another SDT replaces it
     _TBOX_CACHE[key] = f
     return f
+
+
+def warm_up(sdt: Any) -> None:
+    """Parse every action template and index the TBox now, so that the first compile (or a forked worker's) does not."""
+    from sdt_kg.conditions import policies_of
+    from planner.model.sparql import _parsed_ask, _parsed_update
+
+    everything = policies_of(getattr(sdt, "actions", {}))
+    for m in action_models(sdt, everything):
+        for t in m.templates:
+            _parsed_ask(t)
+        if m.effect.strip():
+            _parsed_update(m.effect)
+    _tbox_facts(sdt, action_models(sdt, policies_of(getattr(sdt, "actions", {}), "alfred")))  # what ALFRED episodes use
 
 
 # ------------------------------------------------------------------------------------ relevance
@@ -348,7 +375,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     # no action can ever add (a held Drawer) is dropped; instances deferred for want of an atom are
     # retried once the atoms the other instances add are known
     possible: set[Atom] = set(init_f)
-    pending = [(m, args) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs)]
+    pending = [(m, args) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs, _dead_args(m, objs, agent, dom))]
     for _ in range(4):
         deferred = []
         grew = False
@@ -478,12 +505,33 @@ def _attach_activated_rules(actions: list[GroundAction], rules: Sequence[GroundR
     return out
 
 
-def _arg_tuples(arity: int, objs: Sequence[Any]) -> Iterable[tuple[Any, ...]]:
+def _arg_tuples(arity: int, objs: Sequence[Any], dead: tuple[set, set] = (set(), set())) -> Iterable[tuple[Any, ...]]:
     if arity == 0:
         return [()]
     if arity == 1:
         return [(o,) for o in objs]
-    return [(a, b) for a in objs for b in objs if a != b]
+    return [(a, b) for a in objs if a not in dead[0] for b in objs if a != b and b not in dead[1]]
+
+
+def _dead_args(m: ActionModel, objs: Sequence[Any], agent: Any, dom: Domain) -> tuple[set, set]:
+    """Objects that make a two-argument action's precondition false whatever the other argument is: a C_a
+    part naming only one of them is false for it (a non-receptacle as PutObject's target). Those pairs would
+    all be dropped, one by one; the parts' values are the ones the pairs' grounding reads (the same memo)."""
+    dead: tuple[set, set] = (set(), set())
+    if m.arity != 2:
+        return dead
+    try:
+        for t in m.templates:
+            names = template_variables(t)
+            for pos, name in enumerate(("object", "target")):
+                if name in names and ("target", "object")[pos] not in names:
+                    for o in objs:
+                        params = {"agent": agent, "object": o if pos == 0 else None, "target": o if pos == 1 else None}
+                        if compile_ask(t, params, dom) is False:
+                            dead[pos].add(o)
+    except UnsupportedTemplate as exc:
+        raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
+    return dead
 
 
 def _state_atoms(o: Any, state: str, sem: Mapping[str, Any]) -> tuple[frozenset, frozenset]:

@@ -17,7 +17,7 @@ simplify as they build.
 """
 from __future__ import annotations
 
-from typing import Any, Iterable, Iterator, Mapping
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 Atom = tuple[Any, Any, Any]
 Formula = Any  # bool | ("atom", Atom) | ("not", F) | ("and", tuple[F]) | ("or", tuple[F])
@@ -83,6 +83,132 @@ def holds(f: Formula, state: frozenset | set) -> bool:
     if k == "and":
         return all(holds(x, state) for x in f[1])
     return any(holds(x, state) for x in f[1])
+
+
+Test = Callable[[Any], bool]
+
+
+def compiled(f: Formula) -> Test:
+    """``holds(f, ·)`` as a closure: the search tests the same preconditions and effect conditions on
+    thousands of states, and a conjunction of literals becomes two set operations.
+
+    >>> a, b = ("x", "p", 1), ("y", "p", 2)
+    >>> t = compiled(conj([atom(a), neg(atom(b))]))
+    >>> t(frozenset({a})), t(frozenset({a, b}))
+    (True, False)
+    """
+    return _build(f)
+
+
+class Tests:
+    """The closures of one task's formulas, built once per formula object (the task holds its formulas,
+    so an id stays its formula's while the task lives; the cache goes with the task)."""
+
+    def __init__(self) -> None:
+        self._by_id: dict[int, tuple[Formula, Test]] = {}
+
+    def __call__(self, f: Formula) -> Test:
+        hit = self._by_id.get(id(f))
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        test = _build(f)
+        self._by_id[id(f)] = (f, test)
+        return test
+
+
+def _true(state: Any) -> bool:
+    return True
+
+
+def _false(state: Any) -> bool:
+    return False
+
+
+def _build(f: Formula) -> Test:
+    if f is True:
+        return _true
+    if f is False:
+        return _false
+    k = f[0]
+    if k == "atom":
+        a = f[1]
+        return lambda s: a in s
+    if k == "not":
+        inner = f[1]
+        if inner is not True and inner is not False and inner[0] == "atom":
+            b = inner[1]
+            return lambda s: b not in s
+        g = _build(inner)
+        return lambda s: not g(s)
+    parts = f[1]
+    lits = [x for x in parts if x is not True and x is not False and x[0] == "atom"]
+    nots = [x for x in parts if x is not True and x is not False and x[0] == "not"
+            and x[1] is not True and x[1] is not False and x[1][0] == "atom"]
+    taken = {id(x) for x in lits} | {id(x) for x in nots}
+    rest = tuple(_build(x) for x in parts if id(x) not in taken)
+    pos = frozenset(x[1] for x in lits)
+    negs = frozenset(x[1][1] for x in nots)
+    if k == "and":  # all literals hold, and every other part
+        if not rest:
+            return lambda s: pos <= s and negs.isdisjoint(s)
+        return lambda s: pos <= s and negs.isdisjoint(s) and all(g(s) for g in rest)
+    # or: some positive atom holds, some negated one is absent, or another part holds
+    if not negs and not rest:
+        return lambda s: not pos.isdisjoint(s)
+    others = [x for x in parts if id(x) not in taken]
+    if len(others) >= _INDEXED_OR:
+        return _indexed_or(pos, negs, others)
+    return lambda s: (not pos.isdisjoint(s)) or any(x not in s for x in negs) or any(g(s) for g in rest)
+
+
+_INDEXED_OR = 16  # a disjunction of this many conjunctions (a goal over object assignments) is indexed
+
+
+def _literals(f: Formula) -> tuple[frozenset, frozenset] | None:
+    """(positive atoms, negated atoms) of a conjunction of literals; None for anything else."""
+    if f is True or f is False or f[0] != "and":
+        return None
+    pos, negs = [], []
+    for x in f[1]:
+        if x is not True and x is not False and x[0] == "atom":
+            pos.append(x[1])
+        elif x is not True and x is not False and x[0] == "not" and x[1] is not True and x[1] is not False and x[1][0] == "atom":
+            negs.append(x[1][1])
+        else:
+            return None
+    return frozenset(pos), frozenset(negs)
+
+
+def _indexed_or(pos: frozenset, negs: frozenset, parts: list) -> Test:
+    """A disjunction whose many conjunctions of literals are filed under one of their atoms: only those
+    whose atom holds are tested (the goal is tested on every state the search generates)."""
+    count: dict[Any, int] = {}
+    conjs, rest = [], []
+    for x in parts:
+        lit = _literals(x)
+        if lit is None or not lit[0]:
+            rest.append(_build(x))
+        else:
+            conjs.append(lit)
+            for a in lit[0]:
+                count[a] = count.get(a, 0) + 1
+    index: dict[Any, list[tuple[frozenset, frozenset]]] = {}
+    for p, n in conjs:
+        key = min(p, key=lambda a: (count[a], str(a)))  # the rarest: the fewest conjunctions to test
+        index.setdefault(key, []).append((p, n))
+    keys = frozenset(index)
+    rest_t = tuple(rest)
+
+    def test(s: Any) -> bool:
+        if not pos.isdisjoint(s) or any(x not in s for x in negs):
+            return True
+        for k in keys.intersection(s):
+            for p, n in index[k]:
+                if p <= s and n.isdisjoint(s):
+                    return True
+        return any(g(s) for g in rest_t)
+
+    return test
 
 
 def atoms_of(f: Formula) -> Iterator[tuple[Atom, bool]]:

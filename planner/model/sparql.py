@@ -60,8 +60,12 @@ class StaticFacts:
     by_po: dict[tuple[Any, Any], set[Any]] = field(default_factory=dict)
     by_p: dict[Any, set[tuple[Any, Any]]] = field(default_factory=dict)
     base: "StaticFacts | None" = None  # a shared lower layer (the TBox), read but never written
+    # pattern → its matches: the grounding asks the same static patterns for every action instance
+    matches: dict = field(default_factory=dict, compare=False, repr=False)
 
     def add(self, s: Any, p: Any, o: Any) -> None:
+        if self.matches:
+            self.matches.clear()
         o = norm(o)
         self.by_ps.setdefault((p, s), set()).add(o)
         self.by_po.setdefault((p, o), set()).add(s)
@@ -83,8 +87,17 @@ class StaticFacts:
         own = self.by_po.get((p, o), set())
         return own | self.base.subjects(p, o) if self.base is not None else own
 
-    def match(self, s: Any, p: Any, o: Any) -> Iterator[tuple[Any, Any]]:
+    def match(self, s: Any, p: Any, o: Any) -> tuple[tuple[Any, Any], ...]:
         """(s, o) pairs matching a pattern whose unbound positions are None (the property is bound)."""
+        key = (s, p, o)
+        hit = self.matches.get(key)
+        if hit is None:
+            if len(self.matches) > 20_000:  # bounded: the shared TBox layer sees every episode's instances
+                self.matches.clear()
+            hit = self.matches[key] = tuple(self._layered(s, p, o))
+        return hit
+
+    def _layered(self, s: Any, p: Any, o: Any) -> Iterator[tuple[Any, Any]]:
         if self.base is not None:
             seen = set(self._match(s, p, o))
             yield from seen
@@ -117,16 +130,59 @@ class Domain:
     instances: frozenset  # IRIs of the task's objects and the agent
     excluded: frozenset  # IRIs of scene instances outside the task (bindings to them are dropped)
     values: Mapping[Any, frozenset] = field(default_factory=dict)  # dynamic property → literal values it takes
+    # results already computed over this domain (a template's value depends on the parameters it names only)
+    memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     def allowed(self, term: Any) -> bool:
         return term not in self.excluded
+
+    def sorted_terms(self, prop: Any) -> list[Any]:
+        """What a dynamic pattern's unbound position ranges over, in a fixed order (sorted once per domain)."""
+        key = ("terms", prop)
+        out = self.memo.get(key)
+        if out is None:
+            out = self.memo[key] = sorted(self.values.get(prop) or self.instances, key=str)
+        return out
 
 
 Binding = dict
 
 
 def _bind(term: Any, b: Mapping[Variable, Any]) -> Any:
-    return b.get(term) if isinstance(term, Variable) else norm(term)
+    # constants are normalised once, when a template is lowered (:func:`_const`)
+    return b.get(term) if isinstance(term, Variable) else term
+
+
+_VARS: dict[str, Variable] = {}  # one object per variable name: bindings are dicts keyed by variables
+
+
+def _var(name: str) -> Variable:
+    v = _VARS.get(name)
+    if v is None:
+        v = _VARS[name] = Variable(name)
+    return v
+
+
+_IRIS: dict[URIRef, URIRef] = {}  # one object per IRI the templates name (equal atoms of two templates are then identical)
+
+
+def _const(term: Any) -> Any:
+    # rdflib's Identifier.__eq__ runs in Python: with one object per variable name and per IRI, binding
+    # lookups and the comparison of atoms built from two templates are identity hits
+    if isinstance(term, Variable):
+        return _var(str(term))
+    if isinstance(term, URIRef):
+        return _IRIS.setdefault(term, term)
+    return norm(term)
+
+
+def _rank(t: tuple[Any, Any, Any], b: Binding, dom: Domain) -> tuple[int, int]:
+    """Static patterns first, the most bound first; a dynamic pattern only when nothing static is left."""
+    p = _bind(t[1], b)
+    if p is None:
+        raise UnsupportedTemplate(f"a variable in property position ({t[1]}) is not supported")
+    bound = (_bind(t[0], b) is not None) + (_bind(t[2], b) is not None)
+    return (1 if p in dom.dynamic else 0, -bound)
 
 
 def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: Domain) -> Iterator[tuple[Binding, Formula]]:
@@ -135,15 +191,11 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
     if not triples:
         yield b, f
         return
-    # static patterns first, the most bound first; a dynamic pattern only when nothing static is left
-    def rank(t: tuple[Any, Any, Any]) -> tuple[int, int]:
-        p = _bind(t[1], b)
-        if p is None:
-            raise UnsupportedTemplate(f"a variable in property position ({t[1]}) is not supported")
-        bound = sum(_bind(x, b) is not None for x in (t[0], t[2]))
-        return (1 if p in dom.dynamic else 0, -bound)
-
-    i = min(range(len(triples)), key=lambda k: rank(triples[k]))
+    if len(triples) == 1:
+        i = 0
+        _rank(triples[0], b, dom)  # the same checks as a choice among several
+    else:
+        i = min(range(len(triples)), key=lambda k: _rank(triples[k], b, dom))
     s, p, o = triples[i]
     rest = list(triples[:i]) + list(triples[i + 1:])
     ps, pp, po = _bind(s, b), _bind(p, b), _bind(o, b)
@@ -160,9 +212,9 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
                 nb[o] = mo
             yield from _bgp(rest, nb, f, dom)
         return
-    subjects = [ps] if ps is not None else sorted(dom.instances, key=str)
+    subjects = [ps] if ps is not None else dom.sorted_terms(None)
     for sv in subjects:
-        objects = [po] if po is not None else sorted(dom.values.get(pp) or dom.instances, key=str)
+        objects = [po] if po is not None else dom.sorted_terms(pp)
         for ov in objects:
             nb = dict(b)
             if ps is None:
@@ -183,7 +235,7 @@ def lower(node: Any) -> tuple:
     if name in ("AskQuery", "SelectQuery", "Project", "Distinct", "Reduced", "ToMultiSet"):
         return lower(node.p)
     if name == "BGP":
-        return ("bgp", tuple(tuple(t) for t in node.triples))
+        return ("bgp", tuple(tuple(_const(x) for x in t) for t in node.triples))
     if name == "Join":
         return ("join", lower(node.p1), lower(node.p2))
     if name == "Filter":
@@ -196,7 +248,7 @@ def lower(node: Any) -> tuple:
     if name == "RelationalExpression":
         if node.op not in ("=", "!="):
             raise UnsupportedTemplate(f"comparison {node.op} is not supported (only = and !=)")
-        return ("cmp", node.op, node.expr, node.other)
+        return ("cmp", node.op, _const(node.expr), _const(node.other))
     if name == "ConditionalAndExpression":
         return ("and", tuple(lower(x) for x in [node.expr, *(node.other or [])]))
     if name == "ConditionalOrExpression":
@@ -249,9 +301,14 @@ def pattern(node: tuple, b: Binding, dom: Domain) -> Iterator[tuple[Binding, For
 
 def compile_ask(template: str, params: Mapping[str, Any], dom: Domain) -> Formula:
     """An ASK template with ``?agent ?object ?target`` bound → a formula over dynamic atoms."""
-    q = _parsed_ask(template)
-    b = {Variable(k): v for k, v in params.items() if v is not None}
-    return disj(f for _, f in pattern(q, b, dom))
+    q, names = _parsed_ask_vars(template)
+    key = ("ask", template, tuple((k, v) for k, v in params.items() if v is not None and k in names))
+    hit = dom.memo.get(key)
+    if hit is not None:
+        return hit
+    b = {_var(k): v for k, v in params.items() if v is not None}
+    out = dom.memo[key] = disj(f for _, f in pattern(q, b, dom))
+    return out
 
 
 @dataclass(frozen=True)
@@ -266,20 +323,29 @@ class CondEffect:
 def compile_update(template: str, params: Mapping[str, Any], dom: Domain) -> list[CondEffect]:
     """An effect template (SPARQL Update) → conditional effects over dynamic atoms."""
     ops = _parsed_update(template)
-    b0 = {Variable(k): v for k, v in params.items() if v is not None}
+    b0 = {_var(k): v for k, v in params.items() if v is not None}
     out: list[CondEffect] = []
-    for op in ops:
-        if op.name in ("InsertData", "DeleteData"):
-            ts = frozenset(_ground(t, b0, template) for t in op.triples or [])
-            out.append(CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset()))
-            continue
-        dels = op.dels
-        adds = op.adds
-        for b, f in pattern(op.where, b0, dom):
-            ce = CondEffect(f, frozenset(_ground(t, b, template) for t in adds), frozenset(_ground(t, b, template) for t in dels))
-            if ce.add or ce.delete:
-                out.append(ce)
+    for i, op in enumerate(ops):
+        # an operation's effects depend on the parameters it names only: PutObject's first operation
+        # is the same for every target of one object
+        key = ("update", template, i, tuple((k, v) for k, v in params.items() if v is not None and k in op.variables))
+        hit = dom.memo.get(key)
+        if hit is None:
+            hit = dom.memo[key] = _compile_op(op, b0, dom, template)
+        out.extend(hit)
     return merge_effects(out)
+
+
+def _compile_op(op: "_Op", b0: Binding, dom: Domain, template: str) -> list[CondEffect]:
+    if op.name in ("InsertData", "DeleteData"):
+        ts = frozenset(_ground(t, b0, template) for t in op.triples or [])
+        return [CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset())]
+    out = []
+    for b, f in pattern(op.where, b0, dom):
+        ce = CondEffect(f, frozenset(_ground(t, b, template) for t in op.adds), frozenset(_ground(t, b, template) for t in op.dels))
+        if ce.add or ce.delete:
+            out.append(ce)
+    return out
 
 
 def merge_effects(effects: Sequence[CondEffect]) -> list[CondEffect]:
@@ -353,12 +419,38 @@ class _Op:
     adds: tuple
     dels: tuple
     triples: tuple  # INSERT DATA / DELETE DATA
+    variables: frozenset = frozenset()  # the names it mentions (its effects depend on those parameters only)
+
+
+def _variables(node: Any) -> frozenset[str]:
+    """The names of the SPARQL variables a lowered template (nested tuples, lists, dicts of terms) mentions."""
+    out: set[str] = set()
+    stack = [node]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, Variable):
+            out.add(str(x))
+        elif isinstance(x, (tuple, list)):
+            stack.extend(x)
+        elif isinstance(x, dict):  # an rdflib CompValue left inside an expression
+            stack.extend(x.values())
+    return frozenset(out)
+
+
+def template_variables(template: str) -> frozenset[str]:
+    """The names of the variables an ASK template mentions (its value depends on those parameters only)."""
+    return _parsed_ask_vars(template)[1]
 
 
 def _parsed_ask(template: str) -> tuple:
+    return _parsed_ask_vars(template)[0]
+
+
+def _parsed_ask_vars(template: str) -> tuple[tuple, frozenset]:
     q = _ASK_CACHE.get(template)
     if q is None:
-        q = _ASK_CACHE[template] = lower(prepareQuery(template, initNs=PREFIXES).algebra)
+        node = lower(prepareQuery(template, initNs=PREFIXES).algebra)
+        q = _ASK_CACHE[template] = (node, _variables(node))
     return q
 
 
@@ -368,14 +460,16 @@ def _parsed_update(template: str) -> list[_Op]:
         ops = []
         for op in translateUpdate(parseUpdate(_PROLOGUE + template)).algebra:
             if op.name in ("InsertData", "DeleteData"):
-                ops.append(_Op(op.name, None, (), (), tuple(tuple(t) for t in op.triples or [])))
+                triples = tuple(tuple(_const(x) for x in t) for t in op.triples or [])
+                ops.append(_Op(op.name, None, (), (), triples, _variables(triples)))
                 continue
             if op.name != "Modify":
                 raise UnsupportedTemplate(f"SPARQL Update {op.name} is not supported in an effect template")
             if op.withClause or op.using:
                 raise UnsupportedTemplate("WITH / USING are not supported in an effect template")
-            ops.append(_Op("Modify", lower(op.where),
-                           tuple(tuple(t) for t in (op.insert.triples or []) if op.insert) if op.insert else (),
-                           tuple(tuple(t) for t in (op.delete.triples or []) if op.delete) if op.delete else (), ()))
+            where = lower(op.where)
+            adds = tuple(tuple(_const(x) for x in t) for t in (op.insert.triples or []) if op.insert) if op.insert else ()
+            dels = tuple(tuple(_const(x) for x in t) for t in (op.delete.triples or []) if op.delete) if op.delete else ()
+            ops.append(_Op("Modify", where, adds, dels, (), _variables((where, adds, dels))))
         u = _UPDATE_CACHE[template] = ops
     return u
