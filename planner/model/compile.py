@@ -416,6 +416,10 @@ def _allowed(actions: Sequence[GroundAction], ids: Mapping[Any, str], forbidden:
     return [a for a in actions if (a.name, tuple(ids[x] for x in a.args)) not in forbidden]
 
 
+def _atom_key(a: Atom) -> tuple[str, ...]:
+    return tuple(str(x) for x in a)
+
+
 def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bool = False) -> Task:
     """Number the atoms: states become sets of small ints, which hash and compare fast.
 
@@ -440,15 +444,18 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
             return ("not", f(x[1]))
         return (k, tuple(f(y) for y in x[1]))
 
-    def ce(e: CondEffect) -> CondEffect:
-        return CondEffect(f(e.cond), frozenset(n(a) for a in e.add), frozenset(n(a) for a in e.delete))
+    def ns(atoms: Iterable[Atom]) -> frozenset:
+        # numbered in a sorted order: a set's own order follows the string hash seed, and the search's ties follow the numbers
+        return frozenset(n(a) for a in sorted(atoms, key=_atom_key))
 
-    task.init = frozenset(n(a) for a in task.init)
+    def ce(e: CondEffect) -> CondEffect:
+        return CondEffect(f(e.cond), ns(e.add), ns(e.delete))
+
+    task.init = ns(task.init)
     task.goal = f(task.goal)
     if not actions_done:
         task.actions = [GroundAction(a.name, a.args, f(a.pre), tuple(ce(e) for e in a.effects)) for a in task.actions]
-        task.rules = [GroundRule(r.name, f(r.cond), f(r.trigger), frozenset(n(a) for a in r.add),
-                                 frozenset(n(a) for a in r.delete)) for r in task.rules]
+        task.rules = [GroundRule(r.name, f(r.cond), f(r.trigger), ns(r.add), ns(r.delete)) for r in task.rules]
     task.atoms, task.atom_ids = table, ids
     return task
 

@@ -94,7 +94,8 @@ class StaticFacts:
         if hit is None:
             if len(self.matches) > 20_000:  # bounded: the shared TBox layer sees every episode's instances
                 self.matches.clear()
-            hit = self.matches[key] = tuple(self._layered(s, p, o))
+            # sorted: set order follows the string hash seed, and plans must not (ties are broken in this order)
+            hit = self.matches[key] = tuple(sorted(self._layered(s, p, o), key=lambda m: (str(m[0]), str(m[1]))))
         return hit
 
     def _layered(self, s: Any, p: Any, o: Any) -> Iterator[tuple[Any, Any]]:
