@@ -123,7 +123,21 @@ def test_a_landmark_only_locates_the_destination(k):
     g = parse_goal("Put a spoon on the counter next to the sink.", k, types("FloorPlan1")).goal
     assert g.destination_type == "CounterTop"
     steps = ["Pick up the plunger.", "Open the cabinet under the sink and put the plunger in the cabinet."]
-    assert parse_goal("Put the plunger under the sink.", k, types("FloorPlan401"), steps=steps).goal.destination_type == "Cabinet"
+    # FloorPlan402 has cabinets (FloorPlan401 has none: there the train rates read "cabinet" as its Shelf)
+    assert parse_goal("Put the plunger under the sink.", k, types("FloorPlan402"), steps=steps).goal.destination_type == "Cabinet"
+
+
+def test_a_destination_reads_as_the_class_its_phrase_meant_in_train_among_the_rivals_present(k):
+    """Train folds 1-4: where a CoffeeTable and a SideTable were both there, "table" meant the CoffeeTable more often."""
+    from planner.goal.readers.offline import OfflineReader
+
+    scene = types("FloorPlan217")
+    assert {"CoffeeTable", "SideTable"} <= scene
+    p = parse_goal("Put a credit card down on a table.", k, scene)
+    assert p.goal.destination_type == "CoffeeTable"
+    assert p.slots["destination"] == ["tabl"] and any("train readings of 'table'" in n for n in p.notes)
+    without = parse_goal("Put a credit card down on a table.", k, scene, reader=OfflineReader(use_slot_rates=False))
+    assert without.goal.destination_type == "SideTable"
 
 
 def test_a_word_names_the_class_the_scene_has(k):

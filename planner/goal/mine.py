@@ -189,11 +189,84 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             "when_rivals_present": {p: dict(sorted(c.items())) for p, c in sorted(both.items()) if sum(c.values()) >= 3}}
 
 
+# the slots whose class the reader re-reads from these rates: measured on fold 0, the object,
+# container and light slots gained nothing (their rival statistics already decide them)
+SLOTS = ("destination",)
+
+
+def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                    min_support: int = 5, min_rate: float = 0.1) -> dict[str, Any]:
+    """For each slot of a reading, which class of the scene the phrase it was read from meant.
+
+    The offline reader (without this layer) reads every annotation, with and without its steps.
+    The candidates of a phrase key ("black tabl", "tabl") in a slot are the classes it meant at
+    least ``min_support`` times and at least ``min_rate`` of the times the class was in the scene. Per key it keeps ``classes``: for each candidate ``[meant, present]``, the
+    annotations where the class was in the scene and those where the oracle's class for the slot
+    was it; and ``contexts``: for each set of candidates present together ("DeskLamp+FloorLamp"),
+    how often each was meant (``n`` counts all readings in that context). Counts below
+    ``min_support`` are left out.
+    """
+    from planner.goal.oracle import goal_from_pddl
+    from planner.goal.reader import goal_frame
+    from planner.goal.readers.offline import OfflineReader
+
+    reader = OfflineReader(use_slot_rates=False)
+    records: list[tuple[str, str, str, frozenset[str]]] = []
+    meant: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
+    for it in items:
+        gold = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))
+        gold["light"] = gold["light"].split(":")[0] if gold["light"] else None
+        types = scene_types.get(it["floor_plan"], set())
+        if not types:
+            continue
+        here = frozenset(types | {knowledge.piece_source(t) for t in types if knowledge.piece_source(t)})
+        for steps in ((), it["high_descs"]):
+            parse = reader.read(it["task_desc"], knowledge, types, list(steps))
+            for slot, keys in parse.slots.items():
+                g = gold.get(slot)
+                if g is None or slot not in SLOTS:
+                    continue
+                for key in keys:
+                    records.append((slot, key, g, here))
+                    meant[slot, key][g] += 1
+    present: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
+    for slot, key, g, here in records:
+        present[slot, key].update(c for c in meant[slot, key] if c in here)
+    # a candidate was meant at least min_support times and at least min_rate of the times it was there
+    cands = {sk: {c for c, k in m.items() if k >= min_support and k >= min_rate * present[sk][c]} for sk, m in meant.items()}
+    present = defaultdict(Counter)
+    ctx: dict[tuple[str, str], dict[str, Counter[str]]] = defaultdict(lambda: defaultdict(Counter))
+    for slot, key, g, here in records:
+        cs = cands[slot, key]
+        there = sorted(cs & here)
+        present[slot, key].update(there)
+        if len(there) > 1:
+            row = ctx[slot, key]["+".join(there)]
+            row["n"] += 1
+            if g in there:
+                row[g] += 1
+    out: dict[str, Any] = {s: {} for s in SLOTS}
+    for (slot, key), m in sorted(meant.items()):
+        classes = {c: [m[c], present[slot, key][c]] for c in sorted(cands[slot, key]) if present[slot, key][c] >= min_support}
+        if not (len(classes) > 1 or any(k < n for k, n in classes.values())):
+            continue
+        contexts = {c: dict(sorted(row.items())) for c, row in sorted(ctx[slot, key].items()) if row["n"] >= min_support}
+        out[slot][key] = {"n": sum(m.values()), "classes": classes, **({"contexts": contexts} if contexts else {})}
+    return out
+
+
 def load_statistics() -> dict[str, Any]:
     """The vendored statistics (empty when the file is absent)."""
     if not STATS_FILE.exists():
         return {"ambiguous_phrases": {}}
     return json.loads(STATS_FILE.read_text(encoding="utf-8"))
+
+
+def _clear_reader_caches() -> None:
+    from planner.goal.readers import offline
+
+    for f in (offline._stats, offline._rival_stats, offline._slot_rates):
+        f.cache_clear()
 
 
 def scene_types_of(floor_plans: Iterable[str]) -> dict[str, set[str]]:
@@ -221,9 +294,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.labels:
         print(json.dumps(mine_labels(items, k), indent=1))
     if args.write_stats:
-        stats = mine_statistics(items, k, scene_types_of(i["floor_plan"] for i in items))
+        scenes = scene_types_of(i["floor_plan"] for i in items)
+        stats = mine_statistics(items, k, scenes)
         STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases) from {len(items)} annotations")
+        _clear_reader_caches()
+        stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written
+        STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
+              f"{sum(len(v) for v in stats['slot_rates'].values())} slot phrases) from {len(items)} annotations")
     return 0
 
 

@@ -75,6 +75,7 @@ class GoalParse:
     failure: ReadFailure | None = None
     refused: Any = None
     reading: Goal | None = None
+    slots: dict[str, list[str]] = field(default_factory=dict)  # the phrase keys each slot was read from (object, destination, ...)
 
 
 class UnreadableGoal(GoalError):

@@ -91,13 +91,36 @@ def _rival_stats() -> dict[str, dict[str, int]]:
     return load_statistics().get("when_rivals_present", {})
 
 
+@functools.lru_cache(maxsize=8)
+def _slot_rates() -> dict[str, dict[str, dict[str, Any]]]:
+    """How often a phrase read for a slot meant each class where that class was in the scene (train folds 1-4)."""
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("slot_rates", {})
+
+
+SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
+
+
+def slot_keys(m: Mention, mods: dict[int, str] | None) -> list[str]:
+    """The keys a slot's phrase is looked up by: stemmed, with its modifier first ("black tabl", "tabl")."""
+    base = " ".join(stem(w) for w in words(m.phrase))
+    mod = (mods or {}).get(id(m))
+    return [f"{stem(mod)} {base}", base] if mod else [base]
+
+
 class OfflineReader:
-    """The default reader; ``steps=True`` reads ALFRED's high_descs when a caller passes them."""
+    """The default reader; ``steps=True`` reads ALFRED's high_descs when a caller passes them.
+
+    ``use_statistics`` turns the train statistics off altogether; ``use_slot_rates`` only the last
+    layer, which re-reads a slot's class from how often its phrase meant each class present in the scene.
+    """
 
     name = "offline"
 
-    def __init__(self, use_statistics: bool = True) -> None:
+    def __init__(self, use_statistics: bool = True, use_slot_rates: bool = True) -> None:
         self.use_statistics = use_statistics
+        self.use_slot_rates = use_slot_rates
 
     # -- public -----------------------------------------------------------------------------
     def read(self, instruction: str, knowledge: Any, scene_types: Iterable[str] | None = None,
@@ -203,15 +226,56 @@ class OfflineReader:
         count = self._count(main, st, obj, knowledge)
         if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
             count = self._placements(st, obj, dest, resolve)
+        # each slot's class as the train annotations meant its phrase, among the classes of this scene
+        slots = {name: slot_keys(c.mention, mods) for name, c in
+                 (("object", obj), ("container", mrecep), ("destination", dest), ("light", light)) if c is not None}
+        if dest is not None:
+            dest = self._learned("destination", dest, slots["destination"], types, knowledge, notes)
 
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
                                mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge)
         except GoalError as exc:
-            return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION)
+            return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION, slots=slots)
         if dest is None and light is None:
             notes.append("no destination receptacle named")
-        return GoalParse(goal, main.mentions, notes)
+        return GoalParse(goal, main.mentions, notes, slots=slots)
+
+    def _learned(self, slot: str, c: _Cls, keys: list[str], types: set[str] | None, knowledge: Any,
+                 notes: list[str]) -> _Cls:
+        """The class of the scene that the slot's phrase meant most often in train where it was present.
+
+        The rate of a class is (times it was meant + 0.5) / (times it was present + 1); the reading
+        changes only to a present class with a higher rate than the read class (0 when that is absent).
+        """
+        if not (self.use_statistics and self.use_slot_rates) or types is None:
+            return c
+        table = _slot_rates().get(slot, {})
+        entry = next((table[k] for k in keys if k in table), None)
+        if not entry:
+            return c
+        rates = entry["classes"]
+
+        def here(n: str) -> bool:
+            return n in types or knowledge.piece_source(n) in types
+
+        there = sorted(n for n in rates if here(n))
+        row = entry.get("contexts", {}).get("+".join(there))
+        if row:  # these rivals were in the scene together: which one the phrase meant
+            def rate(n: str) -> float:
+                return (row.get(n, 0) + 0.5) / (row["n"] + 1) if n in there else 0.0
+        else:
+            def rate(n: str) -> float:
+                kn = rates.get(n)
+                return (kn[0] + 0.5) / (kn[1] + 1) if kn and kn[1] >= SLOT_MIN_SUPPORT and here(n) else 0.0
+
+        best = max(there, key=lambda n: (rate(n), n == c.cls), default=None)
+        if best is None or best == c.cls or rate(best) <= rate(c.cls):
+            return c
+        notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often "
+                     f"where it was present")
+        piece = knowledge.slices_into(best) if c.source_of is not None else None
+        return _Cls(c.mention, best, piece)
 
     # -- pieces -------------------------------------------------------------------------------
     def _states(self, t: _Text, knowledge: Any) -> list[str]:
