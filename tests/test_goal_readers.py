@@ -41,6 +41,13 @@ def test_examine_under_the_lamp_is_holding_it_while_the_lamp_is_on(k):
     assert g == Goal.build({"o": "Book", "l": "DeskLamp"}, [Held("o"), State("l", "On"), Near("l")])
 
 
+def test_a_lamp_named_by_its_label_is_the_light_rather_than_a_generic_light(k):
+    scene = types("FloorPlan205")
+    assert {"DeskLamp", "FloorLamp"} <= scene
+    g = parse_goal("Examine the box under the light of the table lamp", k, scene).goal
+    assert {v.type for v in g.variables} == {"Box", "DeskLamp"}
+
+
 def test_the_light_of_a_lamp_is_the_lamp_the_scene_has(k):
     scene = (types("FloorPlan301") - {"DeskLamp"}) | {"FloorLamp"}
     g = parse_goal("Look at a watch by the light of a lamp.", k, scene).goal
@@ -92,8 +99,10 @@ def test_the_steps_name_the_object_the_summary_leaves_out(k):
 def test_the_steps_decide_an_ambiguous_head_noun(k):
     scene = types("FloorPlan1")
     assert {"Knife", "ButterKnife"} <= scene
-    # alone, "knife" is what ALFRED's train annotators meant most often where both were there: the ButterKnife
-    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene).goal.object_type == "ButterKnife"
+    # alone, "knife" is what ALFRED's train annotators meant where both were there, given the words: a rinsed
+    # knife for a drawer was the Knife more often
+    p = parse_goal("Place a rinsed knife inside a drawer.", k, scene)
+    assert p.goal.object_type == "Knife" and any("the words" in n for n in p.notes)
     steps = ["Pick up the bread knife.", "Rinse the bread knife in the sink.", "Put the knife in the drawer."]
     assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=steps).goal.object_type == "Knife"
     assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=["Pick up the butter knife."]).goal.object_type \
@@ -136,7 +145,7 @@ def test_a_destination_reads_as_the_class_its_phrase_meant_in_train_among_the_ri
     p = parse_goal("Put a credit card down on a table.", k, scene)
     assert p.goal.destination_type == "CoffeeTable"
     assert p.slots["destination"] == ["tabl"] and any("train readings of 'table'" in n for n in p.notes)
-    without = parse_goal("Put a credit card down on a table.", k, scene, reader=OfflineReader(use_slot_rates=False))
+    without = parse_goal("Put a credit card down on a table.", k, scene, reader=OfflineReader(learned_slots=()))
     assert without.goal.destination_type == "SideTable"
 
 
@@ -231,9 +240,9 @@ def test_readers_are_registered_by_name(k):
      {"object_target": "Watch", "parent_target": "Dresser"}, "FloorPlan201", "count"),
     # a look task annotated as a placing task
     ("Put a CD on a desk", "look_at_obj_in_light", {"object_target": "CD", "toggle_target": "DeskLamp"}, "FloorPlan301", "held"),
-    # no lamp is mentioned (the light switch is not ALFRED's light)
-    ("Turn on the lights while holding the remote.", "look_at_obj_in_light",
-     {"object_target": "RemoteControl", "toggle_target": "FloorLamp"}, "FloorPlan201", "light"),
+    # "a small lamp" where a DeskLamp and a FloorLamp are both there: in train, "lamp" meant the FloorLamp more often
+    ("Examine a statue by the light of a small lamp.", "look_at_obj_in_light",
+     {"object_target": "Statue", "toggle_target": "DeskLamp"}, "FloorPlan216", "light"),
     # the container is not mentioned
     ("Put a spoon on the counter.", "pick_and_place_with_movable_recep",
      {"object_target": "Spoon", "mrecep_target": "Cup", "parent_target": "CounterTop"}, "FloorPlan1", "container"),

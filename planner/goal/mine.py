@@ -189,13 +189,11 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             "when_rivals_present": {p: dict(sorted(c.items())) for p, c in sorted(both.items()) if sum(c.values()) >= 3}}
 
 
-# the slots whose class the reader re-reads from these rates: measured on fold 0, the object,
-# container and light slots gained nothing (their rival statistics already decide them)
-SLOTS = ("destination",)
+SLOTS = ("object", "container", "destination", "light")  # the slots of a reading whose class can be re-read
 
 
 def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
-                    min_support: int = 5, min_rate: float = 0.1) -> dict[str, Any]:
+                    min_support: int = 5, min_rate: float = 0.1, min_word_docs: int = 20) -> dict[str, Any]:
     """For each slot of a reading, which class of the scene the phrase it was read from meant.
 
     The offline reader (without this layer) reads every annotation, with and without its steps.
@@ -204,14 +202,17 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
     annotations where the class was in the scene and those where the oracle's class for the slot
     was it; and ``contexts``: for each set of candidates present together ("DeskLamp+FloorLamp"),
     how often each was meant (``n`` counts all readings in that context). Counts below
-    ``min_support`` are left out.
+    ``min_support`` are left out. ``words`` holds, per slot and rival class, in how many texts
+    (the summary, with the steps where they were read) each word occurred that was in at least
+    ``min_word_docs`` of them: a naive Bayes model of which rival a text meant.
     """
     from planner.goal.oracle import goal_from_pddl
     from planner.goal.reader import goal_frame
     from planner.goal.readers.offline import OfflineReader
 
-    reader = OfflineReader(use_slot_rates=False)
+    reader = OfflineReader(learned_slots=())
     records: list[tuple[str, str, str, frozenset[str]]] = []
+    docs: dict[str, dict[str, list[frozenset[str]]]] = {s: defaultdict(list) for s in SLOTS}
     meant: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
     for it in items:
         gold = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))
@@ -222,10 +223,12 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
         here = frozenset(types | {knowledge.piece_source(t) for t in types if knowledge.piece_source(t)})
         for steps in ((), it["high_descs"]):
             parse = reader.read(it["task_desc"], knowledge, types, list(steps))
+            doc = text_words([it["task_desc"], *steps])
             for slot, keys in parse.slots.items():
                 g = gold.get(slot)
                 if g is None or slot not in SLOTS:
                     continue
+                docs[slot][g].append(doc)
                 for key in keys:
                     records.append((slot, key, g, here))
                     meant[slot, key][g] += 1
@@ -252,7 +255,24 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             continue
         contexts = {c: dict(sorted(row.items())) for c, row in sorted(ctx[slot, key].items()) if row["n"] >= min_support}
         out[slot][key] = {"n": sum(m.values()), "classes": classes, **({"contexts": contexts} if contexts else {})}
-    return out
+    # the words of the texts each class was meant in, for the classes some context has as a rival
+    words_out: dict[str, Any] = {}
+    for slot in SLOTS:
+        rivals = {c for e in out[slot].values() for row in e.get("contexts", {}).values() for c in row if c != "n"}
+        df: Counter[str] = Counter(w for c in rivals for d in docs[slot][c] for w in d)
+        vocab = {w for w, n in df.items() if n >= min_word_docs}
+        words_out[slot] = {c: {"docs": len(docs[slot][c]),
+                               "words": dict(sorted(Counter(w for d in docs[slot][c] for w in d if w in vocab).items()))}
+                           for c in sorted(rivals)}
+    return {"phrases": out, "words": words_out}
+
+
+def text_words(texts: Iterable[str]) -> frozenset[str]:
+    """The stemmed words of texts that are no grammar word (the word model's features)."""
+    from planner.goal.reader import stem, words
+    from planner.goal.readers.offline import GRAMMAR
+
+    return frozenset(stem(w) for t in texts for w in words(t) if w not in GRAMMAR and len(w) > 2)
 
 
 def load_statistics() -> dict[str, Any]:
@@ -265,7 +285,7 @@ def load_statistics() -> dict[str, Any]:
 def _clear_reader_caches() -> None:
     from planner.goal.readers import offline
 
-    for f in (offline._stats, offline._rival_stats, offline._slot_rates):
+    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab):
         f.cache_clear()
 
 
@@ -301,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
         stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written
         STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
         print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
-              f"{sum(len(v) for v in stats['slot_rates'].values())} slot phrases) from {len(items)} annotations")
+              f"{sum(len(v) for v in stats['slot_rates']['phrases'].values())} slot phrases) from {len(items)} annotations")
     return 0
 
 

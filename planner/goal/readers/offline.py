@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import difflib
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
@@ -44,7 +45,7 @@ _GRAMMAR_WORDS = "and then".split()
 LANDMARK_MARKERS = frozenset("next near beside besides by side front left right under below underneath beneath behind above between".split())
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
-_GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
+GRAMMAR = _GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
 
 
 @dataclass(frozen=True)
@@ -96,9 +97,26 @@ def _slot_rates() -> dict[str, dict[str, dict[str, Any]]]:
     """How often a phrase read for a slot meant each class where that class was in the scene (train folds 1-4)."""
     from planner.goal.mine import load_statistics
 
-    return load_statistics().get("slot_rates", {})
+    return load_statistics().get("slot_rates", {}).get("phrases", {})
 
 
+@functools.lru_cache(maxsize=8)
+def _slot_words() -> dict[str, dict[str, Any]]:
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("slot_rates", {}).get("words", {})
+
+
+@functools.lru_cache(maxsize=8)
+def _vocab(slot: str) -> frozenset[str]:
+    """The words of a slot's word model."""
+    return frozenset(w for c in _slot_words().get(slot, {}).values() for w in c["words"])
+
+
+# measured on train fold 0: the container slot loses by being re-read; the destination's rival
+# rates gain and its word model loses a little, so the destination is re-read by the rates alone
+LEARNED_SLOTS = ("object", "destination", "light")
+WORD_SLOTS = ("object", "light")
 SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
 
 
@@ -112,15 +130,19 @@ def slot_keys(m: Mention, mods: dict[int, str] | None) -> list[str]:
 class OfflineReader:
     """The default reader; ``steps=True`` reads ALFRED's high_descs when a caller passes them.
 
-    ``use_statistics`` turns the train statistics off altogether; ``use_slot_rates`` only the last
-    layer, which re-reads a slot's class from how often its phrase meant each class present in the scene.
+    ``use_statistics`` turns the train statistics off altogether; ``learned_slots`` names the slots
+    whose class is re-read last, from how often the slot's phrase meant each class present in the
+    scene in train and, where several were there together, for ``word_slots`` from the words of
+    the text as well (naive Bayes).
     """
 
     name = "offline"
 
-    def __init__(self, use_statistics: bool = True, use_slot_rates: bool = True) -> None:
+    def __init__(self, use_statistics: bool = True, learned_slots: Sequence[str] = LEARNED_SLOTS,
+                 word_slots: Sequence[str] = WORD_SLOTS) -> None:
         self.use_statistics = use_statistics
-        self.use_slot_rates = use_slot_rates
+        self.learned_slots = tuple(learned_slots)
+        self.word_slots = tuple(word_slots)
 
     # -- public -----------------------------------------------------------------------------
     def read(self, instruction: str, knowledge: Any, scene_types: Iterable[str] | None = None,
@@ -187,7 +209,9 @@ class OfflineReader:
         activators = {a for r in knowledge.rules() for a in r.activated_by}
 
         # light: a toggleable class that is no receptacle and no rule's activator
-        light = next((c for c in classes if c is not obj and _is_light(c.cls, knowledge, activators)), None)
+        # a lamp named by its own label ("the table lamp") before one a generic word stood for ("the light")
+        lights = [c for c in classes if c is not obj and _is_light(c.cls, knowledge, activators)]
+        light = next((c for c in lights if c.cls in c.mention.names), lights[0] if lights else None)
         if light is None and st:
             light = next((resolve(m) for t in st for m in t.mentions if m.kind == "class"
                           and _is_light(resolve(m).cls, knowledge, activators)), None)
@@ -229,8 +253,21 @@ class OfflineReader:
         # each slot's class as the train annotations meant its phrase, among the classes of this scene
         slots = {name: slot_keys(c.mention, mods) for name, c in
                  (("object", obj), ("container", mrecep), ("destination", dest), ("light", light)) if c is not None}
-        if dest is not None:
-            dest = self._learned("destination", dest, slots["destination"], types, knowledge, notes)
+        if self.learned_slots and types is not None:
+            from planner.goal.mine import text_words
+
+            doc = text_words([instruction, *steps])
+            if "object" in self.learned_slots:
+                learned = obj
+                obj = self._learned("object", obj, slots["object"], types, knowledge, notes, doc, [main, *st])
+                if obj is not learned:
+                    states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
+            if mrecep is not None and "container" in self.learned_slots:
+                mrecep = self._learned("container", mrecep, slots["container"], types, knowledge, notes, doc, [main, *st])
+            if dest is not None and "destination" in self.learned_slots:
+                dest = self._learned("destination", dest, slots["destination"], types, knowledge, notes, doc, [main, *st])
+            if light is not None and "light" in self.learned_slots:
+                light = self._learned("light", light, slots["light"], types, knowledge, notes, doc, [main, *st])
 
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
@@ -242,13 +279,21 @@ class OfflineReader:
         return GoalParse(goal, main.mentions, notes, slots=slots)
 
     def _learned(self, slot: str, c: _Cls, keys: list[str], types: set[str] | None, knowledge: Any,
-                 notes: list[str]) -> _Cls:
+                 notes: list[str], doc: frozenset[str] = frozenset(), texts: Sequence[_Text] = ()) -> _Cls:
         """The class of the scene that the slot's phrase meant most often in train where it was present.
 
-        The rate of a class is (times it was meant + 0.5) / (times it was present + 1); the reading
-        changes only to a present class with a higher rate than the read class (0 when that is absent).
+        The rate of a class is (times it was meant + 0.5) / (times it was present + 1); where several
+        candidates are there together, their rates in that company (times the likelihood of the
+        text's words for a word slot). The reading changes only to a present class with a higher
+        rate than the read class (0 when that is absent), and never when a text names the read
+        class more precisely than the slot's phrase ("the butter knife" beside "a knife").
         """
-        if not (self.use_statistics and self.use_slot_rates) or types is None:
+        if not self.use_statistics or types is None:
+            return c
+        head = stem(words(c.mention.phrase)[-1]) if words(c.mention.phrase) else ""
+        size = len(words(c.mention.phrase))
+        if any(m.kind == "class" and m.names == ((c.source_of or c.cls),) and len(words(m.phrase)) > size
+               and stem(words(m.phrase)[-1]) == head for t in texts for m in t.mentions):
             return c
         table = _slot_rates().get(slot, {})
         entry = next((table[k] for k in keys if k in table), None)
@@ -261,7 +306,12 @@ class OfflineReader:
 
         there = sorted(n for n in rates if here(n))
         row = entry.get("contexts", {}).get("+".join(there))
-        if row:  # these rivals were in the scene together: which one the phrase meant
+        wm = _slot_words().get(slot, {}) if slot in self.word_slots else {}
+        wm = wm if row and all(n in wm for n in there) else {}
+        if wm:  # these rivals were there together: the phrase's rates, then the words
+            def rate(n: str) -> float:
+                return math.exp(_log_score(row, wm[n], n, doc, _vocab(slot))) if n in there else 0.0
+        elif row:
             def rate(n: str) -> float:
                 return (row.get(n, 0) + 0.5) / (row["n"] + 1) if n in there else 0.0
         else:
@@ -272,8 +322,8 @@ class OfflineReader:
         best = max(there, key=lambda n: (rate(n), n == c.cls), default=None)
         if best is None or best == c.cls or rate(best) <= rate(c.cls):
             return c
-        notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often "
-                     f"where it was present")
+        how = "where it was present" if not row else "with these rivals present" + (" and the words of the text" if wm else "")
+        notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often {how}")
         piece = knowledge.slices_into(best) if c.source_of is not None else None
         return _Cls(c.mention, best, piece)
 
@@ -557,6 +607,14 @@ class OfflineReader:
                 return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
         return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
                          failure=ReadFailure.NO_OBJECT)
+
+
+def _log_score(row: dict[str, int], model: dict[str, Any], cls: str, doc: frozenset[str], vocab: frozenset[str]) -> float:
+    """Naive Bayes: log P(cls | rivals present) + the log likelihoods of the text's words given cls (add-one)."""
+    docs = model["docs"]
+    ws = model["words"]
+    lp = math.log((row.get(cls, 0) + 0.5) / (row["n"] + 1))
+    return lp + sum(math.log((ws.get(w, 0) + 1) / (docs + 2)) for w in doc if w in vocab)
 
 
 def _state_fits(state: str, cls: str, knowledge: Any) -> bool:
