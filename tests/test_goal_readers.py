@@ -149,6 +149,16 @@ def test_a_destination_reads_as_the_class_its_phrase_meant_in_train_among_the_ri
     assert without.goal.destination_type == "SideTable"
 
 
+def test_a_noun_compound_names_its_last_noun(k):
+    assert parse_goal("Put a pen in the desk drawer.", k, types("FloorPlan301")).goal.destination_type == "Drawer"
+    assert parse_goal("Put a cup in the sink cabinet.", k, types("FloorPlan1")).goal.destination_type == "Cabinet"
+    # a pickupable first noun is the object ("the toilet paper tube"), a label of the first class keeps it ("bath tub basin")
+    assert parse_goal("Put a toilet paper tube on the toilet.", k, types("FloorPlan402")).goal.object_type == "ToiletPaper"
+    assert parse_goal("put two soap bars in bath tub basin", k, types("FloorPlan402")).goal.destination_type == "BathtubBasin"
+    # a comma ends the compound: "slice a tomato, microwave it" still names the tomato
+    assert parse_goal("Slice a tomato, microwave it, and bring it to a table.", k, types("FloorPlan17")).goal.object_type == "Tomato"
+
+
 def test_a_word_names_the_class_the_scene_has(k):
     g = parse_goal("Place a cell phone on a chair.", k, (types("FloorPlan201") - {"Chair"}) | {"ArmChair"}).goal
     assert g.destination_type == "ArmChair"

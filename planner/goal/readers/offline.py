@@ -63,8 +63,34 @@ class _Text:
     mentions: list[Mention]
 
 
-def _text(lex: Lexicon, s: str) -> _Text:
-    return _Text(words(s), lex.mentions(s))
+def _text(lex: Lexicon, s: str, knowledge: Any = None) -> _Text:
+    ms = lex.mentions(s)
+    return _Text(words(s), compound_heads(ms, s, knowledge, lex) if knowledge is not None else ms)
+
+
+def compound_heads(mentions: list[Mention], text: str, knowledge: Any, lex: Lexicon) -> list[Mention]:
+    """English noun compounds name their last noun: in "the desk drawer" or "the sink cabinet" the first
+    class only says which one. A class mention right before a receptacle's mention (no punctuation
+    between) is dropped when it is no pickupable thing ("the toilet paper tube" stays the toilet
+    paper); where the head's word may name the first class too ("bath tub basin"), the head is dropped.
+    """
+    from planner.goal.reader import _WORD
+
+    spans = [m.span() for m in _WORD.finditer(text.lower())]
+    drop = set()
+    for i, (m, nxt) in enumerate(zip(mentions, mentions[1:])):
+        if m.kind != "class" or nxt.kind != "class" or nxt.start != m.end or i in drop:
+            continue
+        if text[spans[m.end - 1][1]:spans[nxt.start][0]].strip():  # "slice a tomato, microwave it"
+            continue
+        if "Pickupable" in knowledge.affords(m.names[0]) or "Receptacle" not in knowledge.affords(nxt.names[0]):
+            continue
+        # "bath tub basin": a label of the first class ends with the head's word, so the first is the one meant
+        joined = stem("".join(words(f"{m.phrase} {nxt.phrase}")))
+        same = set(m.names) & set(nxt.names) or any(stem("".join(words(lab.phrase))) == joined
+                                                    for n in m.names for lab in _labels_of(knowledge, n))
+        drop.add(i + 1 if same else i)
+    return [m for i, m in enumerate(mentions) if i not in drop]
 
 
 def modifier(toks: list[str], m: Mention, mentions: Sequence[Mention]) -> str | None:
@@ -149,8 +175,8 @@ class OfflineReader:
              steps: Sequence[str] = ()) -> GoalParse:
         lex = Lexicon.of(knowledge)
         types = set(scene_types) if scene_types is not None else None
-        main = _text(lex, instruction)
-        st = [_text(lex, s) for s in steps]
+        main = _text(lex, instruction, knowledge)
+        st = [_text(lex, s, knowledge) for s in steps]
         notes: list[str] = []
         step_words = {stem(w) for t in st for w in t.toks}
         mods = {id(m): w for t in [main, *st] for m in t.mentions if (w := modifier(t.toks, m, t.mentions))}
