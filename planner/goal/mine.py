@@ -223,7 +223,7 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
         here = frozenset(types | {knowledge.piece_source(t) for t in types if knowledge.piece_source(t)})
         for steps in ((), it["high_descs"]):
             parse = reader.read(it["task_desc"], knowledge, types, list(steps))
-            doc = text_words([it["task_desc"], *steps])
+            doc = text_words([it["task_desc"], *steps]) | frozenset(parse.slots.get("reading", ()))
             for slot, keys in parse.slots.items():
                 g = gold.get(slot)
                 if g is None or slot not in SLOTS:

@@ -279,10 +279,13 @@ class OfflineReader:
         # each slot's class as the train annotations meant its phrase, among the classes of this scene
         slots = {name: slot_keys(c.mention, mods) for name, c in
                  (("object", obj), ("container", mrecep), ("destination", dest), ("light", light)) if c is not None}
+        # the reading itself, as features of the word model: its states, container, destination, light and count
+        slots["reading"] = sorted({f"@state:{x}" for x in states} | {f"@count:{count}"} | ({"@container"} if mrecep else set())
+                                  | ({f"@dest:{dest.cls}"} if dest else set()) | ({"@light"} if light else set()))
         if self.learned_slots and types is not None:
             from planner.goal.mine import text_words
 
-            doc = text_words([instruction, *steps])
+            doc = text_words([instruction, *steps]) | frozenset(slots["reading"])
             if "object" in self.learned_slots:
                 learned = obj
                 obj = self._learned("object", obj, slots["object"], types, knowledge, notes, doc, [main, *st])
