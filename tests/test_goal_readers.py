@@ -159,6 +159,17 @@ def test_a_noun_compound_names_its_last_noun(k):
     assert parse_goal("Slice a tomato, microwave it, and bring it to a table.", k, types("FloorPlan17")).goal.object_type == "Tomato"
 
 
+@pytest.mark.parametrize("text,scene,frame", [
+    ("Put toilet paper on the holder.", "FloorPlan402", ("ToiletPaper", "ToiletPaperHanger")),
+    ("Throw away a spray bottle.", "FloorPlan402", ("SprayBottle", "GarbageCan")),
+    ("Pick up a pillow and place it on a foot rest.", "FloorPlan201", ("Pillow", "Ottoman")),
+])
+def test_a_synonym_mined_from_train_summaries_names_its_class(k, text, scene, frame):
+    """skos:altLabels with a provenance note (ontology/sdt-objects.ttl), counted on train folds 1-4 summaries."""
+    g = parse_goal(text, k, types(scene)).goal
+    assert (g.object_type, g.destination_type) == frame
+
+
 def test_a_word_names_the_class_the_scene_has(k):
     g = parse_goal("Place a cell phone on a chair.", k, (types("FloorPlan201") - {"Chair"}) | {"ArmChair"}).goal
     assert g.destination_type == "ArmChair"
