@@ -64,6 +64,19 @@ def test_a_container_with_the_object_in_it(k):
     assert (g.object_type, g.var("m").type, g.destination_type) == ("Spoon", "Bowl", "DiningTable")
 
 
+def test_a_container_the_object_is_put_in_afterwards(k):
+    """"put a credit card in it": the object is the card, not the box (with nothing else named, the box is where it goes)."""
+    g = parse_goal("Fetch a cardboard box and place a credit card in it.", k, types("FloorPlan301")).goal
+    assert (g.object_type, g.destination_type) == ("CreditCard", "Box")
+
+
+def test_a_step_names_the_container_with_the_object_in_it(k):
+    steps = ["Pick up the knife.", "Slice the apple.", "Put the knife in the bowl.", "Pick up the bowl.",
+             "Place the bowl with the apple in the fridge."]
+    g = parse_goal("Put a sliced apple in the fridge.", k, types("FloorPlan1"), steps=steps).goal
+    assert (g.object_type, g.var("m").type, g.destination_type) == ("Apple", "Bowl", "Fridge")
+
+
 @pytest.mark.parametrize("text,goal", [
     ("Microwave a slice of potato, then leave it in the sink", ("Potato", ["Hot", "Sliced"], "SinkBasin")),
     ("Cut up an apple, microwave a piece, and put it on the counter", ("Apple", ["Hot", "Sliced"], "CounterTop")),

@@ -209,6 +209,13 @@ class OfflineReader:
             container, obj = container
         elif st:  # the steps put the object into a container that is then carried: "put the pen in the mug", "pick up the mug"
             container = self._container_from_steps(st, obj, resolve, knowledge)
+            if container is None:  # a step names the container with the object in it: "place the bowl with the apple in the fridge"
+                for t in st:
+                    pair = _container_of([c for c in (resolve(m) for m in t.mentions if m.kind == "class")
+                                          if "Pickupable" in knowledge.affords(c.cls)], t.toks, knowledge)
+                    if pair is not None and pair[1].cls == obj.cls and pair[0].cls != obj.cls:
+                        container = pair[0]
+                        break
             if container is not None:
                 notes.append(f"container {container.cls} read from the step instructions")
             elif "Receptacle" in knowledge.affords(obj.cls):  # "put a box in a chair": the steps put a remote in the box first
@@ -250,7 +257,7 @@ class OfflineReader:
                 and c.cls not in tools and c is not light]
         sources = [c for c in recs if _marked(toks, c.mention, SOURCE_MARKERS)]
         # movable receptacle: a pickupable receptacle that is no source and is not where a rule acts
-        mrecep = container if container is not None and container in recs else None
+        mrecep = container if container is not None and (container in recs or container.mention not in main.mentions) else None
         dest_pool = [c for c in recs if c not in sources and (mrecep is None or c.cls != mrecep.cls) and c.cls not in places]
         if mrecep is not None and not [c for c in dest_pool if "Pickupable" not in knowledge.affords(c.cls)]:
             if st:  # the steps may name where the container went
@@ -698,6 +705,9 @@ def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_
                 return p, x
             if not knowledge.accepts(p.cls, x.cls):
                 continue
+            after = toks[x.mention.end:x.mention.end + 2]  # "take a cup and put a knife in it"
+            if x.mention.start > p.mention.start and len(after) == 2 and after[0] in PLACING and after[1] in ("it", "them"):
+                return p, x
             if x.mention.end <= p.mention.start and p.mention.start - x.mention.end <= 3 and \
                     any(toks[i] in PLACING for i in range(x.mention.end, p.mention.start)):
                 return p, x
