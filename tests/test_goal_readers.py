@@ -31,9 +31,11 @@ def test_a_count_word_gives_distinct_objects_in_one_receptacle(k):
 
 
 def test_a_plural_object_noun_counts_as_two(k):
-    """A plural that is no label of the class ("CDs"); plural labels ("pencils") stay one object, as ALFRED uses them."""
+    """A plural counts two as often as train summaries meant two by it: "books" nearly always, "keys" (one key chain) not."""
     assert parse_goal("Put the CDs on the desk.", k, types("FloorPlan301")).goal.count("CD") == 2
     assert parse_goal("Put the CD on the desk.", k, types("FloorPlan301")).goal.count("CD") == 1
+    assert parse_goal("Put the books on the bed.", k, types("FloorPlan301")).goal.count("Book") == 2
+    assert parse_goal("Put the keys on the desk.", k, types("FloorPlan301")).goal.count("KeyChain") == 1
 
 
 def test_examine_under_the_lamp_is_holding_it_while_the_lamp_is_on(k):

@@ -204,15 +204,17 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
     how often each was meant (``n`` counts all readings in that context). Counts below
     ``min_support`` are left out. ``words`` holds, per slot and rival class, in how many texts
     (the summary, with the steps where they were read) each word occurred that was in at least
-    ``min_word_docs`` of them: a naive Bayes model of which rival a text meant.
+    ``min_word_docs`` of them: a naive Bayes model of which rival a text meant. ``plurals``
+    counts, per plural object noun of a summary ("books"; "*" for all), ``[meant two, seen]``.
     """
     from planner.goal.oracle import goal_from_pddl
     from planner.goal.reader import goal_frame
-    from planner.goal.readers.offline import OfflineReader
+    from planner.goal.readers.offline import OfflineReader, is_plural
 
     reader = OfflineReader(learned_slots=())
     records: list[tuple[str, str, str, frozenset[str]]] = []
     docs: dict[str, dict[str, list[frozenset[str]]]] = {s: defaultdict(list) for s in SLOTS}
+    plurals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     meant: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
     for it in items:
         gold = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))
@@ -223,6 +225,12 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
         here = frozenset(types | {knowledge.piece_source(t) for t in types if knowledge.piece_source(t)})
         for steps in ((), it["high_descs"]):
             parse = reader.read(it["task_desc"], knowledge, types, list(steps))
+            if not steps and parse.slots.get("object_word") and is_plural(w := parse.slots["object_word"][0]):
+                plurals[w][1] += 1
+                plurals["*"][1] += 1
+                if gold["count"] >= 2:
+                    plurals[w][0] += 1
+                    plurals["*"][0] += 1
             doc = text_words([it["task_desc"], *steps]) | frozenset(parse.slots.get("reading", ()))
             for slot, keys in parse.slots.items():
                 g = gold.get(slot)
@@ -264,7 +272,8 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
         words_out[slot] = {c: {"docs": len(docs[slot][c]),
                                "words": dict(sorted(Counter(w for d in docs[slot][c] for w in d if w in vocab).items()))}
                            for c in sorted(rivals)}
-    return {"phrases": out, "words": words_out}
+    return {"phrases": out, "words": words_out,
+            "plurals": {w: v for w, v in sorted(plurals.items()) if v[1] >= min_support or w == "*"}}
 
 
 def text_words(texts: Iterable[str]) -> frozenset[str]:
@@ -285,7 +294,7 @@ def load_statistics() -> dict[str, Any]:
 def _clear_reader_caches() -> None:
     from planner.goal.readers import offline
 
-    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab):
+    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline.load_plurals):
         f.cache_clear()
 
 

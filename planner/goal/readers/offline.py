@@ -280,13 +280,14 @@ class OfflineReader:
             dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
             if dest is not None:
                 notes.append(f"destination {dest.cls} read from the step instructions")
-        count = self._count(main, st, obj, knowledge)
+        count = self._count(main, st, obj, knowledge, self.use_statistics)
         if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
             count = self._placements(st, obj, dest, resolve)
         # each slot's class as the train annotations meant its phrase, among the classes of this scene
         slots = {name: slot_keys(c.mention, mods) for name, c in
                  (("object", obj), ("container", mrecep), ("destination", dest), ("light", light)) if c is not None}
         # the reading itself, as features of the word model: its states, container, destination, light and count
+        slots["object_word"] = [obj.mention.phrase.split()[-1]] if obj.mention in main.mentions else []
         slots["reading"] = sorted({f"@state:{x}" for x in states} | {f"@count:{count}"} | ({"@container"} if mrecep else set())
                                   | ({f"@dest:{dest.cls}"} if dest else set()) | ({"@light"} if light else set()))
         if self.learned_slots and types is not None:
@@ -585,8 +586,12 @@ class OfflineReader:
         return 2 if n >= 2 else 1
 
     @staticmethod
-    def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any) -> int:
-        """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step."""
+    def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any, use_statistics: bool = True) -> int:
+        """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step.
+
+        A plural ("books", "dishes") counts two as often as ALFRED's train summaries meant two by it:
+        by the word where it occurred ``SLOT_MIN_SUPPORT`` times, else by all plurals together.
+        """
         toks = main.toks
         m = obj.mention
         if m in main.mentions:
@@ -594,9 +599,14 @@ class OfflineReader:
                 if toks[i] in NUMBERS:
                     return NUMBERS[toks[i]]
             raw = toks[m.end - 1]
-            own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
-            if raw not in own and raw.endswith("s") and (raw[:-1] in own or raw[:-2] in own or raw[:-3] + "f" in own):
-                return 2  # "put the books on the desk": a plural names more than one
+            rate = _plural_rate(raw) if use_statistics else None
+            if rate is not None:  # "put the books on the desk": how often train's summaries meant two by this plural
+                if rate >= 0.5:
+                    return 2
+            else:
+                own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
+                if raw not in own and raw.endswith("s") and (raw[:-1] in own or raw[:-2] in own or raw[:-3] + "f" in own):
+                    return 2  # a plural that is no label of the class names more than one
         else:
             nums = [NUMBERS[w] for w in toks if w in NUMBERS]
             if nums:
@@ -643,6 +653,29 @@ class OfflineReader:
                 return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
         return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
                          failure=ReadFailure.NO_OBJECT)
+
+
+def is_plural(word: str) -> bool:
+    """An English plural's look: a final s that is not a double s ("books", "knives", but not "glass")."""
+    return len(word) > 3 and word.endswith("s") and not word.endswith("ss")
+
+
+def _plural_rate(word: str) -> float | None:
+    """How often an object noun in this plural form meant two objects in train (folds 1-4); None if not a plural."""
+    if not is_plural(word):
+        return None
+    table = load_plurals()
+    two, n = table.get(word, (0, 0))
+    if n < SLOT_MIN_SUPPORT:
+        two, n = table.get("*", (0, 0))
+    return two / n if n else None
+
+
+@functools.lru_cache(maxsize=1)
+def load_plurals() -> dict[str, list[int]]:
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("slot_rates", {}).get("plurals", {})
 
 
 def _log_score(row: dict[str, int], model: dict[str, Any], cls: str, doc: frozenset[str], vocab: frozenset[str]) -> float:
