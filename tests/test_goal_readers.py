@@ -185,6 +185,12 @@ def test_a_synonym_mined_from_train_summaries_names_its_class(k, text, scene, fr
     assert (g.object_type, g.destination_type) == frame
 
 
+def test_a_place_named_as_a_landmark_reads_as_what_train_meant_by_it(k):
+    """"next to the sink" alone: train folds 1-4 put the object on the counter more often than in the basin."""
+    p = parse_goal("Put a mug next to the sink.", k, types("FloorPlan1"))
+    assert p.slots["destination"][0] == "@near sink" and p.goal.destination_type == "CounterTop"
+
+
 def test_a_word_names_the_class_the_scene_has(k):
     g = parse_goal("Place a cell phone on a chair.", k, (types("FloorPlan201") - {"Chair"}) | {"ArmChair"}).goal
     assert g.destination_type == "ArmChair"

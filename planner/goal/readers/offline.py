@@ -146,11 +146,13 @@ WORD_SLOTS = ("object", "light")
 SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
 
 
-def slot_keys(m: Mention, mods: dict[int, str] | None) -> list[str]:
-    """The keys a slot's phrase is looked up by: stemmed, with its modifier first ("black tabl", "tabl")."""
+def slot_keys(m: Mention, mods: dict[int, str] | None, landmark: bool = False) -> list[str]:
+    """The keys a slot's phrase is looked up by: stemmed, with its modifier first ("black tabl", "tabl"),
+    and, for a place named as a landmark ("next to the sink"), that first ("@near sink")."""
     base = " ".join(stem(w) for w in words(m.phrase))
     mod = (mods or {}).get(id(m))
-    return [f"{stem(mod)} {base}", base] if mod else [base]
+    keys = [f"{stem(mod)} {base}", base] if mod else [base]
+    return [f"@near {base}", *keys] if landmark else keys
 
 
 class OfflineReader:
@@ -284,7 +286,8 @@ class OfflineReader:
         if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
             count = self._placements(st, obj, dest, resolve)
         # each slot's class as the train annotations meant its phrase, among the classes of this scene
-        slots = {name: slot_keys(c.mention, mods) for name, c in
+        slots = {name: slot_keys(c.mention, mods, name == "destination" and c.mention in main.mentions
+                                 and _landmark(main.toks, c.mention)) for name, c in
                  (("object", obj), ("container", mrecep), ("destination", dest), ("light", light)) if c is not None}
         # the reading itself, as features of the word model: its states, container, destination, light and count
         slots["object_word"] = [obj.mention.phrase.split()[-1]] if obj.mention in main.mentions else []
