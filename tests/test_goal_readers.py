@@ -36,6 +36,8 @@ def test_a_plural_object_noun_counts_as_two(k):
     assert parse_goal("Put the CD on the desk.", k, types("FloorPlan301")).goal.count("CD") == 1
     assert parse_goal("Put the books on the bed.", k, types("FloorPlan301")).goal.count("Book") == 2
     assert parse_goal("Put the keys on the desk.", k, types("FloorPlan301")).goal.count("KeyChain") == 1
+    # a word ending in s that is no plural of a label ("tennis"), or a plural after "a", is one object
+    assert parse_goal("Put the tennis on the bed.", k, types("FloorPlan301")).goal.count("TennisRacket") == 1
 
 
 def test_examine_under_the_lamp_is_holding_it_while_the_lamp_is_on(k):

@@ -19,6 +19,13 @@ How a reading is built:
 5. *Scene*: a word that names several classes picks one the scene has; where several are there,
    the step instructions' words, then ALFRED train statistics, then the overlap of the step
    words with each class's ``rdfs:comment`` decide.
+6. *Learned slots*: last, the destination, object and light are re-read from train folds 1-4
+   (:func:`planner.goal.mine.mine_slot_rates`): how often the phrase a slot was read from meant
+   each class of the scene, in the company of the rival classes present; for the object and the
+   light also by a naive Bayes model of the text's words and the reading's parts. A plural
+   object noun counts two as often as train's summaries meant two by it.
+
+Grammar (English, not vocabulary): a noun compound names its last noun ("the desk drawer").
 
 An instruction with no readable object gives no goal and a typed reason (:class:`ReadFailure`).
 """
@@ -602,14 +609,15 @@ class OfflineReader:
                 if toks[i] in NUMBERS:
                     return NUMBERS[toks[i]]
             raw = toks[m.end - 1]
-            rate = _plural_rate(raw) if use_statistics else None
-            if rate is not None:  # "put the books on the desk": how often train's summaries meant two by this plural
-                if rate >= 0.5:
-                    return 2
-            else:
-                own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
-                if raw not in own and raw.endswith("s") and (raw[:-1] in own or raw[:-2] in own or raw[:-3] + "f" in own):
+            own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
+            # a plural of a label of the class ("books", "knives"; not "thermos"), with no "a" before it
+            plural = is_plural(raw) and any(x in own for x in (raw[:-1], raw[:-2], raw[:-3] + "fe", raw[:-3] + "f"))
+            if plural and not any(toks[i] in ("a", "an") for i in range(max(0, m.start - 3), m.start)):
+                rate = _plural_rate(raw) if use_statistics else None
+                if rate is None and raw not in own:
                     return 2  # a plural that is no label of the class names more than one
+                if rate is not None and rate >= 0.5:  # how often train's summaries meant two by this plural
+                    return 2
         else:
             nums = [NUMBERS[w] for w in toks if w in NUMBERS]
             if nums:
@@ -660,7 +668,7 @@ class OfflineReader:
 
 def is_plural(word: str) -> bool:
     """An English plural's look: a final s that is not a double s ("books", "knives", but not "glass")."""
-    return len(word) > 3 and word.endswith("s") and not word.endswith("ss")
+    return len(word) >= 3 and word.endswith("s") and not word.endswith("ss")
 
 
 def _plural_rate(word: str) -> float | None:
