@@ -31,14 +31,25 @@ def test_a_count_word_gives_distinct_objects_in_one_receptacle(k):
 
 
 def test_a_plural_object_noun_counts_as_two(k):
-    """A plural that is no label of the class ("CDs"); plural labels ("pencils") stay one object, as ALFRED uses them."""
+    """A plural counts two as often as train summaries meant two by it: "books" nearly always, "keys" (one key chain) not."""
     assert parse_goal("Put the CDs on the desk.", k, types("FloorPlan301")).goal.count("CD") == 2
     assert parse_goal("Put the CD on the desk.", k, types("FloorPlan301")).goal.count("CD") == 1
+    assert parse_goal("Put the books on the bed.", k, types("FloorPlan301")).goal.count("Book") == 2
+    assert parse_goal("Put the keys on the desk.", k, types("FloorPlan301")).goal.count("KeyChain") == 1
+    # a word ending in s that is no plural of a label ("tennis"), or a plural after "a", is one object
+    assert parse_goal("Put the tennis on the bed.", k, types("FloorPlan301")).goal.count("TennisRacket") == 1
 
 
 def test_examine_under_the_lamp_is_holding_it_while_the_lamp_is_on(k):
     g = parse_goal("examine the book under the lamp", k, types("FloorPlan301")).goal
     assert g == Goal.build({"o": "Book", "l": "DeskLamp"}, [Held("o"), State("l", "On"), Near("l")])
+
+
+def test_a_lamp_named_by_its_label_is_the_light_rather_than_a_generic_light(k):
+    scene = types("FloorPlan205")
+    assert {"DeskLamp", "FloorLamp"} <= scene
+    g = parse_goal("Examine the box under the light of the table lamp", k, scene).goal
+    assert {v.type for v in g.variables} == {"Box", "DeskLamp"}
 
 
 def test_the_light_of_a_lamp_is_the_lamp_the_scene_has(k):
@@ -55,6 +66,19 @@ def test_a_container_carried_onto_a_receptacle(k):
 def test_a_container_with_the_object_in_it(k):
     g = parse_goal("Place a bowl with a spoon in it on the table", k, types("FloorPlan1")).goal
     assert (g.object_type, g.var("m").type, g.destination_type) == ("Spoon", "Bowl", "DiningTable")
+
+
+def test_a_container_the_object_is_put_in_afterwards(k):
+    """"put a credit card in it": the object is the card, not the box (with nothing else named, the box is where it goes)."""
+    g = parse_goal("Fetch a cardboard box and place a credit card in it.", k, types("FloorPlan301")).goal
+    assert (g.object_type, g.destination_type) == ("CreditCard", "Box")
+
+
+def test_a_step_names_the_container_with_the_object_in_it(k):
+    steps = ["Pick up the knife.", "Slice the apple.", "Put the knife in the bowl.", "Pick up the bowl.",
+             "Place the bowl with the apple in the fridge."]
+    g = parse_goal("Put a sliced apple in the fridge.", k, types("FloorPlan1"), steps=steps).goal
+    assert (g.object_type, g.var("m").type, g.destination_type) == ("Apple", "Bowl", "Fridge")
 
 
 @pytest.mark.parametrize("text,goal", [
@@ -92,8 +116,10 @@ def test_the_steps_name_the_object_the_summary_leaves_out(k):
 def test_the_steps_decide_an_ambiguous_head_noun(k):
     scene = types("FloorPlan1")
     assert {"Knife", "ButterKnife"} <= scene
-    # alone, "knife" is what ALFRED's train annotators meant most often where both were there: the ButterKnife
-    assert parse_goal("Place a rinsed knife inside a drawer.", k, scene).goal.object_type == "ButterKnife"
+    # alone, "knife" is what ALFRED's train annotators meant where both were there, given the words: a rinsed
+    # knife for a drawer was the Knife more often
+    p = parse_goal("Place a rinsed knife inside a drawer.", k, scene)
+    assert p.goal.object_type == "Knife" and any("the words" in n for n in p.notes)
     steps = ["Pick up the bread knife.", "Rinse the bread knife in the sink.", "Put the knife in the drawer."]
     assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=steps).goal.object_type == "Knife"
     assert parse_goal("Place a rinsed knife inside a drawer.", k, scene, steps=["Pick up the butter knife."]).goal.object_type \
@@ -123,7 +149,48 @@ def test_a_landmark_only_locates_the_destination(k):
     g = parse_goal("Put a spoon on the counter next to the sink.", k, types("FloorPlan1")).goal
     assert g.destination_type == "CounterTop"
     steps = ["Pick up the plunger.", "Open the cabinet under the sink and put the plunger in the cabinet."]
-    assert parse_goal("Put the plunger under the sink.", k, types("FloorPlan401"), steps=steps).goal.destination_type == "Cabinet"
+    # FloorPlan402 has cabinets (FloorPlan401 has none: there the train rates read "cabinet" as its Shelf)
+    assert parse_goal("Put the plunger under the sink.", k, types("FloorPlan402"), steps=steps).goal.destination_type == "Cabinet"
+
+
+def test_a_destination_reads_as_the_class_its_phrase_meant_in_train_among_the_rivals_present(k):
+    """Train folds 1-4: where a CoffeeTable and a SideTable were both there, "table" meant the CoffeeTable more often."""
+    from planner.goal.readers.offline import OfflineReader
+
+    scene = types("FloorPlan217")
+    assert {"CoffeeTable", "SideTable"} <= scene
+    p = parse_goal("Put a credit card down on a table.", k, scene)
+    assert p.goal.destination_type == "CoffeeTable"
+    assert p.slots["destination"] == ["tabl"] and any("train readings of 'table'" in n for n in p.notes)
+    without = parse_goal("Put a credit card down on a table.", k, scene, reader=OfflineReader(learned_slots=()))
+    assert without.goal.destination_type == "SideTable"
+
+
+def test_a_noun_compound_names_its_last_noun(k):
+    assert parse_goal("Put a pen in the desk drawer.", k, types("FloorPlan301")).goal.destination_type == "Drawer"
+    assert parse_goal("Put a cup in the sink cabinet.", k, types("FloorPlan1")).goal.destination_type == "Cabinet"
+    # a pickupable first noun is the object ("the toilet paper tube"), a label of the first class keeps it ("bath tub basin")
+    assert parse_goal("Put a toilet paper tube on the toilet.", k, types("FloorPlan402")).goal.object_type == "ToiletPaper"
+    assert parse_goal("put two soap bars in bath tub basin", k, types("FloorPlan402")).goal.destination_type == "BathtubBasin"
+    # a comma ends the compound: "slice a tomato, microwave it" still names the tomato
+    assert parse_goal("Slice a tomato, microwave it, and bring it to a table.", k, types("FloorPlan17")).goal.object_type == "Tomato"
+
+
+@pytest.mark.parametrize("text,scene,frame", [
+    ("Put toilet paper on the holder.", "FloorPlan402", ("ToiletPaper", "ToiletPaperHanger")),
+    ("Throw away a spray bottle.", "FloorPlan402", ("SprayBottle", "GarbageCan")),
+    ("Pick up a pillow and place it on a foot rest.", "FloorPlan201", ("Pillow", "Ottoman")),
+])
+def test_a_synonym_mined_from_train_summaries_names_its_class(k, text, scene, frame):
+    """skos:altLabels with a provenance note (ontology/sdt-objects.ttl), counted on train folds 1-4 summaries."""
+    g = parse_goal(text, k, types(scene)).goal
+    assert (g.object_type, g.destination_type) == frame
+
+
+def test_a_place_named_as_a_landmark_reads_as_what_train_meant_by_it(k):
+    """"next to the sink" alone: train folds 1-4 put the object on the counter more often than in the basin."""
+    p = parse_goal("Put a mug next to the sink.", k, types("FloorPlan1"))
+    assert p.slots["destination"][0] == "@near sink" and p.goal.destination_type == "CounterTop"
 
 
 def test_a_word_names_the_class_the_scene_has(k):
@@ -217,9 +284,9 @@ def test_readers_are_registered_by_name(k):
      {"object_target": "Watch", "parent_target": "Dresser"}, "FloorPlan201", "count"),
     # a look task annotated as a placing task
     ("Put a CD on a desk", "look_at_obj_in_light", {"object_target": "CD", "toggle_target": "DeskLamp"}, "FloorPlan301", "held"),
-    # no lamp is mentioned (the light switch is not ALFRED's light)
-    ("Turn on the lights while holding the remote.", "look_at_obj_in_light",
-     {"object_target": "RemoteControl", "toggle_target": "FloorLamp"}, "FloorPlan201", "light"),
+    # "a small lamp" where a DeskLamp and a FloorLamp are both there: in train, "lamp" meant the FloorLamp more often
+    ("Examine a statue by the light of a small lamp.", "look_at_obj_in_light",
+     {"object_target": "Statue", "toggle_target": "DeskLamp"}, "FloorPlan216", "light"),
     # the container is not mentioned
     ("Put a spoon on the counter.", "pick_and_place_with_movable_recep",
      {"object_target": "Spoon", "mrecep_target": "Cup", "parent_target": "CounterTop"}, "FloorPlan1", "container"),

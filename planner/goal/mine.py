@@ -189,11 +189,113 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             "when_rivals_present": {p: dict(sorted(c.items())) for p, c in sorted(both.items()) if sum(c.values()) >= 3}}
 
 
+SLOTS = ("object", "container", "destination", "light")  # the slots of a reading whose class can be re-read
+
+
+def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                    min_support: int = 5, min_rate: float = 0.1, min_word_docs: int = 20) -> dict[str, Any]:
+    """For each slot of a reading, which class of the scene the phrase it was read from meant.
+
+    The offline reader (without this layer) reads every annotation, with and without its steps.
+    The candidates of a phrase key ("black tabl", "tabl") in a slot are the classes it meant at
+    least ``min_support`` times and at least ``min_rate`` of the times the class was in the scene. Per key it keeps ``classes``: for each candidate ``[meant, present]``, the
+    annotations where the class was in the scene and those where the oracle's class for the slot
+    was it; and ``contexts``: for each set of candidates present together ("DeskLamp+FloorLamp"),
+    how often each was meant (``n`` counts all readings in that context). Counts below
+    ``min_support`` are left out. ``words`` holds, per slot and rival class, in how many texts
+    (the summary, with the steps where they were read) each word occurred that was in at least
+    ``min_word_docs`` of them: a naive Bayes model of which rival a text meant. ``plurals``
+    counts, per plural object noun of a summary ("books"; "*" for all), ``[meant two, seen]``.
+    """
+    from planner.goal.oracle import goal_from_pddl
+    from planner.goal.reader import goal_frame
+    from planner.goal.readers.offline import OfflineReader, is_plural
+
+    reader = OfflineReader(learned_slots=())
+    records: list[tuple[str, str, str, frozenset[str]]] = []
+    docs: dict[str, dict[str, list[frozenset[str]]]] = {s: defaultdict(list) for s in SLOTS}
+    plurals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    meant: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
+    for it in items:
+        gold = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))
+        gold["light"] = gold["light"].split(":")[0] if gold["light"] else None
+        types = scene_types.get(it["floor_plan"], set())
+        if not types:
+            continue
+        here = frozenset(types | {knowledge.piece_source(t) for t in types if knowledge.piece_source(t)})
+        for steps in ((), it["high_descs"]):
+            parse = reader.read(it["task_desc"], knowledge, types, list(steps))
+            if not steps and parse.slots.get("object_word") and is_plural(w := parse.slots["object_word"][0]):
+                plurals[w][1] += 1
+                plurals["*"][1] += 1
+                if gold["count"] >= 2:
+                    plurals[w][0] += 1
+                    plurals["*"][0] += 1
+            doc = text_words([it["task_desc"], *steps]) | frozenset(parse.slots.get("reading", ()))
+            for slot, keys in parse.slots.items():
+                g = gold.get(slot)
+                if g is None or slot not in SLOTS:
+                    continue
+                docs[slot][g].append(doc)
+                for key in keys:
+                    records.append((slot, key, g, here))
+                    meant[slot, key][g] += 1
+    present: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
+    for slot, key, g, here in records:
+        present[slot, key].update(c for c in meant[slot, key] if c in here)
+    # a candidate was meant at least min_support times and at least min_rate of the times it was there
+    cands = {sk: {c for c, k in m.items() if k >= min_support and k >= min_rate * present[sk][c]} for sk, m in meant.items()}
+    present = defaultdict(Counter)
+    ctx: dict[tuple[str, str], dict[str, Counter[str]]] = defaultdict(lambda: defaultdict(Counter))
+    for slot, key, g, here in records:
+        cs = cands[slot, key]
+        there = sorted(cs & here)
+        present[slot, key].update(there)
+        if len(there) > 1:
+            row = ctx[slot, key]["+".join(there)]
+            row["n"] += 1
+            if g in there:
+                row[g] += 1
+    out: dict[str, Any] = {s: {} for s in SLOTS}
+    for (slot, key), m in sorted(meant.items()):
+        classes = {c: [m[c], present[slot, key][c]] for c in sorted(cands[slot, key]) if present[slot, key][c] >= min_support}
+        if not (len(classes) > 1 or any(k < n for k, n in classes.values())):
+            continue
+        contexts = {c: dict(sorted(row.items())) for c, row in sorted(ctx[slot, key].items()) if row["n"] >= min_support}
+        out[slot][key] = {"n": sum(m.values()), "classes": classes, **({"contexts": contexts} if contexts else {})}
+    # the words of the texts each class was meant in, for the classes some context has as a rival
+    words_out: dict[str, Any] = {}
+    for slot in SLOTS:
+        rivals = {c for e in out[slot].values() for row in e.get("contexts", {}).values() for c in row if c != "n"}
+        df: Counter[str] = Counter(w for c in rivals for d in docs[slot][c] for w in d)
+        vocab = {w for w, n in df.items() if n >= min_word_docs}
+        words_out[slot] = {c: {"docs": len(docs[slot][c]),
+                               "words": dict(sorted(Counter(w for d in docs[slot][c] for w in d if w in vocab).items()))}
+                           for c in sorted(rivals)}
+    return {"phrases": out, "words": words_out,
+            "plurals": {w: v for w, v in sorted(plurals.items()) if v[1] >= min_support or w == "*"}}
+
+
+def text_words(texts: Iterable[str]) -> frozenset[str]:
+    """The stemmed words of texts that are no grammar word (the word model's features)."""
+    from planner.goal.reader import stem, words
+    from planner.goal.readers.offline import GRAMMAR
+
+    return frozenset(stem(w) for t in texts for w in words(t) if w not in GRAMMAR and len(w) > 2)
+
+
 def load_statistics() -> dict[str, Any]:
     """The vendored statistics (empty when the file is absent)."""
     if not STATS_FILE.exists():
         return {"ambiguous_phrases": {}}
     return json.loads(STATS_FILE.read_text(encoding="utf-8"))
+
+
+def _clear_reader_caches() -> None:
+    from planner.goal.readers import offline
+
+    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline.load_plurals):
+        f.cache_clear()
 
 
 def scene_types_of(floor_plans: Iterable[str]) -> dict[str, set[str]]:
@@ -221,9 +323,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.labels:
         print(json.dumps(mine_labels(items, k), indent=1))
     if args.write_stats:
-        stats = mine_statistics(items, k, scene_types_of(i["floor_plan"] for i in items))
+        scenes = scene_types_of(i["floor_plan"] for i in items)
+        stats = mine_statistics(items, k, scenes)
         STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases) from {len(items)} annotations")
+        _clear_reader_caches()
+        stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written
+        STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
+              f"{sum(len(v) for v in stats['slot_rates']['phrases'].values())} slot phrases) from {len(items)} annotations")
     return 0
 
 

@@ -19,6 +19,13 @@ How a reading is built:
 5. *Scene*: a word that names several classes picks one the scene has; where several are there,
    the step instructions' words, then ALFRED train statistics, then the overlap of the step
    words with each class's ``rdfs:comment`` decide.
+6. *Learned slots*: last, the destination, object and light are re-read from train folds 1-4
+   (:func:`planner.goal.mine.mine_slot_rates`): how often the phrase a slot was read from meant
+   each class of the scene, in the company of the rival classes present; for the object and the
+   light also by a naive Bayes model of the text's words and the reading's parts. A plural
+   object noun counts two as often as train's summaries meant two by it.
+
+Grammar (English, not vocabulary): a noun compound names its last noun ("the desk drawer").
 
 An instruction with no readable object gives no goal and a typed reason (:class:`ReadFailure`).
 """
@@ -26,6 +33,7 @@ from __future__ import annotations
 
 import difflib
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
@@ -44,7 +52,7 @@ _GRAMMAR_WORDS = "and then".split()
 LANDMARK_MARKERS = frozenset("next near beside besides by side front left right under below underneath beneath behind above between".split())
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
-_GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
+GRAMMAR = _GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
 
 
 @dataclass(frozen=True)
@@ -62,8 +70,34 @@ class _Text:
     mentions: list[Mention]
 
 
-def _text(lex: Lexicon, s: str) -> _Text:
-    return _Text(words(s), lex.mentions(s))
+def _text(lex: Lexicon, s: str, knowledge: Any = None) -> _Text:
+    ms = lex.mentions(s)
+    return _Text(words(s), compound_heads(ms, s, knowledge, lex) if knowledge is not None else ms)
+
+
+def compound_heads(mentions: list[Mention], text: str, knowledge: Any, lex: Lexicon) -> list[Mention]:
+    """English noun compounds name their last noun: in "the desk drawer" or "the sink cabinet" the first
+    class only says which one. A class mention right before a receptacle's mention (no punctuation
+    between) is dropped when it is no pickupable thing ("the toilet paper tube" stays the toilet
+    paper); where the head's word may name the first class too ("bath tub basin"), the head is dropped.
+    """
+    from planner.goal.reader import _WORD
+
+    spans = [m.span() for m in _WORD.finditer(text.lower())]
+    drop = set()
+    for i, (m, nxt) in enumerate(zip(mentions, mentions[1:])):
+        if m.kind != "class" or nxt.kind != "class" or nxt.start != m.end or i in drop:
+            continue
+        if text[spans[m.end - 1][1]:spans[nxt.start][0]].strip():  # "slice a tomato, microwave it"
+            continue
+        if "Pickupable" in knowledge.affords(m.names[0]) or "Receptacle" not in knowledge.affords(nxt.names[0]):
+            continue
+        # "bath tub basin": a label of the first class ends with the head's word, so the first is the one meant
+        joined = stem("".join(words(f"{m.phrase} {nxt.phrase}")))
+        same = set(m.names) & set(nxt.names) or any(stem("".join(words(lab.phrase))) == joined
+                                                    for n in m.names for lab in _labels_of(knowledge, n))
+        drop.add(i + 1 if same else i)
+    return [m for i, m in enumerate(mentions) if i not in drop]
 
 
 def modifier(toks: list[str], m: Mention, mentions: Sequence[Mention]) -> str | None:
@@ -91,21 +125,67 @@ def _rival_stats() -> dict[str, dict[str, int]]:
     return load_statistics().get("when_rivals_present", {})
 
 
+@functools.lru_cache(maxsize=8)
+def _slot_rates() -> dict[str, dict[str, dict[str, Any]]]:
+    """How often a phrase read for a slot meant each class where that class was in the scene (train folds 1-4)."""
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("slot_rates", {}).get("phrases", {})
+
+
+@functools.lru_cache(maxsize=8)
+def _slot_words() -> dict[str, dict[str, Any]]:
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("slot_rates", {}).get("words", {})
+
+
+@functools.lru_cache(maxsize=8)
+def _vocab(slot: str) -> frozenset[str]:
+    """The words of a slot's word model."""
+    return frozenset(w for c in _slot_words().get(slot, {}).values() for w in c["words"])
+
+
+# measured on train fold 0: the container slot loses by being re-read; the destination's rival
+# rates gain and its word model loses a little, so the destination is re-read by the rates alone
+LEARNED_SLOTS = ("object", "destination", "light")
+WORD_SLOTS = ("object", "light")
+SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
+
+
+def slot_keys(m: Mention, mods: dict[int, str] | None, landmark: bool = False) -> list[str]:
+    """The keys a slot's phrase is looked up by: stemmed, with its modifier first ("black tabl", "tabl"),
+    and, for a place named as a landmark ("next to the sink"), that first ("@near sink")."""
+    base = " ".join(stem(w) for w in words(m.phrase))
+    mod = (mods or {}).get(id(m))
+    keys = [f"{stem(mod)} {base}", base] if mod else [base]
+    return [f"@near {base}", *keys] if landmark else keys
+
+
 class OfflineReader:
-    """The default reader; ``steps=True`` reads ALFRED's high_descs when a caller passes them."""
+    """The default reader; ``steps=True`` reads ALFRED's high_descs when a caller passes them.
+
+    ``use_statistics`` turns the train statistics off altogether; ``learned_slots`` names the slots
+    whose class is re-read last, from how often the slot's phrase meant each class present in the
+    scene in train and, where several were there together, for ``word_slots`` from the words of
+    the text as well (naive Bayes).
+    """
 
     name = "offline"
 
-    def __init__(self, use_statistics: bool = True) -> None:
+    def __init__(self, use_statistics: bool = True, learned_slots: Sequence[str] = LEARNED_SLOTS,
+                 word_slots: Sequence[str] = WORD_SLOTS) -> None:
         self.use_statistics = use_statistics
+        self.learned_slots = tuple(learned_slots)
+        self.word_slots = tuple(word_slots)
 
     # -- public -----------------------------------------------------------------------------
     def read(self, instruction: str, knowledge: Any, scene_types: Iterable[str] | None = None,
              steps: Sequence[str] = ()) -> GoalParse:
         lex = Lexicon.of(knowledge)
         types = set(scene_types) if scene_types is not None else None
-        main = _text(lex, instruction)
-        st = [_text(lex, s) for s in steps]
+        main = _text(lex, instruction, knowledge)
+        st = [_text(lex, s, knowledge) for s in steps]
         notes: list[str] = []
         step_words = {stem(w) for t in st for w in t.toks}
         mods = {id(m): w for t in [main, *st] for m in t.mentions if (w := modifier(t.toks, m, t.mentions))}
@@ -138,6 +218,13 @@ class OfflineReader:
             container, obj = container
         elif st:  # the steps put the object into a container that is then carried: "put the pen in the mug", "pick up the mug"
             container = self._container_from_steps(st, obj, resolve, knowledge)
+            if container is None:  # a step names the container with the object in it: "place the bowl with the apple in the fridge"
+                for t in st:
+                    pair = _container_of([c for c in (resolve(m) for m in t.mentions if m.kind == "class")
+                                          if "Pickupable" in knowledge.affords(c.cls)], t.toks, knowledge)
+                    if pair is not None and pair[1].cls == obj.cls and pair[0].cls != obj.cls:
+                        container = pair[0]
+                        break
             if container is not None:
                 notes.append(f"container {container.cls} read from the step instructions")
             elif "Receptacle" in knowledge.affords(obj.cls):  # "put a box in a chair": the steps put a remote in the box first
@@ -164,7 +251,9 @@ class OfflineReader:
         activators = {a for r in knowledge.rules() for a in r.activated_by}
 
         # light: a toggleable class that is no receptacle and no rule's activator
-        light = next((c for c in classes if c is not obj and _is_light(c.cls, knowledge, activators)), None)
+        # a lamp named by its own label ("the table lamp") before one a generic word stood for ("the light")
+        lights = [c for c in classes if c is not obj and _is_light(c.cls, knowledge, activators)]
+        light = next((c for c in lights if c.cls in c.mention.names), lights[0] if lights else None)
         if light is None and st:
             light = next((resolve(m) for t in st for m in t.mentions if m.kind == "class"
                           and _is_light(resolve(m).cls, knowledge, activators)), None)
@@ -177,7 +266,7 @@ class OfflineReader:
                 and c.cls not in tools and c is not light]
         sources = [c for c in recs if _marked(toks, c.mention, SOURCE_MARKERS)]
         # movable receptacle: a pickupable receptacle that is no source and is not where a rule acts
-        mrecep = container if container is not None and container in recs else None
+        mrecep = container if container is not None and (container in recs or container.mention not in main.mentions) else None
         dest_pool = [c for c in recs if c not in sources and (mrecep is None or c.cls != mrecep.cls) and c.cls not in places]
         if mrecep is not None and not [c for c in dest_pool if "Pickupable" not in knowledge.affords(c.cls)]:
             if st:  # the steps may name where the container went
@@ -200,18 +289,90 @@ class OfflineReader:
             dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
             if dest is not None:
                 notes.append(f"destination {dest.cls} read from the step instructions")
-        count = self._count(main, st, obj, knowledge)
+        count = self._count(main, st, obj, knowledge, self.use_statistics)
         if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
             count = self._placements(st, obj, dest, resolve)
+        # each slot's class as the train annotations meant its phrase, among the classes of this scene
+        slots = {name: slot_keys(c.mention, mods, name == "destination" and c.mention in main.mentions
+                                 and _landmark(main.toks, c.mention)) for name, c in
+                 (("object", obj), ("container", mrecep), ("destination", dest), ("light", light)) if c is not None}
+        # the reading itself, as features of the word model: its states, container, destination, light and count
+        slots["object_word"] = [obj.mention.phrase.split()[-1]] if obj.mention in main.mentions else []
+        slots["reading"] = sorted({f"@state:{x}" for x in states} | {f"@count:{count}"} | ({"@container"} if mrecep else set())
+                                  | ({f"@dest:{dest.cls}"} if dest else set()) | ({"@light"} if light else set()))
+        if self.learned_slots and types is not None:
+            from planner.goal.mine import text_words
+
+            doc = text_words([instruction, *steps]) | frozenset(slots["reading"])
+            if "object" in self.learned_slots:
+                learned = obj
+                obj = self._learned("object", obj, slots["object"], types, knowledge, notes, doc, [main, *st])
+                if obj is not learned:
+                    states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
+            if mrecep is not None and "container" in self.learned_slots:
+                mrecep = self._learned("container", mrecep, slots["container"], types, knowledge, notes, doc, [main, *st])
+            if dest is not None and "destination" in self.learned_slots:
+                dest = self._learned("destination", dest, slots["destination"], types, knowledge, notes, doc, [main, *st])
+            if light is not None and "light" in self.learned_slots:
+                light = self._learned("light", light, slots["light"], types, knowledge, notes, doc, [main, *st])
 
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
                                mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge)
         except GoalError as exc:
-            return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION)
+            return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION, slots=slots)
         if dest is None and light is None:
             notes.append("no destination receptacle named")
-        return GoalParse(goal, main.mentions, notes)
+        return GoalParse(goal, main.mentions, notes, slots=slots)
+
+    def _learned(self, slot: str, c: _Cls, keys: list[str], types: set[str] | None, knowledge: Any,
+                 notes: list[str], doc: frozenset[str] = frozenset(), texts: Sequence[_Text] = ()) -> _Cls:
+        """The class of the scene that the slot's phrase meant most often in train where it was present.
+
+        The rate of a class is (times it was meant + 0.5) / (times it was present + 1); where several
+        candidates are there together, their rates in that company (times the likelihood of the
+        text's words for a word slot). The reading changes only to a present class with a higher
+        rate than the read class (0 when that is absent), and never when a text names the read
+        class more precisely than the slot's phrase ("the butter knife" beside "a knife").
+        """
+        if not self.use_statistics or types is None:
+            return c
+        head = stem(words(c.mention.phrase)[-1]) if words(c.mention.phrase) else ""
+        size = len(words(c.mention.phrase))
+        if any(m.kind == "class" and m.names == ((c.source_of or c.cls),) and len(words(m.phrase)) > size
+               and stem(words(m.phrase)[-1]) == head for t in texts for m in t.mentions):
+            return c
+        table = _slot_rates().get(slot, {})
+        entry = next((table[k] for k in keys if k in table), None)
+        if not entry:
+            return c
+        rates = entry["classes"]
+
+        def here(n: str) -> bool:
+            return n in types or knowledge.piece_source(n) in types
+
+        there = sorted(n for n in rates if here(n))
+        row = entry.get("contexts", {}).get("+".join(there))
+        wm = _slot_words().get(slot, {}) if slot in self.word_slots else {}
+        wm = wm if row and all(n in wm for n in there) else {}
+        if wm:  # these rivals were there together: the phrase's rates, then the words
+            def rate(n: str) -> float:
+                return math.exp(_log_score(row, wm[n], n, doc, _vocab(slot))) if n in there else 0.0
+        elif row:
+            def rate(n: str) -> float:
+                return (row.get(n, 0) + 0.5) / (row["n"] + 1) if n in there else 0.0
+        else:
+            def rate(n: str) -> float:
+                kn = rates.get(n)
+                return (kn[0] + 0.5) / (kn[1] + 1) if kn and kn[1] >= SLOT_MIN_SUPPORT and here(n) else 0.0
+
+        best = max(there, key=lambda n: (rate(n), n == c.cls), default=None)
+        if best is None or best == c.cls or rate(best) <= rate(c.cls):
+            return c
+        how = "where it was present" if not row else "with these rivals present" + (" and the words of the text" if wm else "")
+        notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often {how}")
+        piece = knowledge.slices_into(best) if c.source_of is not None else None
+        return _Cls(c.mention, best, piece)
 
     # -- pieces -------------------------------------------------------------------------------
     def _states(self, t: _Text, knowledge: Any) -> list[str]:
@@ -435,8 +596,12 @@ class OfflineReader:
         return 2 if n >= 2 else 1
 
     @staticmethod
-    def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any) -> int:
-        """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step."""
+    def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any, use_statistics: bool = True) -> int:
+        """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step.
+
+        A plural ("books", "dishes") counts two as often as ALFRED's train summaries meant two by it:
+        by the word where it occurred ``SLOT_MIN_SUPPORT`` times, else by all plurals together.
+        """
         toks = main.toks
         m = obj.mention
         if m in main.mentions:
@@ -445,8 +610,14 @@ class OfflineReader:
                     return NUMBERS[toks[i]]
             raw = toks[m.end - 1]
             own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
-            if raw not in own and raw.endswith("s") and (raw[:-1] in own or raw[:-2] in own or raw[:-3] + "f" in own):
-                return 2  # "put the books on the desk": a plural names more than one
+            # a plural of a label of the class ("books", "knives"; not "thermos"), with no "a" before it
+            plural = is_plural(raw) and any(x in own for x in (raw[:-1], raw[:-2], raw[:-3] + "fe", raw[:-3] + "f"))
+            if plural and not any(toks[i] in ("a", "an") for i in range(max(0, m.start - 3), m.start)):
+                rate = _plural_rate(raw) if use_statistics else None
+                if rate is None and raw not in own:
+                    return 2  # a plural that is no label of the class names more than one
+                if rate is not None and rate >= 0.5:  # how often train's summaries meant two by this plural
+                    return 2
         else:
             nums = [NUMBERS[w] for w in toks if w in NUMBERS]
             if nums:
@@ -493,6 +664,37 @@ class OfflineReader:
                 return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
         return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
                          failure=ReadFailure.NO_OBJECT)
+
+
+def is_plural(word: str) -> bool:
+    """An English plural's look: a final s that is not a double s ("books", "knives", but not "glass")."""
+    return len(word) >= 3 and word.endswith("s") and not word.endswith("ss")
+
+
+def _plural_rate(word: str) -> float | None:
+    """How often an object noun in this plural form meant two objects in train (folds 1-4); None if not a plural."""
+    if not is_plural(word):
+        return None
+    table = load_plurals()
+    two, n = table.get(word, (0, 0))
+    if n < SLOT_MIN_SUPPORT:
+        two, n = table.get("*", (0, 0))
+    return two / n if n else None
+
+
+@functools.lru_cache(maxsize=1)
+def load_plurals() -> dict[str, list[int]]:
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("slot_rates", {}).get("plurals", {})
+
+
+def _log_score(row: dict[str, int], model: dict[str, Any], cls: str, doc: frozenset[str], vocab: frozenset[str]) -> float:
+    """Naive Bayes: log P(cls | rivals present) + the log likelihoods of the text's words given cls (add-one)."""
+    docs = model["docs"]
+    ws = model["words"]
+    lp = math.log((row.get(cls, 0) + 0.5) / (row["n"] + 1))
+    return lp + sum(math.log((ws.get(w, 0) + 1) / (docs + 2)) for w in doc if w in vocab)
 
 
 def _state_fits(state: str, cls: str, knowledge: Any) -> bool:
@@ -547,6 +749,9 @@ def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_
                 return p, x
             if not knowledge.accepts(p.cls, x.cls):
                 continue
+            after = toks[x.mention.end:x.mention.end + 2]  # "take a cup and put a knife in it"
+            if x.mention.start > p.mention.start and len(after) == 2 and after[0] in PLACING and after[1] in ("it", "them"):
+                return p, x
             if x.mention.end <= p.mention.start and p.mention.start - x.mention.end <= 3 and \
                     any(toks[i] in PLACING for i in range(x.mention.end, p.mention.start)):
                 return p, x
