@@ -48,6 +48,28 @@ def live(app) -> Iterator[str]:  # type: ignore[no-untyped-def]
         yield url
 
 
+CHEAP = {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}
+
+
+def _cheap_requests(live: str, requests: list[tuple[str, Any, Any]]) -> list[float]:
+    """Seconds each cheap request took while the slow ones run; each must answer 200."""
+    took: list[float] = []
+    with httpx.Client(base_url=live, timeout=10) as c:
+        for path, params, body in requests:
+            t0 = time.monotonic()
+            r = c.post(path, json=body) if body else c.get(path, params=params)
+            took.append(time.monotonic() - t0)
+            assert r.status_code == 200, r.text
+    return took
+
+
+def _join_all_408(threads: list[threading.Thread], results: list[tuple[int, float]], n: int, cheap: list[float]) -> None:
+    for t in threads:
+        t.join(LIMIT_S + 30)
+    assert max(cheap) < 1.0, cheap
+    assert len(results) == n and all(code == 408 for code, _ in results), results
+
+
 def test_slow_queries_end_with_408_while_cheap_ones_and_health_answer_within_1s(live: str, app) -> None:  # type: ignore[no-untyped-def]
     n = WORKERS * 4
     results: list[tuple[int, float]] = []
@@ -64,18 +86,8 @@ def test_slow_queries_end_with_408_while_cheap_ones_and_health_answer_within_1s(
         time.sleep(0.01)
     t_running = time.monotonic()  # the slow queries have their workers (16 forks on 2 busy cores take a moment)
     time.sleep(0.3)
-    cheap: list[float] = []
-    with httpx.Client(base_url=live, timeout=10) as c:
-        for path, params in (("/health", None), ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}),
-                             ("/health", None), ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"})):
-            t0 = time.monotonic()
-            r = c.get(path, params=params)
-            cheap.append(time.monotonic() - t0)
-            assert r.status_code == 200, r.text
-    for t in threads:
-        t.join(LIMIT_S + 30)
-    assert max(cheap) < 1.0, cheap
-    assert len(results) == n and all(code == 408 for code, _ in results), results
+    cheap = _cheap_requests(live, [("/health", None, None), ("/sparql", CHEAP, None), ("/health", None, None), ("/sparql", CHEAP, None)])
+    _join_all_408(threads, results, n, cheap)
     assert max(end for _, end in results) - t_running < LIMIT_S + 1.0, [end - t_running for _, end in results]
     time.sleep(0.2)
     h = httpx.get(live + "/sparql", params={"query": "ASK {}"}, timeout=5)
@@ -184,20 +196,10 @@ def test_slow_queries_on_a_remote_store_end_with_408_free_their_workers_and_stop
     for t in threads:
         t.start()
     time.sleep(1.0)  # every slow query is on the server by now
-    cheap: list[float] = []
-    with httpx.Client(base_url=live, timeout=10) as c:
-        for path, params, body in (
-                ("/health", None, None), ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}, None),
-                ("/check", None, {"action": "OpenObject", "object": "Fridge", "scene": "FloorPlan1"}),
-                ("/sparql", {"query": "ASK { sdt:Fridge sdt:accepts sdt:Apple }"}, None)):
-            t0 = time.monotonic()
-            r = c.post(path, json=body) if body else c.get(path, params=params)
-            cheap.append(time.monotonic() - t0)
-            assert r.status_code == 200, r.text
-    for t in threads:
-        t.join(LIMIT_S + 30)
-    assert max(cheap) < 1.0, cheap
-    assert len(results) == n and all(code == 408 for code, _ in results), results
+    cheap = _cheap_requests(live, [("/health", None, None), ("/sparql", CHEAP, None),
+                                   ("/check", None, {"action": "OpenObject", "object": "Fridge", "scene": "FloorPlan1"}),
+                                   ("/sparql", CHEAP, None)])
+    _join_all_408(threads, results, n, cheap)
     assert max(took for _, took in results) < LIMIT_S + 1.0, [took for _, took in results]
     with httpx.Client(base_url=live, timeout=10) as c:  # every worker is free again: no 429 for a burst
         codes = [c.get("/sparql", params={"query": "ASK {}"}).status_code for _ in range(WORKERS * 4)]
