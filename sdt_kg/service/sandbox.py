@@ -20,6 +20,7 @@ server), :func:`forkable` is false and the caller runs the work on a thread inst
 """
 from __future__ import annotations
 
+import faulthandler
 import gc
 import logging
 import os
@@ -173,6 +174,8 @@ class Sandbox:
             if pid:
                 gc.unfreeze()  # the server's own collector goes on as before
         if pid == 0:
+            # a worker that dies of its memory limit is the design; an inherited stack dump would read as the service crashing
+            faulthandler.disable()
             os.close(task_w)
             os.close(res_r)
             self._serve(task_r, res_w, parent)
