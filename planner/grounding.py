@@ -22,6 +22,7 @@ import difflib
 import math
 import re
 from dataclasses import dataclass, field
+from typing import Any
 
 from planner.knowledge import Knowledge, ObjState, SceneState, innermost_parent
 from planner.types import ActionPair, Triplet
@@ -69,8 +70,8 @@ class Grounder:
         held = scene.agent.holds
         obj_id = tgt_id = None
         if triplet.object is not None:
-            if triplet.action == "PutObject" and held and self._matches(held, triplet.object, scene):
-                obj_id = held  # PutObject's object is the held one
+            if _releases(self.knowledge, triplet.action) and held and self._matches(held, triplet.object, scene):
+                obj_id = held  # a placement's object is the held one
             else:
                 obj_id = self.resolve(triplet.object, triplet.action, "object", scene)
         if triplet.target is not None:
@@ -85,7 +86,7 @@ class Grounder:
                 self.bindings[scene.objects[oid].object_type] = oid
         if pair.target_id:
             self.anchor = pair.target_id
-        elif pair.action in ("OpenObject", "CloseObject") and pair.object_id:
+        elif _sets(self.knowledge, pair.action, "isOpen") and pair.object_id:
             self.anchor = pair.object_id
 
     def rebind(self, object_id: str, scene: SceneState) -> None:
@@ -160,14 +161,17 @@ class Grounder:
                                  difflib.get_close_matches(cls, sorted(scene.types()), n=5, cutoff=0.5))
         held = scene.agent.holds
         bound = self.bindings.get(cls)
-        if bound and any(c.object_id == bound for c in cands) and not (action == "PickupObject" and bound == held):
+        takes = _takes(self.knowledge, action)
+        if bound and any(c.object_id == bound for c in cands) and not (takes and bound == held):
             return bound
         anchor = scene.objects.get(self.anchor) if self.anchor else None
         moving_type = scene.objects[moving].object_type if moving and moving in scene.objects else None
 
+        switches = _sets(self.knowledge, action, "isToggled")  # a switch is chosen near what it switches
+
         def key(o: ObjState) -> tuple:
             unusable = 0
-            if action == "PickupObject" and (o.object_id == held or o.get("isSliced") is True):
+            if takes and (o.object_id == held or o.get("isSliced") is True):
                 unusable = 2  # a held or already-sliced source cannot be picked up
             if role == "target" and o.object_id == moving:
                 unusable = 2
@@ -181,8 +185,28 @@ class Grounder:
             if anchor is not None:
                 related = 0 if (anchor.object_id in o.controls or o.object_id in anchor.parents or anchor.object_id in o.parents
                                 or any(c in anchor.parents for c in o.controls)) else 1  # e.g. the knob of the pot's burner
-            d_anchor = scene.distance_between(o.object_id, anchor.object_id) if anchor is not None and role == "object" and action.startswith("Toggle") else 0.0
-            return (unusable, full, wrong, enclosed, related if action.startswith("Toggle") else 0, d_anchor,
+            d_anchor = scene.distance_between(o.object_id, anchor.object_id) if anchor is not None and role == "object" and switches else 0.0
+            return (unusable, full, wrong, enclosed, related if switches else 0, d_anchor,
                     0 if o.visible else 1, o.distance, o.object_id)
 
         return min(cands, key=key).object_id
+
+
+def _effects(knowledge: Any, action: str) -> frozenset:
+    read = getattr(knowledge, "action_effects", None)
+    return read(action) if callable(read) else frozenset()
+
+
+def _sets(knowledge: Any, action: str, prop: str) -> bool:
+    """Does the action's effect template set ``prop`` of its object (``sdt:effectTemplate``)?"""
+    return any(on == "object" and p == prop for on, p, _ in _effects(knowledge, action))
+
+
+def _takes(knowledge: Any, action: str) -> bool:
+    """The action puts its object in the agent's hand (its effect sets isPickedUp true)."""
+    return ("object", "isPickedUp", True) in _effects(knowledge, action)
+
+
+def _releases(knowledge: Any, action: str) -> bool:
+    """The action lets go of its object (its effect sets isPickedUp false): the object is the held one."""
+    return ("object", "isPickedUp", False) in _effects(knowledge, action)

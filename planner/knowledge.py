@@ -376,6 +376,17 @@ class Knowledge:
         return next((n for n, st in sorted(self.state_semantics().items()) if st.prop == prop and st.value == value), None)
 
     # -- actions ---------------------------------------------------------------------------
+    def action_effects(self, action: str) -> frozenset[tuple[str, str, Any]]:
+        """(on, property, value) each constant the action's ``sdt:effectTemplate`` sets, e.g. ("object", "isOpen", True)."""
+        cache = self.__dict__.setdefault("_action_effects", {})
+        if action not in cache:
+            try:
+                effects = self.sdt.action(action).effects  # type: ignore[attr-defined]
+            except Exception:  # noqa: BLE001 - an action the SDT does not know sets nothing
+                effects = ()
+            cache[action] = frozenset((e.on, local(e.property), e.value) for e in effects)
+        return cache[action]
+
     def navigation_action(self) -> str | None:
         """The action the executor performs before another whenever it is needed (``sdt:implicitBefore``: GoToObject)."""
         if not hasattr(self, "_navigation"):

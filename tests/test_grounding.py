@@ -21,6 +21,11 @@ class FakeKnowledge:
     def accepts(self, recep, cls):
         return True
 
+    def action_effects(self, action):  # what the ontology's effect templates set, for the actions used here
+        return {"PickupObject": frozenset({("object", "isPickedUp", True)}),
+                "PutObject": frozenset({("object", "isPickedUp", False)}),
+                "OpenObject": frozenset({("object", "isOpen", True)})}.get(action, frozenset())
+
 
 def scene(*objs, holds=None):
     s = SceneState({o.object_id: o for o in objs}, AgentState(holds=holds))
