@@ -263,14 +263,17 @@ class EpisodeRunner:
             if self.goal is not None:
                 ep.planner_goal = self.goal_status().to_dict()
                 if not ep.planner_goal["satisfied"] and not ep.error:  # an unmet goal always says why
-                    refused = ", ".join(f"{a}({', '.join(ids)})" for a, ids in sorted(self.planner.forbidden))
-                    ep.error = ("goal not reached: " + "; ".join(ep.planner_goal["unmet"][:2])
-                                + (f"; the world refused for good: {refused}" if refused else "")
+                    ep.error = ("goal not reached: " + "; ".join(ep.planner_goal["unmet"][:2]) + self._refused_note()
                                 + (f"; last failure: {ep.failures[-1].error[:120]}" if ep.failures else ""))
             ep.rejections, ep.gate_checks, ep.sim_steps = self.gate.rejections, self.gate.checks, self.executor.steps
             ep.usage = self.proposer.usage
             ep.wall_time = time.perf_counter() - t0
         return ep
+
+    def _refused_note(self) -> str:
+        """"; the world refused for good: …" naming the steps the planner dropped, or nothing."""
+        refused = ", ".join(f"{a}({', '.join(ids)})" for a, ids in sorted(self.planner.forbidden))
+        return f"; the world refused for good: {refused}" if refused else ""
 
     def _observe(self) -> None:
         """Remember which goal states each goal instance has reached (a later step may undo one)."""
@@ -299,8 +302,7 @@ class EpisodeRunner:
         try:
             return self.planner.plan(self.goal).triplets  # type: ignore[arg-type]
         except (SearchFailed, GoalError) as exc:
-            refused = ", ".join(f"{a}({', '.join(ids)})" for a, ids in sorted(self.planner.forbidden))
-            self.ep.error = self.ep.error or (f"planner: {exc}" + (f"; the world refused for good: {refused}" if refused else ""))
+            self.ep.error = self.ep.error or f"planner: {exc}{self._refused_note()}"
             return []
 
     def goal_status(self) -> GoalStatus:

@@ -185,6 +185,8 @@ class Knowledge:
         self._actions: dict[str, ActionInfo] | None = None
         self._classes: dict[str, str] | None = None
         self._recovery: Any = None
+        self._navigation: tuple[str | None] | None = None
+        self._action_effects: dict[str, frozenset[tuple[str, str, Any]]] = {}
 
     @classmethod
     def of(cls, sdt: SelectsSPARQL) -> "Knowledge":
@@ -378,7 +380,7 @@ class Knowledge:
     # -- actions ---------------------------------------------------------------------------
     def action_effects(self, action: str) -> frozenset[tuple[str, str, Any]]:
         """(on, property, value) each constant the action's ``sdt:effectTemplate`` sets, e.g. ("object", "isOpen", True)."""
-        cache = self.__dict__.setdefault("_action_effects", {})
+        cache = self._action_effects
         if action not in cache:
             try:
                 effects = self.sdt.action(action).effects  # type: ignore[attr-defined]
@@ -389,10 +391,10 @@ class Knowledge:
 
     def navigation_action(self) -> str | None:
         """The action the executor performs before another whenever it is needed (``sdt:implicitBefore``: GoToObject)."""
-        if not hasattr(self, "_navigation"):
+        if self._navigation is None:
             names = sorted(local(r["a"]) for r in rows(self.sdt, "SELECT ?a WHERE { ?a sdt:implicitBefore true }"))
-            self._navigation = names[0] if names else None
-        return self._navigation
+            self._navigation = (names[0] if names else None,)
+        return self._navigation[0]
 
     def recovery(self) -> Any:
         """The ontology's failure kinds, repairs and camera facts (:class:`planner.recovery.RecoveryKnowledge`)."""

@@ -79,7 +79,7 @@ class RecoveryKnowledge:
     def spec(self, key: str) -> FailureKindSpec | None:
         return next((k for k in self.kinds if k.key == key), None)
 
-    @property
+    @functools.cached_property
     def persistent(self) -> frozenset[str]:
         return frozenset(k.key for k in self.kinds if k.persistent)
 

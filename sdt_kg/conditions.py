@@ -21,6 +21,7 @@ changes the condition.
 """
 from __future__ import annotations
 
+import functools
 import re
 import string
 from dataclasses import dataclass, field
@@ -190,6 +191,7 @@ SELECT ?a ?tmpl WHERE { ?a sdt:thorAction ?name ; sdt:effectTemplate ?tmpl }"""
 _ROLES = ("object", "target", "agent")
 
 
+@functools.lru_cache(maxsize=256)  # the same few templates are read by C_a's loader and the goal validator
 def template_effects(template: str) -> tuple[Effect, ...]:
     """The state an effect template sets: each INSERT of a constant on ``?object``, ``?target`` or ``?agent``.
 

@@ -63,50 +63,51 @@ class SymbolicProposer(Proposer):
 
     def rank(self, failure: FailureContext, candidates: Sequence[Sequence[ActionPair]]) -> list[int]:
         """Score candidate pairs from the SDT relations of the failure (higher first, stable)."""
-        scores = [score_pair(failure, list(c)) for c in candidates]
+        rel = _Relations(failure.relations)  # indexed once for all candidates
+        scores = [score_pair(failure, list(c), rel) for c in candidates]
         return sorted(range(len(candidates)), key=lambda i: (-scores[i], i))
 
 
-def _rel(failure: FailureContext) -> dict[tuple[str, str], object]:
-    out: dict[tuple[str, str], object] = {}
-    for s, p, v in failure.relations:
-        out.setdefault((s, p), v)
-    return out
+class _Relations:
+    """A failure's (subject, property, value) relations: the first value of each pair, and all values by property."""
+
+    def __init__(self, relations: Sequence[tuple[str, str, object]]) -> None:
+        self.first: dict[tuple[str, str], object] = {}
+        self.by_prop: dict[str, dict[str, list[object]]] = {}
+        for s, p, v in relations:
+            self.first.setdefault((s, p), v)
+            self.by_prop.setdefault(p, {}).setdefault(s, []).append(v)
+
+    def get(self, key: tuple[str, str], default: object = None) -> object:
+        return self.first.get(key, default)
+
+    def values(self, subject: str | None, prop: str) -> list[object]:
+        return self.by_prop.get(prop, {}).get(subject or "", [])
 
 
-def _multi(failure: FailureContext, prop: str) -> dict[str, list[object]]:
-    out: dict[str, list[object]] = {}
-    for s, p, v in failure.relations:
-        if p == prop:
-            out.setdefault(s, []).append(v)
-    return out
-
-
-def _role_fits(role: str, step: ActionPair, focus: str | None, failure: FailureContext) -> bool:
+def _role_fits(role: str, step: ActionPair, focus: str | None, r: _Relations) -> bool:
     """Does ``step``'s object play ``role`` (an ``sdt:repairRole``) for the failed step's ``focus``?"""
-    r = _rel(failure)
     if role == "any":
         return True
     if role == "focus":
         return step.object_id is not None and step.object_id == focus
     if role == "enclosing":
-        return step.object_id in _multi(failure, "inReceptacle").get(focus or "", []) and r.get((step.object_id or "", "isOpen")) is False
+        return step.object_id in r.values(focus, "inReceptacle") and r.get((step.object_id or "", "isOpen")) is False
     if role == "controller":
-        return focus in _multi(failure, "controls").get(step.object_id or "", [])
+        return focus in r.values(step.object_id, "controls")
     if role == "occupant":  # an object lying in the focus receptacle
-        return step.object_id is not None and focus in _multi(failure, "inReceptacle").get(step.object_id, [])
+        return step.object_id is not None and focus in r.values(step.object_id, "inReceptacle")
     if role == "held":
         return step.object_id is not None and step.object_id == r.get(("agent", "holds"))
     return False
 
 
-def _viewpoint_score(failure: FailureContext, steps: list[ActionPair], focus: str | None, rk: RecoveryKnowledge) -> float:
+def _viewpoint_score(r: _Relations, steps: list[ActionPair], focus: str | None, rk: RecoveryKnowledge) -> float:
     """Viewpoint steps ranked by whether the camera they leave would frame the object (8 + 2), from the SDT's camera facts.
 
     An object the camera already frames but the world did not see is hidden from this height, so only a
     change of height can help there; otherwise a tilt that brings it into the view is enough.
     """
-    r = _rel(failure)
     target, agent = r.get((focus or "", "position")), r.get(("agent", "position"))
     if not isinstance(target, (tuple, list)) or not isinstance(agent, (tuple, list)):
         return 0.0
@@ -122,7 +123,7 @@ def _viewpoint_score(failure: FailureContext, steps: list[ActionPair], focus: st
     return 8.0 * useful + 2.0 * framed_after - 0.5 * (len(steps) - 1)
 
 
-def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
+def score_pair(failure: FailureContext, pair: list[ActionPair], rel: _Relations | None = None) -> float:
     """How well a candidate (recovery steps, retry) fits the failure, from the ontology's repair table and SDT relations.
 
     The failure kind's ``sdt:repairedBy`` entries score a step by action and role; a kind marked
@@ -133,7 +134,7 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
         return -1e9
     rk = failure.recovery or default_recovery()
     spec = rk.spec(failure.error_kind)
-    r = _rel(failure)
+    r = rel if rel is not None else _Relations(failure.relations)
     g = failure.grounded
     steps = pair[:-1] if len(pair) > 1 else pair
     step = pair[-2] if len(pair) > 1 else pair[0]  # the step the retry needs (after its enabling step in a chain)
@@ -143,10 +144,10 @@ def score_pair(failure: FailureContext, pair: list[ActionPair]) -> float:
     stype = r.get((step.object_id or "", "type"))
     if spec is not None:
         score += max((rep.weight for rep in spec.repairs for st in (pair[:-1] or pair)
-                      if rep.action == st.action and _role_fits(rep.role, st, focus, failure)), default=0.0)
-        enclosed = any(r.get((c, "isOpen")) is False for c in _multi(failure, "inReceptacle").get(focus or "", []))
+                      if rep.action == st.action and _role_fits(rep.role, st, focus, r)), default=0.0)
+        enclosed = any(r.get((str(c), "isOpen")) is False for c in r.values(focus, "inReceptacle"))
         if spec.viewpoint and not enclosed and len(pair) > 1 and all(rk.is_view_action(s.action) for s in steps):
-            score += _viewpoint_score(failure, steps, focus, rk)  # inside a closed receptacle no viewpoint can see it
+            score += _viewpoint_score(r, steps, focus, rk)  # inside a closed receptacle no viewpoint can see it
         if spec.retry_elsewhere:
             retry = pair[-1]
             alt = retry.target_id if retry.target_id != g.target_id else None
