@@ -270,9 +270,9 @@ def test_readers_are_registered_by_name(k):
     # the annotation never says the apple was cooled
     ("Get an apple and place it on the counter", "pick_cool_then_place_in_recep",
      {"object_target": "Apple", "parent_target": "CounterTop"}, "FloorPlan1", "missing state"),
-    # "refrigerate" is the movable task's route, not a goal state
-    ("Refrigerate a tomato slice in a bowl", "pick_and_place_with_movable_recep",
-     {"object_target": "Tomato", "object_sliced": True, "mrecep_target": "Bowl", "parent_target": "Fridge"}, "FloorPlan1", "extra state"),
+    # no object is named, so the lamp's own state is read as the goal
+    ("Turn on the living room lamp.", "look_at_obj_in_light",
+     {"object_target": "KeyChain", "toggle_target": "FloorLamp"}, "FloorPlan204", "extra state"),
     # "spoon" names ALFRED's Ladle here
     ("Place a rinsed spoon on a counter.", "pick_clean_then_place_in_recep",
      {"object_target": "Ladle", "parent_target": "CounterTop"}, "FloorPlan1", "object"),

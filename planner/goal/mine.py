@@ -24,7 +24,7 @@ import json
 import zlib
 from collections import Counter, defaultdict
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping
+from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 TRAIN_ANNOTATIONS = DATA_DIR / "alfred_train_annotations.json.gz"
@@ -211,7 +211,7 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
     from planner.goal.reader import goal_frame
     from planner.goal.readers.offline import OfflineReader, is_plural
 
-    reader = OfflineReader(learned_slots=())
+    reader = OfflineReader(learned_slots=(), use_shape=False)
     records: list[tuple[str, str, str, frozenset[str]]] = []
     docs: dict[str, dict[str, list[frozenset[str]]]] = {s: defaultdict(list) for s in SLOTS}
     plurals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
@@ -276,6 +276,67 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             "plurals": {w: v for w, v in sorted(plurals.items()) if v[1] >= min_support or w == "*"}}
 
 
+def mine_shapes(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]]) -> dict[str, Any]:
+    """Fit the goal-shape models (:mod:`planner.goal.shape`): one for summaries alone, one with the steps.
+
+    Each annotation is read by the offline reader without the shape layer (with the vendored
+    statistics); the features are its words and the shape it read, the label the oracle goal's shape.
+    """
+    from planner.goal.oracle import goal_from_pddl
+    from planner.goal.reader import goal_frame
+    from planner.goal.readers.offline import OfflineReader
+    from planner.goal.shape import fit, goal_shape, shape_features
+
+    reader = OfflineReader(use_shape=False)
+    examples: dict[str, list[tuple[frozenset[str], str]]] = {"summary": [], "steps": []}
+    for it in items:
+        gold = goal_shape(goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge)))
+        types = scene_types.get(it["floor_plan"], set())
+        if not types:
+            continue
+        for mode, steps in (("summary", []), ("steps", list(it["high_descs"]))):
+            if mode == "steps" and not steps:
+                continue
+            parse = reader.read(it["task_desc"], knowledge, types, steps)
+            reading = parse.slots.get("shape", ["none"])[0]
+            examples[mode].append((shape_features(it["task_desc"], steps, reading), gold))
+    return {"source": SOURCE, "folds": sorted({int(i["fold"]) for i in items if "fold" in i}),
+            "models": {mode: {"examples": len(ex), **fit(ex).to_dict()} for mode, ex in examples.items()}}
+
+
+def select_shape_threshold(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                           tune_fold: int, thresholds: Sequence[float] = (0.0, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)) -> tuple[float, dict[float, float]]:
+    """The confidence the shape model needs before it re-shapes a reading, chosen inside the mined folds.
+
+    Models fitted to the mined folds but ``tune_fold`` read ``tune_fold``; the mean exact-goal
+    accuracy (summary alone and with steps) of each threshold is measured there, and the highest
+    threshold within 0.1 point of the best is taken (:func:`conservative_threshold`).
+    """
+    from planner.goal.reader import accuracy_report
+    from planner.goal.readers.offline import OfflineReader
+    from planner.goal.shape import ShapeModel
+
+    fitted = mine_shapes([i for i in items if i["fold"] != tune_fold], knowledge, scene_types)["models"]
+    models = {False: ShapeModel(fitted["summary"]["labels"], fitted["summary"]["weights"]),
+              True: ShapeModel(fitted["steps"]["labels"], fitted["steps"]["weights"])}
+    tune = [i for i in items if i["fold"] == tune_fold]
+    scores = {}
+    for th in thresholds:
+        reader = OfflineReader(shape_models=models, shape_threshold=th)
+        scores[th] = sum(accuracy_report(tune, knowledge, scene_types, steps=s, reader=reader)["accuracy"] for s in (False, True)) / 2
+    return conservative_threshold(scores), scores
+
+
+def conservative_threshold(scores: Mapping[float, float], tolerance: float = 0.001) -> float:
+    """The highest threshold within ``tolerance`` of the best accuracy: a reading is re-shaped only when needed.
+
+    >>> conservative_threshold({0.3: 0.7512, 0.5: 0.7504, 0.7: 0.7456})
+    0.5
+    """
+    best = max(scores.values())
+    return max(th for th, a in scores.items() if a >= best - tolerance)
+
+
 def text_words(texts: Iterable[str]) -> frozenset[str]:
     """The stemmed words of texts that are no grammar word (the word model's features)."""
     from planner.goal.reader import stem, words
@@ -294,7 +355,8 @@ def load_statistics() -> dict[str, Any]:
 def _clear_reader_caches() -> None:
     from planner.goal.readers import offline
 
-    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline.load_plurals):
+    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline.load_plurals,
+              offline._light_prior):
         f.cache_clear()
 
 
@@ -317,6 +379,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m planner.goal.mine", description=__doc__.split("\n")[0])
     ap.add_argument("--labels", action="store_true", help="print the label candidates as JSON")
     ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
+    ap.add_argument("--write-shapes", action="store_true", help="fit the goal-shape models and write them "
+                    "(after --write-stats when both are given)")
     args = ap.parse_args(argv)
     k = Knowledge.of(default_sdt())
     items = list(iter_annotations(load_train(), folds=[f for f in range(FOLDS) if f != HELD_OUT]))
@@ -331,6 +395,23 @@ def main(argv: list[str] | None = None) -> int:
         STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
         print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
               f"{sum(len(v) for v in stats['slot_rates']['phrases'].values())} slot phrases) from {len(items)} annotations")
+    if args.write_shapes:
+        from planner.goal.shape import SHAPES_FILE, load_shape_model
+
+        _clear_reader_caches()
+        scenes = scene_types_of(i["floor_plan"] for i in items)
+        tune_fold = min(f for f in range(FOLDS) if f != HELD_OUT)
+        threshold, scores = select_shape_threshold(items, k, scenes, tune_fold=tune_fold)
+        print(f"shape threshold on fold {tune_fold} (models fitted without it): "
+              + ", ".join(f"{th:.1f}: {a:.2%}" for th, a in scores.items()) + f" -> {threshold}")
+        shapes = {**mine_shapes(items, k, scenes), "threshold": threshold, "tuned_on_fold": tune_fold,
+                  "threshold_scores": {str(th): round(a, 4) for th, a in scores.items()}}
+        tmp = SHAPES_FILE.with_suffix(".tmp")
+        tmp.write_text(json.dumps(shapes, sort_keys=True, separators=(",", ":")) + "\n", encoding="utf-8")
+        tmp.replace(SHAPES_FILE)
+        load_shape_model.cache_clear()
+        sizes = ", ".join(f"{m}: {len(v['weights'])} features, {v['examples']} examples" for m, v in shapes["models"].items())
+        print(f"wrote {SHAPES_FILE} ({sizes})")
     return 0
 
 

@@ -24,6 +24,10 @@ How a reading is built:
    each class of the scene, in the company of the rival classes present; for the object and the
    light also by a naive Bayes model of the text's words and the reading's parts. A plural
    object noun counts two as often as train's summaries meant two by it.
+7. *Shape*: a model fitted to train folds 1-4 predicts the goal's shape (states, count, container,
+   light) from the words and the reading (:mod:`planner.goal.shape`); where it is sure enough and
+   the SDT allows it (each state produced for the object by a rule, a named container that accepts
+   the object, a lamp the text or the scene has), the reading takes that shape.
 
 Grammar (English, not vocabulary): a noun compound names its last noun ("the desk drawer").
 
@@ -35,10 +39,11 @@ import difflib
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, State
 from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
+from planner.goal.shape import Shape, ShapeModel, load_shape_model, shape_features
 
 # English grammar, not vocabulary: these words carry no object or state meaning.
 DETERMINERS = frozenset("a an the this that these those some its it his her their your my one".split())
@@ -150,6 +155,7 @@ def _vocab(slot: str) -> frozenset[str]:
 # rates gain and its word model loses a little, so the destination is re-read by the rates alone
 LEARNED_SLOTS = ("object", "destination", "light")
 WORD_SLOTS = ("object", "light")
+SHAPE_THRESHOLD = 0.5  # the confidence a shape model without a vendored threshold needs to re-shape a reading
 SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
 
 
@@ -174,8 +180,12 @@ class OfflineReader:
     name = "offline"
 
     def __init__(self, use_statistics: bool = True, learned_slots: Sequence[str] = LEARNED_SLOTS,
-                 word_slots: Sequence[str] = WORD_SLOTS) -> None:
+                 word_slots: Sequence[str] = WORD_SLOTS, use_shape: bool = True,
+                 shape_models: Mapping[bool, ShapeModel] | None = None, shape_threshold: float | None = None) -> None:
         self.use_statistics = use_statistics
+        self.use_shape = use_shape
+        self.shape_models = shape_models  # {with steps: model}; None reads the vendored ones
+        self.shape_threshold = shape_threshold  # None: the threshold vendored with the model
         self.learned_slots = tuple(learned_slots)
         self.word_slots = tuple(word_slots)
 
@@ -316,6 +326,23 @@ class OfflineReader:
             if light is not None and "light" in self.learned_slots:
                 light = self._learned("light", light, slots["light"], types, knowledge, notes, doc, [main, *st])
 
+        # the goal's shape as the train model predicts it from the words, where the SDT lets the reading take it
+        shape = Shape(tuple(states), count, mrecep is not None, light is not None).label()
+        slots["shape"] = [shape]
+        model = None
+        if self.use_shape and self.use_statistics:
+            model = self.shape_models.get(bool(steps)) if self.shape_models is not None else load_shape_model(bool(steps))
+        if model is not None:
+            want, p = model.predict(shape_features(instruction, steps, shape))
+            threshold = self.shape_threshold if self.shape_threshold is not None else \
+                (model.threshold if model.threshold is not None else SHAPE_THRESHOLD)
+            if want != shape and p >= threshold:
+                again = self._reshape(Shape.parse(want), obj, states, count, light, mrecep, dest, main=main, st=st,
+                                      resolve=resolve, knowledge=knowledge, types=types, tools=tools, places=places)
+                if again is not None:
+                    states, count, light, mrecep, dest = again
+                    notes.append(f"goal shape {want} rather than {shape}: the train shape model gives it p={p:.2f} for these words")
+
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
                                mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge)
@@ -373,6 +400,67 @@ class OfflineReader:
         notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often {how}")
         piece = knowledge.slices_into(best) if c.source_of is not None else None
         return _Cls(c.mention, best, piece)
+
+    def _reshape(self, want: Shape, obj: _Cls, states: list[str], count: int, light: _Cls | None, mrecep: _Cls | None,
+                 dest: _Cls | None, *, main: _Text, st: list[_Text], resolve: Any, knowledge: Any, types: set[str] | None,
+                 tools: set[str], places: set[str]) -> tuple[list[str], int, _Cls | None, _Cls | None, _Cls | None] | None:
+        """The reading in the shape ``want``, or None where the SDT or the texts cannot give it that shape.
+
+        Every wanted state must be produced for the object by a rule; a piece the text names keeps
+        its transforming state; a container must be a named pickupable receptacle that accepts the
+        object; a light must be named, or be the light of the scene train meant most often.
+        """
+        new_states = self._affordable(list(want.states), obj.cls, knowledge, [])
+        if len(new_states) != len(want.states):
+            return None
+        ts = transform_state(knowledge, obj.cls)
+        if obj.source_of is not None and ts and ts not in new_states:
+            return None
+        new_count = count if want.count >= 2 and count >= 2 else want.count
+        named = [resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class"]
+        # a rule's place is no destination while its state is wanted; a state dropped frees it ("refrigerate ... in a bowl")
+        piece = knowledge.slices_into(obj.cls)
+        freed = [p for s in states if s not in new_states for cls in (obj.cls, piece) if cls
+                 for r in knowledge.rules_producing(s, cls) for p in r.placed_in if types is None or p in types]
+        freed = sorted(dict.fromkeys(freed), key=lambda p: not any(c.cls == p for c in named))  # a named place first
+        if want.container and mrecep is None:
+            cands = [c for c in ((self._container_from_steps(st, obj, resolve, knowledge) if st else None), *named)
+                     if c is not None and c.cls != obj.cls and "Pickupable" in knowledge.affords(c.cls)
+                     and "Receptacle" in knowledge.affords(c.cls) and knowledge.accepts(c.cls, obj.cls)]
+            if not cands:
+                return None
+            mrecep = cands[0]
+            if dest is None or dest.mention is mrecep.mention or dest.cls == mrecep.cls:
+                dest = None
+                if freed:
+                    dest = next((c for c in named if c.cls == freed[0]), None) or _Cls(Mention(0, 0, freed[0].lower(), "class", (freed[0],)), freed[0], None)
+                elif st:
+                    dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
+                if dest is None:
+                    return None
+        elif not want.container and mrecep is not None:
+            dest, mrecep = (dest or mrecep), None
+        activators = {a for r in knowledge.rules() for a in r.activated_by}
+        if want.light and light is None:
+            lamps = [c for c in named if c.cls != obj.cls and _is_light(c.cls, knowledge, activators)]
+            if lamps:
+                light = lamps[0]
+            else:  # no lamp named: the scene's light that train meant most often as the light
+                meant = _light_prior()
+                here = sorted((t for t in (types or ()) if _is_light(t, knowledge, activators) and meant.get(t)),
+                              key=lambda t: (-meant[t], t))
+                if not here:
+                    return None
+                light = _Cls(Mention(0, 0, here[0].lower(), "class", (here[0],)), here[0], None)
+        elif not want.light and light is not None:
+            if dest is None:
+                return None
+            light = None
+        if not want.light and dest is None and freed:
+            dest = next((c for c in named if c.cls == freed[0]), None) or _Cls(Mention(0, 0, freed[0].lower(), "class", (freed[0],)), freed[0], None)
+        if not want.light and dest is None:
+            return None
+        return new_states, new_count, light, mrecep, dest
 
     # -- pieces -------------------------------------------------------------------------------
     def _states(self, t: _Text, knowledge: Any) -> list[str]:
@@ -664,6 +752,16 @@ class OfflineReader:
                 return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
         return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
                          failure=ReadFailure.NO_OBJECT)
+
+
+@functools.lru_cache(maxsize=8)
+def _light_prior() -> dict[str, int]:
+    """How often train (folds 1-4) meant each class as the light, over every phrase it was read from."""
+    out: dict[str, int] = {}
+    for entry in _slot_rates().get("light", {}).values():
+        for cls, (meant, _present) in entry.get("classes", {}).items():
+            out[cls] = out.get(cls, 0) + meant
+    return out
 
 
 def is_plural(word: str) -> bool:
