@@ -337,6 +337,82 @@ def conservative_threshold(scores: Mapping[float, float], tolerance: float = 0.0
     return max(th for th, a in scores.items() if a >= best - tolerance)
 
 
+def destination_prior(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]]) -> dict[str, float]:
+    """P(a receptacle class is the destination | it is in the scene), smoothed, over the items' oracle goals."""
+    from planner.goal.oracle import goal_from_pddl
+    from planner.goal.reader import goal_frame
+
+    meant: Counter[str] = Counter()
+    present: Counter[str] = Counter()
+    for it in items:
+        frame = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))
+        gold = frame["destination"]
+        if gold is None:
+            continue
+        recs = [t for t in scene_types.get(it["floor_plan"], ()) if "Receptacle" in knowledge.affords(t)]
+        present.update(recs)
+        meant[gold] += gold in recs
+    return {c: round((meant[c] + 1) / (n + 2), 5) for c, n in sorted(present.items())}
+
+
+def mine_rankers(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]],
+                 margins: Mapping[str, float] | None = None) -> dict[str, Any]:
+    """Fit the destination rankers (:mod:`planner.goal.rank`), one for summaries alone, one with the steps.
+
+    Each annotation is read by the offline reader without a ranker; its destination candidates and
+    their evidence, with the oracle's destination, are one example.
+    """
+    from planner.goal.oracle import goal_from_pddl
+    from planner.goal.reader import goal_frame
+    from planner.goal.rank import fit_ranker
+    from planner.goal.readers.offline import OfflineReader
+
+    prior = destination_prior(items, knowledge, scene_types)
+    reader = OfflineReader(rankers={"prior": prior})
+    examples: dict[str, list[tuple[dict[str, dict[str, float]], str]]] = {"summary": [], "steps": []}
+    for it in items:
+        gold = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))["destination"]
+        types = scene_types.get(it["floor_plan"], set())
+        if gold is None or not types:
+            continue
+        for mode, steps in (("summary", []), ("steps", list(it["high_descs"]))):
+            if mode == "steps" and not steps:
+                continue
+            cands = reader.read(it["task_desc"], knowledge, types, steps).candidates.get("destination")
+            if cands:
+                examples[mode].append((cands, gold))
+    rankers = {}
+    for mode, ex in examples.items():
+        r = fit_ranker(ex)
+        r.margin = (margins or {}).get(mode, 0.5)
+        rankers[f"destination:{mode}"] = {**r.to_dict(), "examples": len(ex)}
+    return {"source": SOURCE, "folds": sorted({int(i["fold"]) for i in items if "fold" in i}), "prior": prior, "rankers": rankers}
+
+
+def select_ranker_margin(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                         tune_fold: int, margins: Sequence[float] = (0.5, 0.6, 0.7, 0.8, 1.01)
+                         ) -> tuple[dict[str, float], dict[str, dict[float, float]]]:
+    """Per mode (summary, steps), the probability another destination needs before it replaces the reading.
+
+    As for the shape threshold, chosen inside the mined folds: rankers fitted without ``tune_fold``
+    read it, and the highest margin within 0.1 point of the best accuracy is kept (1.01: never replace).
+    """
+    from planner.goal.rank import Ranker
+    from planner.goal.reader import accuracy_report
+    from planner.goal.readers.offline import OfflineReader
+
+    fitted = mine_rankers([i for i in items if i["fold"] != tune_fold], knowledge, scene_types)
+    tune = [i for i in items if i["fold"] == tune_fold]
+    scores: dict[str, dict[float, float]] = {"summary": {}, "steps": {}}
+    for mg in margins:
+        rankers: dict[str, Any] = {k: Ranker(v["weights"], mg) for k, v in fitted["rankers"].items()}
+        rankers["prior"] = fitted["prior"]
+        reader = OfflineReader(rankers=rankers)
+        for mode in scores:
+            scores[mode][mg] = accuracy_report(tune, knowledge, scene_types, steps=mode == "steps", reader=reader)["accuracy"]
+    return {mode: conservative_threshold(sc) for mode, sc in scores.items()}, scores
+
+
 def text_words(texts: Iterable[str]) -> frozenset[str]:
     """The stemmed words of texts that are no grammar word (the word model's features)."""
     from planner.goal.reader import stem, words
@@ -379,6 +455,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m planner.goal.mine", description=__doc__.split("\n")[0])
     ap.add_argument("--labels", action="store_true", help="print the label candidates as JSON")
     ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
+    ap.add_argument("--write-rankers", action="store_true", help="fit the destination rankers and write them (last)")
     ap.add_argument("--write-shapes", action="store_true", help="fit the goal-shape models and write them "
                     "(after --write-stats when both are given)")
     args = ap.parse_args(argv)
@@ -412,6 +489,24 @@ def main(argv: list[str] | None = None) -> int:
         load_shape_model.cache_clear()
         sizes = ", ".join(f"{m}: {len(v['weights'])} features, {v['examples']} examples" for m, v in shapes["models"].items())
         print(f"wrote {SHAPES_FILE} ({sizes})")
+    if args.write_rankers:
+        from planner.goal.rank import RANKERS_FILE, load_rankers
+
+        _clear_reader_caches()
+        scenes = scene_types_of(i["floor_plan"] for i in items)
+        tune_fold = min(f for f in range(FOLDS) if f != HELD_OUT)
+        margins, scores = select_ranker_margin(items, k, scenes, tune_fold=tune_fold)
+        for mode, sc in scores.items():
+            print(f"ranker margin, {mode}, on fold {tune_fold} (rankers fitted without it): "
+                  + ", ".join(f"{mg:.2f}: {a:.2%}" for mg, a in sc.items()) + f" -> {margins[mode]}")
+        rankers = {**mine_rankers(items, k, scenes, margins=margins), "tuned_on_fold": tune_fold,
+                   "margin_scores": {mode: {str(mg): round(a, 4) for mg, a in sc.items()} for mode, sc in scores.items()}}
+        tmp = RANKERS_FILE.with_suffix(".tmp")
+        tmp.write_text(json.dumps(rankers, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        tmp.replace(RANKERS_FILE)
+        load_rankers.cache_clear()
+        sizes = ", ".join(f"{n}: {v['examples']} examples" for n, v in rankers["rankers"].items())
+        print(f"wrote {RANKERS_FILE} ({sizes})")
     return 0
 
 

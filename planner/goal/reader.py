@@ -76,6 +76,7 @@ class GoalParse:
     refused: Any = None
     reading: Goal | None = None
     slots: dict[str, list[str]] = field(default_factory=dict)  # the phrase keys each slot was read from (object, destination, ...)
+    candidates: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)  # per slot, each candidate class's evidence
 
 
 class UnreadableGoal(GoalError):

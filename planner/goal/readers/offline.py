@@ -28,6 +28,10 @@ How a reading is built:
    light) from the words and the reading (:mod:`planner.goal.shape`); where it is sure enough and
    the SDT allows it (each state produced for the object by a rule, a named container that accepts
    the object, a lamp the text or the scene has), the reading takes that shape.
+8. *Destination*: every receptacle the texts point at is described by its evidence (where and how
+   often it is named, the last put of the steps, the train rate of the phrase), and a conditional
+   logit fitted to train folds 1-4 (:mod:`planner.goal.rank`) replaces the reading's destination
+   where it is sure of another. ``GoalParse.candidates`` keeps the evidence.
 
 Grammar (English, not vocabulary): a noun compound names its last noun ("the desk drawer").
 
@@ -43,6 +47,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, State
 from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
+from planner.goal.rank import load_rankers
 from planner.goal.shape import Shape, ShapeModel, load_shape_model, shape_features
 
 # English grammar, not vocabulary: these words carry no object or state meaning.
@@ -181,7 +186,9 @@ class OfflineReader:
 
     def __init__(self, use_statistics: bool = True, learned_slots: Sequence[str] = LEARNED_SLOTS,
                  word_slots: Sequence[str] = WORD_SLOTS, use_shape: bool = True,
-                 shape_models: Mapping[bool, ShapeModel] | None = None, shape_threshold: float | None = None) -> None:
+                 shape_models: Mapping[bool, ShapeModel] | None = None, shape_threshold: float | None = None,
+                 rankers: Mapping[str, Any] | None = None) -> None:
+        self.rankers = rankers  # {"destination:steps": Ranker, ..., "prior": {...}}; None reads the vendored ones
         self.use_statistics = use_statistics
         self.use_shape = use_shape
         self.shape_models = shape_models  # {with steps: model}; None reads the vendored ones
@@ -310,6 +317,7 @@ class OfflineReader:
         slots["object_word"] = [obj.mention.phrase.split()[-1]] if obj.mention in main.mentions else []
         slots["reading"] = sorted({f"@state:{x}" for x in states} | {f"@count:{count}"} | ({"@container"} if mrecep else set())
                                   | ({f"@dest:{dest.cls}"} if dest else set()) | ({"@light"} if light else set()))
+        dest_read = dest
         if self.learned_slots and types is not None:
             from planner.goal.mine import text_words
 
@@ -343,14 +351,31 @@ class OfflineReader:
                     states, count, light, mrecep, dest = again
                     notes.append(f"goal shape {want} rather than {shape}: the train shape model gives it p={p:.2f} for these words")
 
+        # the destination among the receptacles the texts point at, as the train ranker weighs their evidence
+        candidates: dict[str, dict[str, dict[str, float]]] = {}
+        if dest is not None and light is None and types is not None and self.use_statistics:
+            rankers = self.rankers if self.rankers is not None else load_rankers()
+            candidates["destination"] = cands = self._destination_evidence(
+                dest, dest_read, obj, mrecep, states, slots.get("destination", []), main=main, st=st, resolve=resolve,
+                knowledge=knowledge, types=types, tools=tools, prior=rankers.get("prior", {}),
+                places={p for s in states for r in knowledge.rules_producing(s, obj.cls) for p in (*r.placed_in, *r.activated_by)})
+            ranker = rankers.get(f"destination:{'steps' if steps else 'summary'}")
+            if ranker is not None and len(cands) > 1:
+                best, p = ranker.choose(cands, dest.cls)
+                if best != dest.cls:
+                    notes.append(f"destination {best} rather than {dest.cls}: the train ranker gives it p={p:.2f} on the texts' evidence")
+                    dest = next((c for c in (resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class")
+                                 if c.cls == best), None) or _Cls(Mention(0, 0, best.lower(), "class", (best,)), best, None)
+
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
                                mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge)
         except GoalError as exc:
-            return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION, slots=slots)
+            return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION, slots=slots,
+                             candidates=candidates)
         if dest is None and light is None:
             notes.append("no destination receptacle named")
-        return GoalParse(goal, main.mentions, notes, slots=slots)
+        return GoalParse(goal, main.mentions, notes, slots=slots, candidates=candidates)
 
     def _learned(self, slot: str, c: _Cls, keys: list[str], types: set[str] | None, knowledge: Any,
                  notes: list[str], doc: frozenset[str] = frozenset(), texts: Sequence[_Text] = ()) -> _Cls:
@@ -400,6 +425,57 @@ class OfflineReader:
         notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often {how}")
         piece = knowledge.slices_into(best) if c.source_of is not None else None
         return _Cls(c.mention, best, piece)
+
+    def _destination_evidence(self, dest: _Cls, dest_read: _Cls | None, obj: _Cls, mrecep: _Cls | None, states: list[str],
+                              keys: list[str], *, main: _Text, st: list[_Text], resolve: Any, knowledge: Any, types: set[str],
+                              tools: set[str], places: set[str], prior: Mapping[str, float]) -> dict[str, dict[str, float]]:
+        """Each receptacle of the scene the texts point at as the destination, with the evidence for it.
+
+        The candidates: the reading, the class before the train rates re-read it, the last receptacle
+        a step puts something on, every receptacle a text names, and the classes the destination's
+        phrase meant in train. The evidence is structural (where and how often a text names the
+        class) and statistical (the phrase's train rate for it, its prior as a destination).
+        """
+        def here(n: str) -> bool:
+            return n in types or knowledge.piece_source(n) in types
+
+        summary = [(m, resolve(m)) for m in main.mentions if m.kind == "class"]
+        in_steps = [(i, m, resolve(m)) for i, t in enumerate(st) for m in t.mentions if m.kind == "class"]
+        steps_dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places) if st else None
+        puts = self._put_targets(st, resolve) if st else []
+        last_put = max((i for i, w in enumerate(main.toks) if w in PUT_MARKERS), default=-1)
+        table = _slot_rates().get("destination", {})
+        entry = next((table[k] for k in keys if k in table), None) or {}
+        rates = entry.get("classes", {})
+        names = [dest.cls, *(c.cls for c in (dest_read, steps_dest) if c is not None), *(c.cls for _, c in summary),
+                 *(c.cls for _, _, c in in_steps), *rates, *(lex_heads := Lexicon.of(knowledge).head_matches(dest.mention.phrase, types, knowledge))]
+        skip = {obj.cls, obj.source_of, mrecep.cls if mrecep else None}
+        out: dict[str, dict[str, float]] = {}
+        for c in dict.fromkeys(names):
+            if c in skip or not here(c) or "Receptacle" not in knowledge.affords(c):
+                continue
+            mine = [m for m, x in summary if x.cls == c]
+            f: dict[str, float] = {
+                "reading": float(c == dest.cls), "read_before_rates": float(dest_read is not None and c == dest_read.cls),
+                "steps_destination": float(steps_dest is not None and c == steps_dest.cls),
+                "summary_named": float(bool(mine)), "summary_after_put": float(any(m.start > last_put for m in mine)),
+                "summary_landmark": float(any(_landmark(main.toks, m) for m in mine)),
+                "summary_source": float(any(_marked(main.toks, m, SOURCE_MARKERS) for m in mine)),
+                "summary_last": float(bool(summary) and summary[-1][1].cls == c),
+                "steps_named": math.log1p(sum(1 for _, _, x in in_steps if x.cls == c)),
+                "steps_put": float(any(x.cls == c for _, x in puts)),
+                "steps_last_put": float(bool(puts) and puts[-1][1].cls == c),
+                "same_head": float(c in lex_heads),
+                "rule_place": float(c in places), "pickupable": float("Pickupable" in knowledge.affords(c)),
+                "prior": math.log(prior.get(c, 0.01)),
+            }
+            if c in rates:
+                meant, present = rates[c]
+                f["phrase_rate"] = math.log((meant + 0.5) / (present + 1))
+            else:
+                f["phrase_unrated"] = 1.0
+            out[c] = {k: v for k, v in f.items() if v}
+        return out
 
     def _reshape(self, want: Shape, obj: _Cls, states: list[str], count: int, light: _Cls | None, mrecep: _Cls | None,
                  dest: _Cls | None, *, main: _Text, st: list[_Text], resolve: Any, knowledge: Any, types: set[str] | None,
