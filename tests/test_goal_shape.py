@@ -58,7 +58,7 @@ def test_the_vendored_models_are_fitted_to_the_mined_folds_only():
 
 def test_water_in_a_bowl_reads_as_a_cleaned_bowl(k):
     """ALFRED's annotators describe a rinsed bowl by its water; no rule is labelled by the words."""
-    text = "Put a bowl with water in it in the cabinet."
+    text = "Put a bowl filled with water in a cabinet."
     assert parse_goal(text, k, types("FloorPlan1")).goal.states == ["Clean"]
     plain = OfflineReader(use_shape=False).read(text, k, types("FloorPlan1")).goal
     assert plain.states != ["Clean"]
@@ -74,8 +74,26 @@ def test_a_shape_the_sdt_cannot_give_the_reading_leaves_it_as_read(k):
     """No rule heats a book: a model sure of a hot object changes nothing."""
     r = OfflineReader(shape_models=always("st=Hot|n=1|c=0|l=0"))
     assert r.read("Put the book on the desk.", k, types("FloorPlan301")).goal.states == []
-    g = r.read("Put the apple on the table.", k, types("FloorPlan1")).goal
+    g = r.read("Put the apple from the microwave on the table.", k, types("FloorPlan1")).goal
     assert g.states == ["Hot"] and g.destination_type is not None
+
+
+def test_a_state_no_text_names_is_not_added(k):
+    """Neither the state, nor its rule's place, switch or tool is named: no model adds it."""
+    r = OfflineReader(shape_models=always("st=Hot|n=1|c=0|l=0"))
+    assert r.read("Put the apple on the table.", k, types("FloorPlan1")).goal.states == []
+
+
+def test_a_state_produced_beside_a_named_one_counts_as_named(k):
+    """The sink that fills a bowl with water cleans it: "a bowl filled with water" may be a cleaned bowl."""
+    r = OfflineReader(shape_models=always("st=Clean|n=1|c=0|l=0"))
+    assert r.read("Put a bowl filled with water in the cabinet.", k, types("FloorPlan1")).goal.states == ["Clean"]
+
+
+def test_a_singular_noun_is_not_counted_twice_without_steps(k):
+    r = OfflineReader(shape_models=always("st=|n=2|c=0|l=0"))
+    assert r.read("Store the bread in the cabinet.", k, types("FloorPlan1")).goal.count("Bread") == 1
+    assert r.read("Store the breads in the cabinet.", k, types("FloorPlan1")).goal.count("Bread") == 2
 
 
 def test_an_unsure_model_changes_nothing(k):

@@ -489,13 +489,17 @@ class OfflineReader:
         new_states = self._affordable(list(want.states), obj.cls, knowledge, [])
         if len(new_states) != len(want.states):
             return None
+        piece = knowledge.slices_into(obj.cls)
+        if any(s not in states and not self._evidenced(s, obj.cls, piece, [main, *st], resolve, knowledge) for s in new_states):
+            return None  # a state is added only where a text names it, its rule's place, switch or tool
+        if want.count > count and not st and not (obj.mention in main.mentions and is_plural(main.toks[obj.mention.end - 1])):
+            return None  # a second object only where the summary's noun is plural or the steps were read
         ts = transform_state(knowledge, obj.cls)
         if obj.source_of is not None and ts and ts not in new_states:
             return None
         new_count = count if want.count >= 2 and count >= 2 else want.count
         named = [resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class"]
         # a rule's place is no destination while its state is wanted; a state dropped frees it ("refrigerate ... in a bowl")
-        piece = knowledge.slices_into(obj.cls)
         freed = [p for s in states if s not in new_states for cls in (obj.cls, piece) if cls
                  for r in knowledge.rules_producing(s, cls) for p in r.placed_in if types is None or p in types]
         freed = sorted(dict.fromkeys(freed), key=lambda p: not any(c.cls == p for c in named))  # a named place first
@@ -537,6 +541,22 @@ class OfflineReader:
         if not want.light and dest is None:
             return None
         return new_states, new_count, light, mrecep, dest
+
+    @staticmethod
+    def _evidenced(state: str, obj: str, piece: str | None, texts: Sequence[_Text], resolve: Any, knowledge: Any) -> bool:
+        """Whether a text names the state, a place, switch or tool of a rule producing it for the object, or a
+        state that a rule with the same place and switch produces alongside ("filled with water": the sink cleans)."""
+        rules = [r for cls in (obj, piece) if cls for r in knowledge.rules_producing(state, cls)]
+        things = {c for r in rules for c in (*r.placed_in, *r.activated_by, *r.tools)}
+        together = {state} | {x for r in rules if r.placed_in and r.activated_by for r2 in knowledge.rules()
+                              if (r2.placed_in, r2.activated_by) == (r.placed_in, r.activated_by) for x in r2.produces}
+        for t in texts:
+            for m in t.mentions:
+                if m.kind == "state" and together & set(m.names):
+                    return True
+                if m.kind == "class" and (resolve(m).cls in things or any(n in things for n in m.names)):
+                    return True
+        return False
 
     # -- pieces -------------------------------------------------------------------------------
     def _states(self, t: _Text, knowledge: Any) -> list[str]:
