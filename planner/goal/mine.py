@@ -4,7 +4,7 @@ The train split is vendored (``planner/data/alfred_train_annotations.json.gz``, 
 Its trajectories are cut into :data:`FOLDS` folds by a hash of the task name (all trials of one
 task share a fold); fold :data:`HELD_OUT` is never mined, so accuracy on it is out of sample.
 
-Two products:
+Four products:
 
 * candidate ``skos:altLabel`` phrases (:func:`mine_labels`): word sequences the ontology's labels do
   not cover that name one class of the task's ``pddl_params`` almost every time they occur. They are
@@ -14,7 +14,15 @@ Two products:
   ALFRED meant each when both were in the scene ("knife" → Knife or ButterKnife). Vendored as
   ``planner/data/alfred_train_goal_stats.json`` and read by the offline goal reader.
 
-``python -m planner.goal.mine`` regenerates the statistics file and prints the label candidates.
+* goal-shape models (:func:`mine_shapes`, ``alfred_train_goal_shapes.json``): a goal's states,
+  count, container and light predicted from the words (:mod:`planner.goal.shape`).
+* destination rankers (:func:`mine_rankers`, ``alfred_train_goal_rankers.json``): the weight of
+  each kind of textual evidence for a receptacle being the destination (:mod:`planner.goal.rank`).
+
+``python -m planner.goal.mine --labels`` prints the label candidates; ``--write-stats
+--write-shapes --write-rankers`` regenerates the three files in that order (each is read by the
+reader the next one is fitted with). The shape threshold and the rankers' margins are chosen on
+fold 1 with models fitted to folds 2-4, never on fold 0.
 """
 from __future__ import annotations
 
@@ -211,7 +219,7 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
     from planner.goal.reader import goal_frame
     from planner.goal.readers.offline import OfflineReader, is_plural
 
-    reader = OfflineReader(learned_slots=(), use_shape=False)
+    reader = OfflineReader(learned_slots=(), use_shape=False, rankers={})  # the layers after the slots' phrases do not matter here
     records: list[tuple[str, str, str, frozenset[str]]] = []
     docs: dict[str, dict[str, list[frozenset[str]]]] = {s: defaultdict(list) for s in SLOTS}
     plurals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
@@ -287,7 +295,7 @@ def mine_shapes(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types:
     from planner.goal.readers.offline import OfflineReader
     from planner.goal.shape import fit, goal_shape, shape_features
 
-    reader = OfflineReader(use_shape=False)
+    reader = OfflineReader(use_shape=False, rankers={})  # the shape is read before any ranker acts
     examples: dict[str, list[tuple[frozenset[str], str]]] = {"summary": [], "steps": []}
     for it in items:
         gold = goal_shape(goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge)))
@@ -322,7 +330,7 @@ def select_shape_threshold(items: Sequence[Mapping[str, Any]], knowledge: Any, s
     tune = [i for i in items if i["fold"] == tune_fold]
     scores = {}
     for th in thresholds:
-        reader = OfflineReader(shape_models=models, shape_threshold=th)
+        reader = OfflineReader(shape_models=models, shape_threshold=th, rankers={})  # the rankers are fitted after the shapes
         scores[th] = sum(accuracy_report(tune, knowledge, scene_types, steps=s, reader=reader)["accuracy"] for s in (False, True)) / 2
     return conservative_threshold(scores), scores
 
