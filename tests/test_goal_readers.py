@@ -40,6 +40,16 @@ def test_a_plural_object_noun_counts_as_two(k):
     assert parse_goal("Put the tennis on the bed.", k, types("FloorPlan301")).goal.count("TennisRacket") == 1
 
 
+def test_a_grocers_apostrophe_is_a_plural_and_a_possessive_is_not(k):
+    assert parse_goal("put candle's into the cabinet", k, types("FloorPlan401")).goal.count("Candle") == 2
+    assert parse_goal("put the candle's wick in the cabinet", k, types("FloorPlan401")).goal.count("Candle") == 1
+
+
+def test_a_plural_counts_by_the_label_it_was_read_from_after_a_re_read(k):
+    """"pans" first resolves to Pot in a scene with both, the train rates re-read it as Pan: still a plural of a label."""
+    assert parse_goal("Place the pans on the counter", k, types("FloorPlan1")).goal.count("Pan") == 2
+
+
 def test_examine_under_the_lamp_is_holding_it_while_the_lamp_is_on(k):
     g = parse_goal("examine the book under the lamp", k, types("FloorPlan301")).goal
     assert g == Goal.build({"o": "Book", "l": "DeskLamp"}, [Held("o"), State("l", "On"), Near("l")])

@@ -793,7 +793,12 @@ class OfflineReader:
                 if toks[i] in NUMBERS:
                     return NUMBERS[toks[i]]
             raw = toks[m.end - 1]
-            own = {w for lab in _labels_of(knowledge, obj.source_of or obj.cls) for w in words(lab.phrase)}
+            after = toks[m.end + 1] if m.end + 1 < len(toks) else None
+            if m.end < len(toks) and toks[m.end] == "s" and (after is None or after in PREPOSITIONS | PUT_MARKERS
+                                                             or after in _GRAMMAR_WORDS):
+                raw += "s"  # a grocer's apostrophe ("put candle's into the cabinet") is a plural, not a possessive
+            # the labels of the class the mention named as well: a later re-read may have changed the class
+            own = {w for n in {obj.source_of or obj.cls, *m.names} for lab in _labels_of(knowledge, n) for w in words(lab.phrase)}
             # a plural of a label of the class ("books", "knives"; not "thermos"), with no "a" before it
             plural = is_plural(raw) and any(x in own for x in (raw[:-1], raw[:-2], raw[:-3] + "fe", raw[:-3] + "f"))
             if plural and not any(toks[i] in ("a", "an") for i in range(max(0, m.start - 3), m.start)):
