@@ -7,7 +7,8 @@ import pytest
 from planner.goal import Goal, GoalError, Held, InReceptacle, State
 from planner.goal.language import Near
 from planner.goal.oracle import goal_from_pddl
-from planner.goal.reader import GoalParse, ReadFailure, UnreadableGoal, compare_goals, miss_class, parse_goal, read_goal
+from planner.goal.reader import GoalParse, Lexicon, ReadFailure, UnreadableGoal, compare_goals, miss_class, parse_goal, read_goal, words
+from planner.goal.readers.offline import located_compounds
 from planner.goal.readers import get_reader, reader_names, register_reader
 from planner.goal.validate import GoalRefused, RefusalKind, affordable_states, validate_goal
 from planner.knowledge import Knowledge
@@ -38,6 +39,17 @@ def test_a_plural_object_noun_counts_as_two(k):
     assert parse_goal("Put the keys on the desk.", k, types("FloorPlan301")).goal.count("KeyChain") == 1
     # a word ending in s that is no plural of a label ("tennis"), or a plural after "a", is one object
     assert parse_goal("Put the tennis on the bed.", k, types("FloorPlan301")).goal.count("TennisRacket") == 1
+
+
+def test_a_thing_located_on_a_place_is_the_compound_of_the_two(k):
+    """"the lamp on the small table" is the table lamp (a DeskLamp), "the lamp on the floor" the floor lamp."""
+    for where, lamp in (("that is on the small table", "DeskLamp"), ("on the floor", "FloorLamp"), ("sitting on the desk", "DeskLamp")):
+        g = parse_goal(f"Examine a box by the light of the lamp {where}.", k, types("FloorPlan201")).goal
+        assert [v.type for v in g.variables] == ["Box", lamp], where
+    lex = Lexicon.of(k)
+    text = "turn on the lamp on the couch"  # no "couch lamp" label: the lamp stays as named
+    assert [m.names for m in located_compounds(lex.mentions(text), words(text), lex) if m.phrase == "lamp"] == \
+        [m.names for m in lex.mentions(text) if m.phrase == "lamp"]
 
 
 def test_a_grocers_apostrophe_is_a_plural_and_a_possessive_is_not(k):

@@ -33,7 +33,8 @@ How a reading is built:
    logit fitted to train folds 1-4 (:mod:`planner.goal.rank`) replaces the reading's destination
    where it is sure of another. ``GoalParse.candidates`` keeps the evidence.
 
-Grammar (English, not vocabulary): a noun compound names its last noun ("the desk drawer").
+Grammar (English, not vocabulary): a noun compound names its last noun ("the desk drawer"), and a
+thing located on a place is the compound of the two ("the lamp on the table" is the table lamp).
 
 An instruction with no readable object gives no goal and a typed reason (:class:`ReadFailure`).
 """
@@ -82,7 +83,45 @@ class _Text:
 
 def _text(lex: Lexicon, s: str, knowledge: Any = None) -> _Text:
     ms = lex.mentions(s)
-    return _Text(words(s), compound_heads(ms, s, knowledge, lex) if knowledge is not None else ms)
+    if knowledge is None:
+        return _Text(words(s), ms)
+    toks = words(s)
+    return _Text(toks, located_compounds(compound_heads(ms, s, knowledge, lex), toks, lex))
+
+
+LOCATING = ("on",)  # "the lamp on the table": what it stands on
+RELATIVE = frozenset("that which is s sitting standing".split())  # "the lamp that is on", "the lamp that's on"
+
+
+def located_compounds(mentions: list[Mention], toks: list[str], lex: Lexicon) -> list[Mention]:
+    """English inverts a compound to locate a thing: "the lamp on the table" is "the table lamp".
+
+    A class mention followed by "on" (after "that is", "sitting", ...) and a class mention whose
+    last word makes, before the first one's last word, a class label ("table lamp") names that
+    label's class. The span stays the first mention's; its phrase becomes the label's.
+    """
+    out = list(mentions)
+    for i, m in enumerate(mentions):
+        if m.kind != "class":
+            continue
+        j = m.end
+        while j < len(toks) and toks[j] in RELATIVE:
+            j += 1
+        if j >= len(toks) or toks[j] not in LOCATING:
+            continue
+        j += 1
+        while j < len(toks) and toks[j] in DETERMINERS | {"top", "of"}:
+            j += 1
+        place = next((x for x in mentions if x.kind == "class" and x.start == j), None)
+        if place is None:
+            continue
+        key = (stem(words(place.phrase)[-1]), stem(words(m.phrase)[-1]))
+        labs = [lab for lab in lex.index.get(key, []) if lab.kind == "class"]
+        names = tuple(dict.fromkeys(lab.name for lab in labs))
+        if names and set(names) & set(m.names) and len(words(m.phrase)) == 1:
+            # the phrase becomes the label's, so later steps treat it as the more precise name it is
+            out[i] = Mention(m.start, m.end, labs[0].phrase, m.kind, names)
+    return out
 
 
 def compound_heads(mentions: list[Mention], text: str, knowledge: Any, lex: Lexicon) -> list[Mention]:
