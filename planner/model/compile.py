@@ -35,7 +35,7 @@ from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
 from planner.model.formula import (FALSE, TRUE, Atom, Formula, Tests, atom, atoms_of, conj, disj, neg, positive_dnf,
-                                   substitute)
+                                   required_atoms, substitute)
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
                                   merge_effects, norm, template_properties, template_variables, written_properties)
 
@@ -48,6 +48,10 @@ HOLDS = SDT("holds")
 NEAR = SDT("isNear")
 TOGGLED = SDT("isToggled")
 OPEN = SDT("isOpen")
+
+
+def _always(state: Any) -> bool:  # an unconditional effect's test, recognised by identity
+    return True
 
 
 class UnstateableGoal(GoalError):
@@ -94,6 +98,7 @@ class Task:
     action_key: Any = None  # equal keys: the same ground actions and rules (the heuristic's operators are reused)
     tests: Tests = field(default_factory=Tests, compare=False, repr=False)  # formula → its closure, for this task
     _effects: dict = field(default_factory=dict, compare=False, repr=False)  # id(action) → (action, its effect tests)
+    _rules: Any = field(default=None, compare=False, repr=False)  # (rule list, its length, its tests)
 
     def atom(self, i: int) -> Atom:
         return self.atoms[i]
@@ -108,24 +113,35 @@ class Task:
         adds: set = set()
         dels: set = set()
         for test, add, delete in self.effect_tests(action):
-            if test(state):
+            if test is _always or test(state):
                 dels |= delete
                 adds |= add
         after = (state - dels) | adds
-        return self.settle(state, after)
+        return self.settle(state, after) if self.rules else frozenset(after)
 
     def settle(self, before: frozenset, after: frozenset) -> frozenset:
-        rules, test = self.rules, self.tests
+        rules = self.rule_tests()
         for _ in range(3):  # rules do not feed each other in the SDT; a bound keeps a bad edit finite
             changed = False
-            for r in rules:
-                if test(r.cond)(after) and (r.trigger is True or not test(r.trigger)(before)):
-                    nxt = (after - r.delete) | r.add
+            for need, cond, trigger, add, delete in rules:
+                # ``need``: atoms the condition cannot hold without (a subset test is cheaper than the closure)
+                if need <= after and cond(after) and (trigger is None or not trigger(before)):
+                    nxt = (after - delete) | add
                     if nxt != after:
                         after, changed = frozenset(nxt), True
             if not changed:
                 break
         return frozenset(after)
+
+    def rule_tests(self) -> tuple[tuple[frozenset, Any, Any, frozenset, frozenset], ...]:
+        """(needed atoms, condition test, trigger test or None, add, delete) per rule, built once per rule list."""
+        hit = self._rules
+        if hit is not None and hit[0] is self.rules and hit[1] == len(self.rules):
+            return hit[2]
+        out = tuple((required_atoms(r.cond), self.tests(r.cond), None if r.trigger is True else self.tests(r.trigger),
+                     r.add, r.delete) for r in self.rules)
+        self._rules = (self.rules, len(self.rules), out)
+        return out
 
     def applicable(self, state: frozenset) -> list[GroundAction]:
         return [a for a in self.actions if self.tests(a.pre)(state)]
@@ -135,7 +151,7 @@ class Task:
         hit = self._effects.get(id(action))
         if hit is not None and hit[0] is action:
             return hit[1]
-        out = tuple((self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
+        out = tuple((_always if ce.cond is True else self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
         self._effects[id(action)] = (action, out)
         return out
 
@@ -420,6 +436,16 @@ def _atom_key(a: Atom) -> tuple[str, ...]:
     return tuple(str(x) for x in a)
 
 
+def _first(item: tuple) -> Any:
+    return item[0]
+
+
+class _AtomTable(list):
+    """A task's atom table (atom id → atom) with each atom's sort key beside it (:func:`intern` sorts by them)."""
+
+    keys: list[tuple[str, ...]]
+
+
 def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bool = False) -> Task:
     """Number the atoms: states become sets of small ints, which hash and compare fast.
 
@@ -427,12 +453,7 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
     are appended), and ``actions_done`` says the actions and rules are interned already.
     """
 
-    def n(a: Atom) -> int:
-        i = ids.get(a)
-        if i is None:
-            i = ids[a] = len(table)
-            table.append(a)
-        return i
+    done: dict[int, tuple[Any, Any]] = {}  # id → (formula or effect, its interned form): grounding shares them among actions
 
     def f(x: Formula) -> Formula:
         if x is True or x is False:
@@ -440,16 +461,51 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
         k = x[0]
         if k == "atom":
             return ("atom", n(x[1]))
-        if k == "not":
-            return ("not", f(x[1]))
-        return (k, tuple(f(y) for y in x[1]))
+        hit = done.get(id(x))
+        if hit is not None and hit[0] is x:
+            return hit[1]
+        out = ("not", f(x[1])) if k == "not" else (k, tuple(f(y) for y in x[1]))
+        done[id(x)] = (x, out)
+        return out
+
+    keys = table.keys if isinstance(table, _AtomTable) else None
+    if keys is None:
+        table = _AtomTable(table)
+        keys = table.keys = [_atom_key(a) for a in table]
+    get = ids.get
+
+    def n(a: Atom) -> int:
+        i = get(a)
+        if i is None:
+            i = ids[a] = len(table)
+            table.append(a)
+            keys.append(_atom_key(a))
+        return i
 
     def ns(atoms: Iterable[Atom]) -> frozenset:
-        # numbered in a sorted order: a set's own order follows the string hash seed, and the search's ties follow the numbers
-        return frozenset(n(a) for a in sorted(atoms, key=_atom_key))
+        # numbered and inserted in a sorted order: a set's own order follows the string hash seed, and the
+        # search's ties follow the numbers and the sets' order (a known atom's sort key is kept beside it)
+        items = []
+        fresh = False
+        for a in atoms:
+            i = get(a)
+            if i is None:
+                fresh = True
+                items.append((_atom_key(a), a, i))
+            else:
+                items.append((keys[i], a, i))
+        items.sort(key=_first)  # stable, as sorted() was: equal keys keep the set's order
+        if fresh:
+            return frozenset(n(a) if i is None else i for _, a, i in items)
+        return frozenset(i for _, _, i in items)
 
     def ce(e: CondEffect) -> CondEffect:
-        return CondEffect(f(e.cond), ns(e.add), ns(e.delete))
+        hit = done.get(id(e))
+        if hit is not None and hit[0] is e:
+            return hit[1]
+        out = CondEffect(f(e.cond), ns(e.add), ns(e.delete))
+        done[id(e)] = (e, out)
+        return out
 
     task.init = ns(task.init)
     task.goal = f(task.goal)

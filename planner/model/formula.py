@@ -211,6 +211,26 @@ def _indexed_or(pos: frozenset, negs: frozenset, parts: list) -> Test:
     return test
 
 
+def required_atoms(f: Formula) -> frozenset:
+    """Atoms that hold in every state where ``f`` holds (a cheap subset test before the full one).
+
+    >>> a, b, c = ("x", "p", 1), ("y", "p", 2), ("z", "p", 3)
+    >>> sorted(required_atoms(conj([atom(a), disj([conj([atom(b), atom(c)]), atom(b)]), neg(atom(c))])))
+    [('x', 'p', 1), ('y', 'p', 2)]
+    """
+    if f is True or f is False:
+        return frozenset()
+    k = f[0]
+    if k == "atom":
+        return frozenset({f[1]})
+    if k == "not":
+        return frozenset()
+    parts = [required_atoms(x) for x in f[1]]
+    if k == "and":
+        return frozenset().union(*parts)
+    return frozenset.intersection(*parts) if parts else frozenset()
+
+
 def atoms_of(f: Formula) -> Iterator[tuple[Atom, bool]]:
     """Every atom of ``f`` with its polarity (True where it occurs un-negated)."""
     stack = [(f, True)]
