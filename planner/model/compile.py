@@ -391,17 +391,26 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     # no action can ever add (a held Drawer) is dropped; instances deferred for want of an atom are
     # retried once the atoms the other instances add are known
     possible: set[Atom] = set(init_f)
-    pending = [(m, args) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs, _dead_args(m, objs, agent, dom))]
+    single: dict[tuple[str, Any], frozenset | None] = {}  # (C_a part, its one argument) → the atoms it needs (a conjunction of literals)
+    pending: list[tuple[ActionModel, tuple, Any]] = [
+        (m, args, None) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs, _dead_args(m, objs, agent, dom))]
     for _ in range(4):
         deferred = []
         grew = False
-        for m, args in pending:
+        for m, args, need in pending:
+            # a retried instance defers again at the same C_a part while no way of meeting the precondition up
+            # to it is possible yet (the parts before it held with fewer atoms, so they hold now)
+            if need is None and m.arity == 2:
+                need = _unmet_single_part(m, args, agent, dom, possible, single)
+            if need is not None and not any(d <= possible for d in need):
+                deferred.append((m, args, need))
+                continue
             ga = _ground_action(m, args, agent, placeholders, dom, possible, tool_rules, knowledge, types, sem, objs,
                                 walks, walk_effects)
             if ga is None:
                 continue
-            if ga == "deferred":
-                deferred.append((m, args))
+            if isinstance(ga, _Deferred):
+                deferred.append((m, args, ga.need))
                 continue
             task.actions.append(ga)
             for ce in ga.effects:
@@ -519,9 +528,9 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
 def _ground_action(m: ActionModel, args: tuple, agent: Any, placeholders: Mapping[Any, Any], dom: Domain,
                    possible: set, tool_rules: Sequence[Any], knowledge: Knowledge, types: Mapping[Any, str],
                    sem: Mapping[str, Any], objs: Sequence[Any], walks: Sequence[ActionModel],
-                   walk_effects: dict[Any, list[CondEffect]]) -> GroundAction | str | None:
-    """One action instance, None when its precondition can never hold, "deferred" when it needs an atom
-    that nothing known so far adds."""
+                   walk_effects: dict[Any, list[CondEffect]]) -> "GroundAction | _Deferred | None":
+    """One action instance, None when its precondition can never hold, :class:`_Deferred` when it needs an
+    atom that nothing known so far adds."""
     params = {"agent": agent, "object": args[0] if args else None, "target": args[1] if len(args) > 1 else None}
     pre = TRUE
     try:
@@ -529,8 +538,9 @@ def _ground_action(m: ActionModel, args: tuple, agent: Any, placeholders: Mappin
             pre = conj([pre, compile_ask(t, params, dom)])
             if pre is False:
                 return None
-            if not any(d <= possible for d in positive_dnf(pre)):
-                return "deferred"
+            need = positive_dnf(pre)
+            if not any(d <= possible for d in need):
+                return _Deferred(need)
         effects = compile_update(m.effect, params, dom) if m.effect.strip() else []
     except UnsupportedTemplate as exc:
         raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
@@ -543,6 +553,55 @@ def _ground_action(m: ActionModel, args: tuple, agent: Any, placeholders: Mappin
             walk_effects[args[-1]] = [e for w in walks for e in compile_update(w.effect, {"agent": agent, "object": args[-1]}, dom)]
         effects = list(effects) + walk_effects[args[-1]]
     return GroundAction(m.name, tuple(args), pre, tuple(merge_effects(effects)))
+
+
+def _unmet_single_part(m: ActionModel, args: tuple, agent: Any, dom: Domain, possible: set,
+                       single: dict[tuple[str, Any], frozenset | None]) -> list[frozenset] | None:
+    """The atoms a C_a part naming one argument of a pair needs, when they are not all possible yet (else None).
+
+    Only parts that are a conjunction of literals count: every relaxed way of meeting the pair's precondition
+    then contains their positive atoms, so the pair could not be grounded now (PutObject of something nothing
+    picks up); one part computed per object serves all its pairs."""
+    for t in m.templates:
+        names = template_variables(t)
+        for pos, name in enumerate(("object", "target")):
+            if name not in names or ("target", "object")[pos] in names:
+                continue
+            key = (t, args[pos])
+            if key not in single:
+                f = compile_ask(t, {"agent": agent, name: args[pos]}, dom)
+                lits = _literals(f) if f is not False else None
+                single[key] = lits
+            req = single[key]
+            if req is not None and not req <= possible:
+                return [req]
+    return None
+
+
+def _literals(f: Formula) -> frozenset | None:
+    """The positive atoms of a literal or a conjunction of literals; None for anything else."""
+    if f is True:
+        return frozenset()
+    if f is False:
+        return None
+    parts = f[1] if f[0] == "and" else (f,)
+    out = []
+    for x in parts:
+        if x is True or x is False:
+            return None
+        if x[0] == "atom":
+            out.append(x[1])
+        elif not (x[0] == "not" and x[1] is not True and x[1] is not False and x[1][0] == "atom"):
+            return None
+    return frozenset(out)
+
+
+@dataclass(frozen=True)
+class _Deferred:
+    """An action instance put off: ``need`` is the relaxed precondition up to the C_a part that none of the
+    atoms possible so far meets (a retry is owed only once one of its disjuncts is possible)."""
+
+    need: list[frozenset]
 
 
 def _attach_activated_rules(actions: list[GroundAction], rules: Sequence[GroundRule]) -> list[GroundAction]:

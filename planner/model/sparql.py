@@ -41,6 +41,8 @@ class UnsupportedTemplate(ValueError):
 
 def norm(term: Any) -> Any:
     """One canonical form per RDF term (``"true"^^xsd:boolean`` and ``true`` are the same literal)."""
+    if type(term) is URIRef:  # the common case, without isinstance's walk through rdflib's ABCs
+        return term
     if isinstance(term, Literal):
         return _norm_literal(term)
     return term
@@ -150,8 +152,9 @@ Binding = dict
 
 
 def _bind(term: Any, b: Mapping[Variable, Any]) -> Any:
-    # constants are normalised once, when a template is lowered (:func:`_const`)
-    return b.get(term) if isinstance(term, Variable) else term
+    # constants are normalised once, when a template is lowered (:func:`_const`); every variable of a
+    # lowered template is a plain Variable (:func:`_var`), so an exact type test is enough (and cheap)
+    return b.get(term) if type(term) is Variable else term
 
 
 _VARS: dict[str, Variable] = {}  # one object per variable name: bindings are dicts keyed by variables
@@ -198,17 +201,20 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
     else:
         i = min(range(len(triples)), key=lambda k: _rank(triples[k], b, dom))
     s, p, o = triples[i]
-    rest = list(triples[:i]) + list(triples[i + 1:])
-    ps, pp, po = _bind(s, b), _bind(p, b), _bind(o, b)
+    rest = triples[:i] + triples[i + 1:]
+    ps = b.get(s) if type(s) is Variable else s
+    pp = b.get(p) if type(p) is Variable else p
+    po = b.get(o) if type(o) is Variable else o
     if pp not in dom.dynamic:
+        excluded = dom.excluded
         for ms, mo in dom.static.match(ps, pp, po):
-            if not (dom.allowed(ms) and dom.allowed(mo)):
+            if ms in excluded or mo in excluded:
                 continue
             nb = dict(b)
             if ps is None:
                 nb[s] = ms
             if po is None:
-                if isinstance(o, Variable) and o == s and nb.get(s) != mo:
+                if type(o) is Variable and o == s and nb.get(s) != mo:
                     continue
                 nb[o] = mo
             yield from _bgp(rest, nb, f, dom)
@@ -380,8 +386,9 @@ def _atoms_only(f: Formula) -> frozenset:
 
 
 def _ground(t: tuple[Any, Any, Any], b: Mapping[Variable, Any], template: str) -> Atom:
-    g = tuple(_bind(x, b) for x in t)
-    if any(x is None for x in g):
+    s, p, o = t
+    g = (b.get(s) if type(s) is Variable else s, b.get(p) if type(p) is Variable else p, b.get(o) if type(o) is Variable else o)
+    if g[0] is None or g[1] is None or g[2] is None:
         raise UnsupportedTemplate(f"effect triple {t} has a variable its WHERE clause does not bind: {template.strip()[:120]}")
     return g  # type: ignore[return-value]
 
