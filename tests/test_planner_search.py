@@ -83,6 +83,18 @@ def test_look_goal_is_planned_as_holding_under_a_switched_on_lamp(sdt):
     assert holds(task.goal, result.states[-1])
 
 
+def test_a_goal_needing_two_values_of_one_state_at_once_is_refused_before_the_search(sdt):
+    from planner.model.search import SearchFailed, exclusive_goal_atoms
+
+    sdt.load_scene(_scene_with("Tomato", "Fridge", "Microwave"))
+    task = compile_task(sdt, Goal("Tomato", ["Cold", "Hot"]))  # temperature takes one value: the rules producing each delete the other
+    assert exclusive_goal_atoms(task) is not None
+    with pytest.raises(SearchFailed) as exc:
+        search(task, max_expansions=50)  # refused before any expansion, not at the budget
+    assert exc.value.reason == "unreachable"
+    assert exclusive_goal_atoms(compile_task(sdt, Goal("Tomato", ["Cold"]))) is None
+
+
 def test_two_objects_of_one_type_are_distinct(sdt):
     md = _scene_with("CD", "Drawer", twice="CD")
     sdt.load_scene(md)

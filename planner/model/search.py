@@ -163,6 +163,65 @@ class _Relaxed:
         return float(sum(self.costs[i] for i in ops)), helpful
 
 
+def _positive_conjuncts(f: Any) -> list[frozenset] | None:
+    """The positive atoms of each disjunct of ``f``, where each is a literal or a conjunction of literals (else None)."""
+    if f is True or f is False:
+        return None
+    out = []
+    for d in (f[1] if f[0] == "or" else (f,)):
+        parts = d[1] if d is not True and d is not False and d[0] == "and" else (d,)
+        if any(x is True or x is False or x[0] not in ("atom", "not") for x in parts):
+            return None
+        out.append(frozenset(x[1] for x in parts if x[0] == "atom"))
+    return out
+
+
+def exclusive_goal_atoms(task: Task) -> tuple[Any, Any] | None:
+    """Two atoms that every way of meeting the goal needs at once and that no reachable state holds together.
+
+    Only atoms about one subject and property with two values are tried (a Tomato both Cold and Hot). They
+    exclude each other when the initial state does not hold both, no action or rule adds both, and whatever
+    adds one deletes the other: then no sequence of steps makes both true (PDDL's mutex invariant). None
+    when the goal has a way out or nothing is proven."""
+    ds = _positive_conjuncts(task.goal)
+    if not ds:
+        return None
+    atom_of = task.atom if task.atoms else (lambda i: i)
+    pairs_per_disjunct = []
+    for d in ds:
+        by_sp: dict[tuple[Any, Any], list[Any]] = {}
+        for i in d:
+            s, p, _ = atom_of(i)
+            by_sp.setdefault((s, p), []).append(i)
+        pairs = [(a, b) for group in by_sp.values() for a, b in itertools.combinations(sorted(group, key=str), 2)]
+        if not pairs:
+            return None  # a disjunct with no such pair: nothing to prove
+        pairs_per_disjunct.append(pairs)
+    candidates = {x for pairs in pairs_per_disjunct for pair in pairs for x in pair}
+    adders: dict[Any, list[tuple[frozenset, frozenset]]] = {}  # atom → (what the same step adds, what it deletes) per adder
+    for a in task.actions:
+        step_adds = frozenset().union(*(ce.add for ce in a.effects))
+        for ce in a.effects:
+            for x in ce.add & candidates:
+                adders.setdefault(x, []).append((step_adds, ce.delete))
+    for r in task.rules:  # the world's rules act one at a time after a step
+        for x in r.add & candidates:
+            adders.setdefault(x, []).append((r.add, r.delete))
+
+    def exclusive(a: Any, b: Any) -> bool:
+        if a in task.init and b in task.init:
+            return False
+        return all(y not in adds and y in dels for x, y in ((a, b), (b, a)) for adds, dels in adders.get(x, ()))
+
+    found = None
+    for pairs in pairs_per_disjunct:
+        hit = next((pair for pair in pairs if exclusive(*pair)), None)
+        if hit is None:
+            return None
+        found = found or hit
+    return found
+
+
 def _watch(a: GroundAction) -> Any:
     """An atom every way of satisfying ``a.pre`` needs (None when there is none), to index actions."""
     ds = positive_dnf(a.pre)
@@ -170,6 +229,11 @@ def _watch(a: GroundAction) -> Any:
         return False
     common = frozenset.intersection(*ds) if ds else frozenset()
     return min(common, key=str) if common else None
+
+
+def _say(task: Task, a: Any) -> str:
+    s, p, o = a
+    return f"{task.name(p)}({task.name(s)}, {task.name(o)})"
 
 
 def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0) -> SearchResult:
@@ -182,6 +246,11 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
     if h0 == float("inf"):
         raise SearchFailed("the goal is unreachable: no sequence of the SDT's actions and rules can make it true "
                            "(even ignoring what actions undo)", "unreachable")
+    both = exclusive_goal_atoms(task)
+    if both is not None:  # the relaxation ignores deletes, so it cannot see this: the search would run to its budget
+        a, b = (task.atom(x) if task.atoms else x for x in both)
+        raise SearchFailed(f"the goal is unreachable: it needs {_say(task, a)} and {_say(task, b)} at once, and whatever "
+                           "makes one true makes the other false", "unreachable")
     watched: dict[Any, list[GroundAction]] = {}
     free: list[GroundAction] = []
     for a in task.actions:
