@@ -433,6 +433,9 @@ class RdflibStore(Store):
 # pyoxigraph
 
 
+REBUILD_AFTER_WRITES = 50_000  # about 25 episodes' scene loads and syncs: clearing a scene then stays about a millisecond
+
+
 class OxigraphStore(Store):
     """pyoxigraph ``Store`` (Rust, in memory or on disk at ``path``); bindings via substitutions."""
 
@@ -443,6 +446,8 @@ class OxigraphStore(Store):
 
         self._ox = ox
         self.store = ox.Store(path) if path else ox.Store()
+        self._in_memory = not path
+        self._writes = 0  # quads added or removed since the in-memory store was built (see :meth:`clear`)
         self._var_cache: dict[str, object] = {}
         self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)
         self._term_cache: dict[int, tuple[Node, object]] = {}  # id(term) → (term, pyoxigraph term) for writes
@@ -499,16 +504,35 @@ class OxigraphStore(Store):
         return node
 
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
-        self.store.extend(self._quads(graph, triples))
+        quads = self._quads(graph, triples)
+        self._writes += len(quads)
+        self.store.extend(quads)
 
     def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
-        for q in self._quads(graph, triples):
+        quads = self._quads(graph, triples)
+        self._writes += len(quads)
+        for q in quads:
             self.store.remove(q)
 
     def clear(self, graph: URIRef) -> None:
         g = self._ox.NamedNode(str(graph))
         if g in set(self.store.named_graphs()):
-            self.store.clear_graph(g)
+            if self._in_memory and self._writes > REBUILD_AFTER_WRITES:
+                self._rebuild_without(g)
+            else:
+                self.store.clear_graph(g)
+
+    def _rebuild_without(self, g: Any) -> None:
+        """A fresh in-memory store with every quad but those of ``g`` (which stays, empty, as clear_graph leaves it).
+
+        pyoxigraph's in-memory store keeps the history of removed quads, so clearing a graph (a scene, once
+        per episode) slows down with every write before it; copying the live quads is a few milliseconds."""
+        old = self.store
+        new = self._ox.Store()
+        new.extend(q for q in old if q.graph_name != g)
+        for name in old.named_graphs():
+            new.add_graph(name)
+        self.store, self._writes = new, 0
 
     def load_turtle(self, data: str, graph: URIRef) -> None:
         ox = self._ox

@@ -417,3 +417,19 @@ def test_instances_are_typed_with_object_classes_not_the_category_root(sdt: SDT,
     # the categories the C_a templates test stay (a Fridge must be open to place into)
     assert sdt.ask(f"ASK {{ GRAPH {g} {{ ?x a sdt:Fridge , sdt:MustBeOpenToPlaceReceptacle , sdt:ColdSource , sdt:ThorObject }} }}")
     assert not sdt.ask(f"ASK {{ GRAPH {g} {{ ?x a ?c . ?c rdfs:subClassOf* sdt:Disposition }} }}")
+
+
+def test_reloading_a_scene_after_many_writes_answers_as_on_a_fresh_store(kitchen: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sdt_kg.store as store
+
+    fresh = SDT.load(backend="oxigraph", reasoner="none")
+    fresh.load_scene(kitchen, graph="episode")
+    churned = SDT.load(backend="oxigraph", reasoner="none")
+    monkeypatch.setattr(store, "REBUILD_AFTER_WRITES", 10)  # every reload rebuilds the in-memory store
+    for _ in range(3):
+        churned.load_scene(kitchen, graph="episode")
+    assert churned.store._writes < 10 * len(list(churned.store.triples(scene_graph("episode"))))
+    q = "SELECT ?s ?p ?o WHERE { ?s ?p ?o }"
+    assert sorted(map(str, churned.store.triples(scene_graph("episode")))) == sorted(map(str, fresh.store.triples(scene_graph("episode"))))
+    assert len(churned.select(q)) == len(fresh.select(q))
+    assert churned.check("OpenObject", "Fridge").valid == fresh.check("OpenObject", "Fridge").valid

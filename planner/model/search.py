@@ -163,19 +163,6 @@ class _Relaxed:
         return float(sum(self.costs[i] for i in ops)), helpful
 
 
-def _positive_conjuncts(f: Any) -> list[frozenset] | None:
-    """The positive atoms of each disjunct of ``f``, where each is a literal or a conjunction of literals (else None)."""
-    if f is True or f is False:
-        return None
-    out = []
-    for d in (f[1] if f[0] == "or" else (f,)):
-        parts = d[1] if d is not True and d is not False and d[0] == "and" else (d,)
-        if any(x is True or x is False or x[0] not in ("atom", "not") for x in parts):
-            return None
-        out.append(frozenset(x[1] for x in parts if x[0] == "atom"))
-    return out
-
-
 def exclusive_goal_atoms(task: Task) -> tuple[Any, Any] | None:
     """Two atoms that every way of meeting the goal needs at once and that no reachable state holds together.
 
@@ -183,19 +170,23 @@ def exclusive_goal_atoms(task: Task) -> tuple[Any, Any] | None:
     exclude each other when the initial state does not hold both, no action or rule adds both, and whatever
     adds one deletes the other: then no sequence of steps makes both true (PDDL's mutex invariant). None
     when the goal has a way out or nothing is proven."""
-    ds = _positive_conjuncts(task.goal)
-    if not ds:
+    f = task.goal
+    if f is True or f is False:
         return None
     atom_of = task.atom if task.atoms else (lambda i: i)
     pairs_per_disjunct = []
-    for d in ds:
+    for d in (f[1] if f[0] == "or" else (f,)):
+        parts = d[1] if d is not True and d is not False and d[0] == "and" else (d,)
         by_sp: dict[tuple[Any, Any], list[Any]] = {}
-        for i in d:
-            s, p, _ = atom_of(i)
-            by_sp.setdefault((s, p), []).append(i)
-        pairs = [(a, b) for group in by_sp.values() for a, b in itertools.combinations(sorted(group, key=str), 2)]
+        for x in parts:
+            if x is True or x is False or x[0] not in ("atom", "not"):
+                return None
+            if x[0] == "atom":
+                s, p, _ = atom_of(x[1])
+                by_sp.setdefault((s, p), []).append(x[1])
+        pairs = [(a, b) for group in by_sp.values() if len(group) > 1 for a, b in itertools.combinations(sorted(group, key=str), 2)]
         if not pairs:
-            return None  # a disjunct with no such pair: nothing to prove
+            return None  # a disjunct with no such pair: nothing to prove (the usual goal stops here, at its first)
         pairs_per_disjunct.append(pairs)
     candidates = {x for pairs in pairs_per_disjunct for pair in pairs for x in pair}
     adders: dict[Any, list[tuple[frozenset, frozenset]]] = {}  # atom → (what the same step adds, what it deletes) per adder
