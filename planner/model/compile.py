@@ -50,7 +50,8 @@ TOGGLED = SDT("isToggled")
 OPEN = SDT("isOpen")
 
 
-def _always(state: Any) -> bool:  # an unconditional effect's test, recognised by identity
+def always_true(state: Any) -> bool:
+    """The test of an unconditional effect (recognised by identity, so that it is never called)."""
     return True
 
 
@@ -113,7 +114,7 @@ class Task:
         adds: set = set()
         dels: set = set()
         for test, add, delete in self.effect_tests(action):
-            if test is _always or test(state):
+            if test is always_true or test(state):
                 dels |= delete
                 adds |= add
         after = (state - dels) | adds
@@ -151,7 +152,7 @@ class Task:
         hit = self._effects.get(id(action))
         if hit is not None and hit[0] is action:
             return hit[1]
-        out = tuple((_always if ce.cond is True else self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
+        out = tuple((always_true if ce.cond is True else self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
         self._effects[id(action)] = (action, out)
         return out
 

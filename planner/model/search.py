@@ -24,7 +24,7 @@ from typing import Any
 
 from rdflib import Literal
 
-from planner.model.compile import GroundAction, Task
+from planner.model.compile import GroundAction, Task, always_true
 from planner.model.formula import holds, positive_dnf
 
 _GOAL = ("__goal__", "", "")
@@ -119,28 +119,29 @@ class _Relaxed:
         reached = set(state)
         sup: dict[Any, int] = {}
         unsat = list(self.unsat0)
-        by_atom, adds, costs = self.by_atom, self.adds, self.costs
+        get, adds, costs = self.by_atom.get, self.adds, self.costs
         layer = list(state)
         ready = list(self.empty)
         while layer or ready:
             nxt: list[Any] = []
             k = 0
             while True:
-                while k < len(layer):
-                    for i in by_atom.get(layer[k], ()):
-                        unsat[i] -= 1
-                        if unsat[i] == 0:
+                for x in itertools.islice(layer, k, None):  # the layer grows only below, with what free rules add
+                    for i in get(x, ()):
+                        u = unsat[i] - 1
+                        unsat[i] = u
+                        if not u:
                             ready.append(i)
-                    k += 1
+                k = len(layer)
                 if not ready:
                     break
                 for i in ready:
-                    free = costs[i] == 0
+                    into = layer if costs[i] == 0 else nxt
                     for y in adds[i]:
                         if y not in reached:
                             reached.add(y)
                             sup[y] = i
-                            (layer if free else nxt).append(y)
+                            into.append(y)
                 ready = []
             if _GOAL in reached:
                 return self._relaxed_plan(state, sup)
@@ -242,18 +243,19 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
         a, b = (task.atom(x) if task.atoms else x for x in both)
         raise SearchFailed(f"the goal is unreachable: it needs {_say(task, a)} and {_say(task, b)} at once, and whatever "
                            "makes one true makes the other false", "unreachable")
-    watched: dict[Any, list[GroundAction]] = {}
-    free: list[GroundAction] = []
-    for a in task.actions:
-        w = _watch(a)
+    # per action, built once: (the action, its precondition test, its effect tests, its index)
+    ops = [(a, task.tests(a.pre), task.effect_tests(a), k) for k, a in enumerate(task.actions)]
+    watched: dict[Any, list[tuple]] = {}
+    free: list[tuple] = []
+    for op in ops:
+        w = _watch(op[0])
         if w is False:
             continue
-        (free if w is None else watched.setdefault(w, [])).append(a)
-    pre = {id(a): task.tests(a.pre) for a in task.actions}  # each precondition is tested on many states
+        (free if w is None else watched.setdefault(w, [])).append(op)
     at_goal = task.tests(task.goal)
     parent: dict[frozenset, tuple[frozenset | None, GroundAction | None]] = {task.init: (None, None)}
     tie = itertools.count()
-    index = {id(a): k for k, a in enumerate(task.actions)}
+    settle = task.settle if task.rules else None
     # lazy evaluation (Fast Downward's lazy search): a successor is queued with its parent's heuristic and
     # evaluated when it is taken out; the parent's helpful actions go first
     heap: list[tuple[float, int, int, int, frozenset, float | None, set[int] | None]] = [
@@ -272,10 +274,18 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
         cands = list(free)
         for x in s:
             cands.extend(watched.get(x, ()))
-        for a in cands:
-            if not pre[id(a)](s):
+        for a, pre, effects, k in cands:
+            if not pre(s):
                 continue
-            s2 = task.apply(a, s)
+            adds: set = set()
+            dels: set = set()
+            for test, add, delete in effects:  # Task.apply, inlined: it runs for every successor
+                if test is always_true or test(s):
+                    dels |= delete
+                    adds |= add
+            s2 = (s - dels) | adds
+            if settle is not None:
+                s2 = settle(s, s2)
             if s2 in parent:
                 continue
             parent[s2] = (s, a)
@@ -290,7 +300,7 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
                     states.append(prev)  # type: ignore[arg-type]
                     cur = prev  # type: ignore[assignment]
                 return SearchResult(plan[::-1], expanded, generated, time.perf_counter() - t0, states=states[::-1])
-            pref = 0 if index[id(a)] in helpful else 1
+            pref = 0 if k in helpful else 1
             # weighted A* order (g + WEIGHT·h) on the parent's h; a helpful action's successor is taken before the others
             heapq.heappush(heap, (WEIGHT * (h - (1 if pref == 0 else 0)) + (g + 1) + pref, pref, g + 1, next(tie), s2, None, None))
     raise SearchFailed("the goal is unreachable from the current state: every reachable state was explored", "unreachable")
