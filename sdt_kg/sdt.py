@@ -208,11 +208,19 @@ class SDT:
         The scene becomes the default for :meth:`check`, :meth:`sync` and friends.
         """
         name = graph or _scene_name(metadata)
-        self.store.clear(scene_graph(name))
         box = SceneABox(name, self.types_of)
         added, _ = box.delta(metadata)
         box.derived = self._flow_relations(box, metadata)
-        self.store.add(scene_graph(name), added | box.derived)
+        now = added | box.derived
+        old = self._scenes.get(name)
+        before = old.all_triples() if old is not None else None  # what the store's graph holds (sync keeps them equal)
+        if before is not None and len(before ^ now) < len(now) // 2:
+            # mostly the same scene (the next annotation of a trajectory): write the difference, not every triple
+            self.store.remove(scene_graph(name), before - now)
+            self.store.add(scene_graph(name), now - before)
+        else:
+            self.store.clear(scene_graph(name))
+            self.store.add(scene_graph(name), now)
         self._scenes[name] = box
         self.default_graph = name
 

@@ -433,3 +433,18 @@ def test_reloading_a_scene_after_many_writes_answers_as_on_a_fresh_store(kitchen
     assert sorted(map(str, churned.store.triples(scene_graph("episode")))) == sorted(map(str, fresh.store.triples(scene_graph("episode"))))
     assert len(churned.select(q)) == len(fresh.select(q))
     assert churned.check("OpenObject", "Fridge").valid == fresh.check("OpenObject", "Fridge").valid
+
+
+def test_reloading_a_scene_over_its_synced_state_leaves_exactly_the_reloaded_scene(kitchen: dict) -> None:
+    live = SDT.load(backend="oxigraph", reasoner="none")
+    live.load_scene(kitchen, graph="g")
+    for md in _steps(kitchen):
+        live.sync(md, graph="g")
+    live.load_scene(kitchen, graph="g")  # the next annotation of a trajectory starts from the same scene
+    fresh = SDT.load(backend="oxigraph", reasoner="none")
+    fresh.load_scene(kitchen, graph="g")
+    assert _scene_triples(live, "g") == _scene_triples(fresh, "g")
+    other = load_scene_metadata("FloorPlan2")
+    live.load_scene(other, graph="g")  # another scene: replaced as a whole
+    fresh.load_scene(other, graph="g")
+    assert _scene_triples(live, "g") == _scene_triples(fresh, "g")
