@@ -442,8 +442,17 @@ def _allowed(actions: Sequence[GroundAction], ids: Mapping[Any, str], forbidden:
     return [a for a in actions if (a.name, tuple(ids[x] for x in a.args)) not in forbidden]
 
 
-def _atom_key(a: Atom) -> tuple[str, ...]:
-    return tuple(str(x) for x in a)
+def _atom_key(a: Atom) -> str:
+    """The atom's terms as one string that sorts as the tuple of their strings would (one C comparison, not three).
+
+    NUL joins the terms as "\\0\\0" and stands for itself as "\\0\\1": a term that ends sorts before one that
+    goes on, whatever follows, as in a tuple.
+
+    >>> a, b, c = ("s", "p", "o"), ("s", "pp", "a"), ("s", "p\\0", "o")
+    >>> sorted([b, c, a], key=_atom_key) == sorted([b, c, a], key=lambda t: tuple(map(str, t)))
+    True
+    """
+    return "\0\0".join(str(x).replace("\0", "\0\1") for x in a)
 
 
 def _first(item: tuple) -> Any:
@@ -453,7 +462,7 @@ def _first(item: tuple) -> Any:
 class _AtomTable(list):
     """A task's atom table (atom id → atom) with each atom's sort key beside it (:func:`intern` sorts by them)."""
 
-    keys: list[tuple[str, ...]]
+    keys: list[str]
 
 
 def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bool = False) -> Task:
