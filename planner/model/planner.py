@@ -20,6 +20,7 @@ from planner.model.compile import NEAR, PRODUCED, GroundAction, Task, compile_ta
 TRACKED = frozenset({PRODUCED, NEAR})  # model-only facts: the ABox never asserts them
 from planner.model.formula import holds
 from planner.model.engines import get_engine
+from planner.model.sparql import norm
 from planner.types import ActionPair, Triplet
 
 
@@ -125,20 +126,11 @@ class SearchPlanner:
             task = self.compile(self.goal)  # the world made objects (pieces): the model must see them
         task._scene_size = len(box.object_triples)  # type: ignore[attr-defined]
         out = set(self.history)
-        for iri, oid in task.ids.items():
-            for s, p, o in box.object_triples.get(oid, ()):
-                if p in task.dynamic:
-                    out.add((s, p, _norm(o)))
-        for s, p, o in box.agent:
-            if p in task.dynamic:
-                out.add((s, p, _norm(o)))
+        dynamic, triples = task.dynamic, box.object_triples
+        for oid in task.ids.values():
+            out.update((s, p, norm(o)) for s, p, o in triples.get(oid, ()) if p in dynamic)
+        out.update((s, p, norm(o)) for s, p, o in box.agent if p in dynamic)
         return task.ids_of(out)
-
-
-def _norm(o: Any) -> Any:
-    from planner.model.sparql import norm
-
-    return norm(o)
 
 
 def to_triplet(task: Task, a: GroundAction) -> Triplet:
