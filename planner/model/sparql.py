@@ -330,6 +330,13 @@ class CondEffect:
 def compile_update(template: str, params: Mapping[str, Any], dom: Domain) -> list[CondEffect]:
     """An effect template (SPARQL Update) → conditional effects over dynamic atoms."""
     ops = _parsed_update(template)
+    names = _UPDATE_NAMES.get(template)
+    if names is None:
+        names = _UPDATE_NAMES[template] = frozenset().union(*(op.variables for op in ops))
+    whole = ("update*", template, tuple((k, v) for k, v in params.items() if v is not None and k in names))
+    done = dom.memo.get(whole)
+    if done is not None:  # the merged effects of the parameters the template names (callers extend their copy)
+        return list(done)
     b0 = {_var(k): v for k, v in params.items() if v is not None}
     out: list[CondEffect] = []
     for i, op in enumerate(ops):
@@ -340,7 +347,8 @@ def compile_update(template: str, params: Mapping[str, Any], dom: Domain) -> lis
         if hit is None:
             hit = dom.memo[key] = _compile_op(op, b0, dom, template)
         out.extend(hit)
-    return merge_effects(out)
+    merged = dom.memo[whole] = merge_effects(out)
+    return list(merged)
 
 
 def _compile_op(op: "_Op", b0: Binding, dom: Domain, template: str) -> list[CondEffect]:
@@ -418,6 +426,7 @@ def written_properties(template: str) -> set[Any]:
 
 _ASK_CACHE: dict[str, Any] = {}
 _UPDATE_CACHE: dict[str, Any] = {}
+_UPDATE_NAMES: dict[str, frozenset] = {}  # effect template → the variable names its operations mention
 
 
 @dataclass(frozen=True)
