@@ -160,3 +160,22 @@ def test_a_goal_on_pieces_that_do_not_exist_yet_is_planned_by_slicing_with_a_kni
     assert ("SliceObject", "Apple") in acts
     knives = [i for i, (a, o) in enumerate(acts) if a == "PickupObject" and o in ("Knife", "ButterKnife")]
     assert knives and knives[0] < acts.index(("SliceObject", "Apple"))  # ALFRED's knife policy: a knife in hand
+
+
+def test_planning_again_from_an_unchanged_state_gives_the_same_plan_without_a_second_search(monkeypatch):
+    import planner.model.planner as mp
+    from planner.model.search import search
+    from planner.solver import default_sdt
+
+    sdt = default_sdt()
+    sdt.policies = frozenset()
+    sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="again")
+    calls = []
+    monkeypatch.setattr(mp, "get_engine", lambda name: lambda task: calls.append(task) or search(task))
+    planner = mp.SearchPlanner(sdt)
+    goal = Goal("Apple", ["Cold"], "CounterTop")
+    first, second = planner.plan(goal), planner.plan(goal)
+    assert [t.to_list() for t in first.triplets] == [t.to_list() for t in second.triplets] and len(calls) == 1
+    sdt.load_scene(load_scene_metadata("FloorPlan2"), graph="again")  # another state: searched again
+    planner.plan(Goal("Apple", ["Cold"], "CounterTop"))
+    assert len(calls) == 2

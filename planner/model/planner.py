@@ -49,6 +49,7 @@ class SearchPlanner:
         self.task: Task | None = None
         self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
+        self._last_search: tuple | None = None  # (atom table, search input, its result) of the last plan
         self.calls = 0
 
     def compile(self, goal: Goal) -> Task:
@@ -71,7 +72,15 @@ class SearchPlanner:
     def plan(self, goal: Goal) -> Plan:
         task = self.compile(goal)
         t0 = time.perf_counter()
-        result = get_engine(self.engine)(task)
+        # the same ground actions (one atom table), the same initial state in the same order and the same goal:
+        # the search would find the same plan again (a replanner about to repeat itself asks exactly this)
+        key = (task.action_key, tuple(task.init), task.goal, self.engine)
+        last = self._last_search
+        if last is not None and task.action_key is not None and last[0] is task.atoms and last[1] == key:
+            result = last[2]
+        else:
+            result = get_engine(self.engine)(task)
+            self._last_search = (task.atoms, key, result)
         dt = time.perf_counter() - t0
         self.timings["search"] += dt
         self.calls += 1
