@@ -213,7 +213,8 @@ class SDT:
         box.derived = self._flow_relations(box, metadata)
         now = added | box.derived
         old = self._scenes.get(name)
-        before = old.all_triples() if old is not None else None  # what the store's graph holds (sync keeps them equal)
+        # what the store's graph holds, where nobody else writes to it (sync keeps the two equal)
+        before = old.all_triples() if old is not None and self.store.private else None
         if before is not None and len(before ^ now) < len(now) // 2:
             # mostly the same scene (the next annotation of a trajectory): write the difference, not every triple
             self.store.remove(scene_graph(name), before - now)

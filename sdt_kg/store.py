@@ -223,6 +223,9 @@ class Store(abc.ABC):
     #: whether :meth:`time_limit` stops a call that is running (a remote store closes its connection);
     #: an embedded store computes in this process, so only a forked worker can be stopped
     stoppable: bool = False
+    #: whether only this process writes to the store (an embedded one): a graph then holds exactly what the
+    #: SDT wrote, and reloading a scene may write just the difference (:meth:`SDT.load_scene`)
+    private: bool = False
 
     @contextlib.contextmanager
     def time_limit(self, seconds: float) -> Iterator[TimeLimit]:
@@ -329,6 +332,7 @@ class RdflibStore(Store):
     """rdflib ``Dataset`` in memory; queries are parsed once (``prepareQuery``) and cached."""
 
     name = "rdflib"
+    private = True
 
     def __init__(self) -> None:
         self.ds = Dataset(default_union=True)  # union default graph, as the templates expect
@@ -440,6 +444,7 @@ class OxigraphStore(Store):
     """pyoxigraph ``Store`` (Rust, in memory or on disk at ``path``); bindings via substitutions."""
 
     name = "oxigraph"
+    private = True
 
     def __init__(self, path: str | None = None) -> None:
         import pyoxigraph as ox
