@@ -35,7 +35,7 @@ from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
 from planner.model.formula import (FALSE, TRUE, Atom, Formula, Tests, atom, atoms_of, conj, disj, neg, positive_dnf,
-                                   substitute)
+                                   required_atoms, substitute)
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
                                   merge_effects, norm, template_properties, template_variables, written_properties)
 
@@ -48,6 +48,11 @@ HOLDS = SDT("holds")
 NEAR = SDT("isNear")
 TOGGLED = SDT("isToggled")
 OPEN = SDT("isOpen")
+
+
+def always_true(state: Any) -> bool:
+    """The test of an unconditional effect (recognised by identity, so that it is never called)."""
+    return True
 
 
 class UnstateableGoal(GoalError):
@@ -94,6 +99,7 @@ class Task:
     action_key: Any = None  # equal keys: the same ground actions and rules (the heuristic's operators are reused)
     tests: Tests = field(default_factory=Tests, compare=False, repr=False)  # formula → its closure, for this task
     _effects: dict = field(default_factory=dict, compare=False, repr=False)  # id(action) → (action, its effect tests)
+    _rules: Any = field(default=None, compare=False, repr=False)  # (rule list, its length, its tests)
 
     def atom(self, i: int) -> Atom:
         return self.atoms[i]
@@ -108,24 +114,35 @@ class Task:
         adds: set = set()
         dels: set = set()
         for test, add, delete in self.effect_tests(action):
-            if test(state):
+            if test is always_true or test(state):
                 dels |= delete
                 adds |= add
         after = (state - dels) | adds
-        return self.settle(state, after)
+        return self.settle(state, after) if self.rules else frozenset(after)
 
     def settle(self, before: frozenset, after: frozenset) -> frozenset:
-        rules, test = self.rules, self.tests
+        rules = self.rule_tests()
         for _ in range(3):  # rules do not feed each other in the SDT; a bound keeps a bad edit finite
             changed = False
-            for r in rules:
-                if test(r.cond)(after) and (r.trigger is True or not test(r.trigger)(before)):
-                    nxt = (after - r.delete) | r.add
+            for need, cond, trigger, add, delete in rules:
+                # ``need``: atoms the condition cannot hold without (a subset test is cheaper than the closure)
+                if need <= after and cond(after) and (trigger is None or not trigger(before)):
+                    nxt = (after - delete) | add
                     if nxt != after:
                         after, changed = frozenset(nxt), True
             if not changed:
                 break
         return frozenset(after)
+
+    def rule_tests(self) -> tuple[tuple[frozenset, Any, Any, frozenset, frozenset], ...]:
+        """(needed atoms, condition test, trigger test or None, add, delete) per rule, built once per rule list."""
+        hit = self._rules
+        if hit is not None and hit[0] is self.rules and hit[1] == len(self.rules):
+            return hit[2]
+        out = tuple((required_atoms(r.cond), self.tests(r.cond), None if r.trigger is True else self.tests(r.trigger),
+                     r.add, r.delete) for r in self.rules)
+        self._rules = (self.rules, len(self.rules), out)
+        return out
 
     def applicable(self, state: frozenset) -> list[GroundAction]:
         return [a for a in self.actions if self.tests(a.pre)(state)]
@@ -135,7 +152,7 @@ class Task:
         hit = self._effects.get(id(action))
         if hit is not None and hit[0] is action:
             return hit[1]
-        out = tuple((self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
+        out = tuple((always_true if ce.cond is True else self.tests(ce.cond), ce.add, ce.delete) for ce in action.effects)
         self._effects[id(action)] = (action, out)
         return out
 
@@ -375,17 +392,26 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     # no action can ever add (a held Drawer) is dropped; instances deferred for want of an atom are
     # retried once the atoms the other instances add are known
     possible: set[Atom] = set(init_f)
-    pending = [(m, args) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs, _dead_args(m, objs, agent, dom))]
+    single: dict[tuple[str, Any], frozenset | None] = {}  # (C_a part, its one argument) → the atoms it needs (a conjunction of literals)
+    pending: list[tuple[ActionModel, tuple, Any]] = [
+        (m, args, None) for m in sorted(models, key=lambda m: m.arity) for args in _arg_tuples(m.arity, objs, _dead_args(m, objs, agent, dom))]
     for _ in range(4):
         deferred = []
         grew = False
-        for m, args in pending:
+        for m, args, need in pending:
+            # a retried instance defers again at the same C_a part while no way of meeting the precondition up
+            # to it is possible yet (the parts before it held with fewer atoms, so they hold now)
+            if need is None and m.arity == 2:
+                need = _unmet_single_part(m, args, agent, dom, possible, single)
+            if need is not None and not any(d <= possible for d in need):
+                deferred.append((m, args, need))
+                continue
             ga = _ground_action(m, args, agent, placeholders, dom, possible, tool_rules, knowledge, types, sem, objs,
                                 walks, walk_effects)
             if ga is None:
                 continue
-            if ga == "deferred":
-                deferred.append((m, args))
+            if isinstance(ga, _Deferred):
+                deferred.append((m, args, ga.need))
                 continue
             task.actions.append(ga)
             for ce in ga.effects:
@@ -416,8 +442,27 @@ def _allowed(actions: Sequence[GroundAction], ids: Mapping[Any, str], forbidden:
     return [a for a in actions if (a.name, tuple(ids[x] for x in a.args)) not in forbidden]
 
 
-def _atom_key(a: Atom) -> tuple[str, ...]:
-    return tuple(str(x) for x in a)
+def _atom_key(a: Atom) -> str:
+    """The atom's terms as one string that sorts as the tuple of their strings would (one C comparison, not three).
+
+    NUL joins the terms as "\\0\\0" and stands for itself as "\\0\\1": a term that ends sorts before one that
+    goes on, whatever follows, as in a tuple.
+
+    >>> a, b, c = ("s", "p", "o"), ("s", "pp", "a"), ("s", "p\\0", "o")
+    >>> sorted([b, c, a], key=_atom_key) == sorted([b, c, a], key=lambda t: tuple(map(str, t)))
+    True
+    """
+    return "\0\0".join(str(x).replace("\0", "\0\1") for x in a)
+
+
+def _first(item: tuple) -> Any:
+    return item[0]
+
+
+class _AtomTable(list):
+    """A task's atom table (atom id → atom) with each atom's sort key beside it (:func:`intern` sorts by them)."""
+
+    keys: list[str]
 
 
 def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bool = False) -> Task:
@@ -427,12 +472,7 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
     are appended), and ``actions_done`` says the actions and rules are interned already.
     """
 
-    def n(a: Atom) -> int:
-        i = ids.get(a)
-        if i is None:
-            i = ids[a] = len(table)
-            table.append(a)
-        return i
+    done: dict[int, tuple[Any, Any]] = {}  # id → (formula or effect, its interned form): grounding shares them among actions
 
     def f(x: Formula) -> Formula:
         if x is True or x is False:
@@ -440,16 +480,51 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
         k = x[0]
         if k == "atom":
             return ("atom", n(x[1]))
-        if k == "not":
-            return ("not", f(x[1]))
-        return (k, tuple(f(y) for y in x[1]))
+        hit = done.get(id(x))
+        if hit is not None and hit[0] is x:
+            return hit[1]
+        out = ("not", f(x[1])) if k == "not" else (k, tuple(f(y) for y in x[1]))
+        done[id(x)] = (x, out)
+        return out
+
+    keys = table.keys if isinstance(table, _AtomTable) else None
+    if keys is None:
+        table = _AtomTable(table)
+        keys = table.keys = [_atom_key(a) for a in table]
+    get = ids.get
+
+    def n(a: Atom) -> int:
+        i = get(a)
+        if i is None:
+            i = ids[a] = len(table)
+            table.append(a)
+            keys.append(_atom_key(a))
+        return i
 
     def ns(atoms: Iterable[Atom]) -> frozenset:
-        # numbered in a sorted order: a set's own order follows the string hash seed, and the search's ties follow the numbers
-        return frozenset(n(a) for a in sorted(atoms, key=_atom_key))
+        # numbered and inserted in a sorted order: a set's own order follows the string hash seed, and the
+        # search's ties follow the numbers and the sets' order (a known atom's sort key is kept beside it)
+        items = []
+        fresh = False
+        for a in atoms:
+            i = get(a)
+            if i is None:
+                fresh = True
+                items.append((_atom_key(a), a, i))
+            else:
+                items.append((keys[i], a, i))
+        items.sort(key=_first)  # stable, as sorted() was: equal keys keep the set's order
+        if fresh:
+            return frozenset(n(a) if i is None else i for _, a, i in items)
+        return frozenset(i for _, _, i in items)
 
     def ce(e: CondEffect) -> CondEffect:
-        return CondEffect(f(e.cond), ns(e.add), ns(e.delete))
+        hit = done.get(id(e))
+        if hit is not None and hit[0] is e:
+            return hit[1]
+        out = CondEffect(f(e.cond), ns(e.add), ns(e.delete))
+        done[id(e)] = (e, out)
+        return out
 
     task.init = ns(task.init)
     task.goal = f(task.goal)
@@ -463,9 +538,9 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
 def _ground_action(m: ActionModel, args: tuple, agent: Any, placeholders: Mapping[Any, Any], dom: Domain,
                    possible: set, tool_rules: Sequence[Any], knowledge: Knowledge, types: Mapping[Any, str],
                    sem: Mapping[str, Any], objs: Sequence[Any], walks: Sequence[ActionModel],
-                   walk_effects: dict[Any, list[CondEffect]]) -> GroundAction | str | None:
-    """One action instance, None when its precondition can never hold, "deferred" when it needs an atom
-    that nothing known so far adds."""
+                   walk_effects: dict[Any, list[CondEffect]]) -> "GroundAction | _Deferred | None":
+    """One action instance, None when its precondition can never hold, :class:`_Deferred` when it needs an
+    atom that nothing known so far adds."""
     params = {"agent": agent, "object": args[0] if args else None, "target": args[1] if len(args) > 1 else None}
     pre = TRUE
     try:
@@ -473,8 +548,9 @@ def _ground_action(m: ActionModel, args: tuple, agent: Any, placeholders: Mappin
             pre = conj([pre, compile_ask(t, params, dom)])
             if pre is False:
                 return None
-            if not any(d <= possible for d in positive_dnf(pre)):
-                return "deferred"
+            need = positive_dnf(pre)
+            if not any(d <= possible for d in need):
+                return _Deferred(need)
         effects = compile_update(m.effect, params, dom) if m.effect.strip() else []
     except UnsupportedTemplate as exc:
         raise UnsupportedTemplate(f"action {m.name}: {exc}") from None
@@ -487,6 +563,55 @@ def _ground_action(m: ActionModel, args: tuple, agent: Any, placeholders: Mappin
             walk_effects[args[-1]] = [e for w in walks for e in compile_update(w.effect, {"agent": agent, "object": args[-1]}, dom)]
         effects = list(effects) + walk_effects[args[-1]]
     return GroundAction(m.name, tuple(args), pre, tuple(merge_effects(effects)))
+
+
+def _unmet_single_part(m: ActionModel, args: tuple, agent: Any, dom: Domain, possible: set,
+                       single: dict[tuple[str, Any], frozenset | None]) -> list[frozenset] | None:
+    """The atoms a C_a part naming one argument of a pair needs, when they are not all possible yet (else None).
+
+    Only parts that are a conjunction of literals count: every relaxed way of meeting the pair's precondition
+    then contains their positive atoms, so the pair could not be grounded now (PutObject of something nothing
+    picks up); one part computed per object serves all its pairs."""
+    for t in m.templates:
+        names = template_variables(t)
+        for pos, name in enumerate(("object", "target")):
+            if name not in names or ("target", "object")[pos] in names:
+                continue
+            key = (t, args[pos])
+            if key not in single:
+                f = compile_ask(t, {"agent": agent, name: args[pos]}, dom)
+                lits = _literals(f) if f is not False else None
+                single[key] = lits
+            req = single[key]
+            if req is not None and not req <= possible:
+                return [req]
+    return None
+
+
+def _literals(f: Formula) -> frozenset | None:
+    """The positive atoms of a literal or a conjunction of literals; None for anything else."""
+    if f is True:
+        return frozenset()
+    if f is False:
+        return None
+    parts = f[1] if f[0] == "and" else (f,)
+    out = []
+    for x in parts:
+        if x is True or x is False:
+            return None
+        if x[0] == "atom":
+            out.append(x[1])
+        elif not (x[0] == "not" and x[1] is not True and x[1] is not False and x[1][0] == "atom"):
+            return None
+    return frozenset(out)
+
+
+@dataclass(frozen=True)
+class _Deferred:
+    """An action instance put off: ``need`` is the relaxed precondition up to the C_a part that none of the
+    atoms possible so far meets (a retry is owed only once one of its disjuncts is possible)."""
+
+    need: list[frozenset]
 
 
 def _attach_activated_rules(actions: list[GroundAction], rules: Sequence[GroundRule]) -> list[GroundAction]:

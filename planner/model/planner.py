@@ -20,6 +20,7 @@ from planner.model.compile import NEAR, PRODUCED, GroundAction, Task, compile_ta
 TRACKED = frozenset({PRODUCED, NEAR})  # model-only facts: the ABox never asserts them
 from planner.model.formula import holds
 from planner.model.engines import get_engine
+from planner.model.sparql import norm
 from planner.types import ActionPair, Triplet
 
 
@@ -48,6 +49,7 @@ class SearchPlanner:
         self.task: Task | None = None
         self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
+        self._last_search: tuple | None = None  # (atom table, search input, its result) of the last plan
         self.calls = 0
 
     def compile(self, goal: Goal) -> Task:
@@ -70,7 +72,15 @@ class SearchPlanner:
     def plan(self, goal: Goal) -> Plan:
         task = self.compile(goal)
         t0 = time.perf_counter()
-        result = get_engine(self.engine)(task)
+        # the same ground actions (one atom table), the same initial state in the same order and the same goal:
+        # the search would find the same plan again (a replanner about to repeat itself asks exactly this)
+        key = (task.action_key, tuple(task.init), task.goal, self.engine)
+        last = self._last_search
+        if last is not None and task.action_key is not None and last[0] is task.atoms and last[1] == key:
+            result = last[2]
+        else:
+            result = get_engine(self.engine)(task)
+            self._last_search = (task.atoms, key, result)
         dt = time.perf_counter() - t0
         self.timings["search"] += dt
         self.calls += 1
@@ -125,20 +135,11 @@ class SearchPlanner:
             task = self.compile(self.goal)  # the world made objects (pieces): the model must see them
         task._scene_size = len(box.object_triples)  # type: ignore[attr-defined]
         out = set(self.history)
-        for iri, oid in task.ids.items():
-            for s, p, o in box.object_triples.get(oid, ()):
-                if p in task.dynamic:
-                    out.add((s, p, _norm(o)))
-        for s, p, o in box.agent:
-            if p in task.dynamic:
-                out.add((s, p, _norm(o)))
+        dynamic, triples = task.dynamic, box.object_triples
+        for oid in task.ids.values():
+            out.update((s, p, norm(o)) for s, p, o in triples.get(oid, ()) if p in dynamic)
+        out.update((s, p, norm(o)) for s, p, o in box.agent if p in dynamic)
         return task.ids_of(out)
-
-
-def _norm(o: Any) -> Any:
-    from planner.model.sparql import norm
-
-    return norm(o)
 
 
 def to_triplet(task: Task, a: GroundAction) -> Triplet:

@@ -24,7 +24,7 @@ from typing import Any
 
 from rdflib import Literal
 
-from planner.model.compile import GroundAction, Task
+from planner.model.compile import GroundAction, Task, always_true
 from planner.model.formula import holds, positive_dnf
 
 _GOAL = ("__goal__", "", "")
@@ -119,28 +119,29 @@ class _Relaxed:
         reached = set(state)
         sup: dict[Any, int] = {}
         unsat = list(self.unsat0)
-        by_atom, adds, costs = self.by_atom, self.adds, self.costs
+        get, adds, costs = self.by_atom.get, self.adds, self.costs
         layer = list(state)
         ready = list(self.empty)
         while layer or ready:
             nxt: list[Any] = []
             k = 0
             while True:
-                while k < len(layer):
-                    for i in by_atom.get(layer[k], ()):
-                        unsat[i] -= 1
-                        if unsat[i] == 0:
+                for x in itertools.islice(layer, k, None):  # the layer grows only below, with what free rules add
+                    for i in get(x, ()):
+                        u = unsat[i] - 1
+                        unsat[i] = u
+                        if not u:
                             ready.append(i)
-                    k += 1
+                k = len(layer)
                 if not ready:
                     break
                 for i in ready:
-                    free = costs[i] == 0
+                    into = layer if costs[i] == 0 else nxt
                     for y in adds[i]:
                         if y not in reached:
                             reached.add(y)
                             sup[y] = i
-                            (layer if free else nxt).append(y)
+                            into.append(y)
                 ready = []
             if _GOAL in reached:
                 return self._relaxed_plan(state, sup)
@@ -163,6 +164,56 @@ class _Relaxed:
         return float(sum(self.costs[i] for i in ops)), helpful
 
 
+def exclusive_goal_atoms(task: Task) -> tuple[Any, Any] | None:
+    """Two atoms that every way of meeting the goal needs at once and that no reachable state holds together.
+
+    Only atoms about one subject and property with two values are tried (a Tomato both Cold and Hot). They
+    exclude each other when the initial state does not hold both, no action or rule adds both, and whatever
+    adds one deletes the other: then no sequence of steps makes both true (PDDL's mutex invariant). None
+    when the goal has a way out or nothing is proven."""
+    f = task.goal
+    if f is True or f is False:
+        return None
+    atom_of = task.atom if task.atoms else (lambda i: i)
+    pairs_per_disjunct = []
+    for d in (f[1] if f[0] == "or" else (f,)):
+        parts = d[1] if d is not True and d is not False and d[0] == "and" else (d,)
+        by_sp: dict[tuple[Any, Any], list[Any]] = {}
+        for x in parts:
+            if x is True or x is False or x[0] not in ("atom", "not"):
+                return None
+            if x[0] == "atom":
+                s, p, _ = atom_of(x[1])
+                by_sp.setdefault((s, p), []).append(x[1])
+        pairs = [(a, b) for group in by_sp.values() if len(group) > 1 for a, b in itertools.combinations(sorted(group, key=str), 2)]
+        if not pairs:
+            return None  # a disjunct with no such pair: nothing to prove (the usual goal stops here, at its first)
+        pairs_per_disjunct.append(pairs)
+    candidates = {x for pairs in pairs_per_disjunct for pair in pairs for x in pair}
+    adders: dict[Any, list[tuple[frozenset, frozenset]]] = {}  # atom → (what the same step adds, what it deletes) per adder
+    for a in task.actions:
+        step_adds = frozenset().union(*(ce.add for ce in a.effects))
+        for ce in a.effects:
+            for x in ce.add & candidates:
+                adders.setdefault(x, []).append((step_adds, ce.delete))
+    for r in task.rules:  # the world's rules act one at a time after a step
+        for x in r.add & candidates:
+            adders.setdefault(x, []).append((r.add, r.delete))
+
+    def exclusive(a: Any, b: Any) -> bool:
+        if a in task.init and b in task.init:
+            return False
+        return all(y not in adds and y in dels for x, y in ((a, b), (b, a)) for adds, dels in adders.get(x, ()))
+
+    found = None
+    for pairs in pairs_per_disjunct:
+        hit = next((pair for pair in pairs if exclusive(*pair)), None)
+        if hit is None:
+            return None
+        found = found or hit
+    return found
+
+
 def _watch(a: GroundAction) -> Any:
     """An atom every way of satisfying ``a.pre`` needs (None when there is none), to index actions."""
     ds = positive_dnf(a.pre)
@@ -170,6 +221,11 @@ def _watch(a: GroundAction) -> Any:
         return False
     common = frozenset.intersection(*ds) if ds else frozenset()
     return min(common, key=str) if common else None
+
+
+def _say(task: Task, a: Any) -> str:
+    s, p, o = a
+    return f"{task.name(p)}({task.name(s)}, {task.name(o)})"
 
 
 def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0) -> SearchResult:
@@ -182,18 +238,24 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
     if h0 == float("inf"):
         raise SearchFailed("the goal is unreachable: no sequence of the SDT's actions and rules can make it true "
                            "(even ignoring what actions undo)", "unreachable")
-    watched: dict[Any, list[GroundAction]] = {}
-    free: list[GroundAction] = []
-    for a in task.actions:
-        w = _watch(a)
+    both = exclusive_goal_atoms(task)
+    if both is not None:  # the relaxation ignores deletes, so it cannot see this: the search would run to its budget
+        a, b = (task.atom(x) if task.atoms else x for x in both)
+        raise SearchFailed(f"the goal is unreachable: it needs {_say(task, a)} and {_say(task, b)} at once, and whatever "
+                           "makes one true makes the other false", "unreachable")
+    # per action, built once: (the action, its precondition test, its effect tests, its index)
+    ops = [(a, task.tests(a.pre), task.effect_tests(a), k) for k, a in enumerate(task.actions)]
+    watched: dict[Any, list[tuple]] = {}
+    free: list[tuple] = []
+    for op in ops:
+        w = _watch(op[0])
         if w is False:
             continue
-        (free if w is None else watched.setdefault(w, [])).append(a)
-    pre = {id(a): task.tests(a.pre) for a in task.actions}  # each precondition is tested on many states
+        (free if w is None else watched.setdefault(w, [])).append(op)
     at_goal = task.tests(task.goal)
     parent: dict[frozenset, tuple[frozenset | None, GroundAction | None]] = {task.init: (None, None)}
     tie = itertools.count()
-    index = {id(a): k for k, a in enumerate(task.actions)}
+    settle = task.settle if task.rules else None
     # lazy evaluation (Fast Downward's lazy search): a successor is queued with its parent's heuristic and
     # evaluated when it is taken out; the parent's helpful actions go first
     heap: list[tuple[float, int, int, int, frozenset, float | None, set[int] | None]] = [
@@ -212,10 +274,18 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
         cands = list(free)
         for x in s:
             cands.extend(watched.get(x, ()))
-        for a in cands:
-            if not pre[id(a)](s):
+        for a, pre, effects, k in cands:
+            if not pre(s):
                 continue
-            s2 = task.apply(a, s)
+            adds: set = set()
+            dels: set = set()
+            for test, add, delete in effects:  # Task.apply, inlined: it runs for every successor
+                if test is always_true or test(s):
+                    dels |= delete
+                    adds |= add
+            s2 = (s - dels) | adds
+            if settle is not None:
+                s2 = settle(s, s2)
             if s2 in parent:
                 continue
             parent[s2] = (s, a)
@@ -230,7 +300,7 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
                     states.append(prev)  # type: ignore[arg-type]
                     cur = prev  # type: ignore[assignment]
                 return SearchResult(plan[::-1], expanded, generated, time.perf_counter() - t0, states=states[::-1])
-            pref = 0 if index[id(a)] in helpful else 1
+            pref = 0 if k in helpful else 1
             # weighted A* order (g + WEIGHT·h) on the parent's h; a helpful action's successor is taken before the others
             heapq.heappush(heap, (WEIGHT * (h - (1 if pref == 0 else 0)) + (g + 1) + pref, pref, g + 1, next(tie), s2, None, None))
     raise SearchFailed("the goal is unreachable from the current state: every reachable state was explored", "unreachable")
