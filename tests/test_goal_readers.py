@@ -320,3 +320,11 @@ def test_each_miss_class_on_an_example(k, text, task_type, params, scene, cls):
     oracle = goal_from_pddl(params, task_type, k)
     diffs = compare_goals(parse_goal(text, k, types(scene)).goal, oracle)
     assert cls in {miss_class(d) for d in diffs}, diffs
+
+
+def test_a_final_e_does_not_make_a_word_another_label(k):
+    """"tube" is no "tub": only the stemmer's dropped "e" made them one."""
+    g = parse_goal("Put a toilet paper tube on the toilet.", k, types("FloorPlan401")).goal
+    assert g.object_type == "ToiletPaper" and g.destination_type == "Toilet"
+    assert parse_goal("Put the soap in the tub.", k, types("FloorPlan401")).goal.destination_type == "BathtubBasin"
+    assert parse_goal("Put a sliced apple in the fridge.", k, types("FloorPlan1")).goal.states == ["Sliced"]

@@ -112,7 +112,8 @@ def test_shape_of_a_frame_counts_two_or_more_as_two():
     assert goal_shape({"states": [], "count": 3, "container": "Mug", "light": None}) == "st=|n=2|c=1|l=0"
 
 
-@pytest.mark.parametrize("name", ["planner.goal.shape", "planner.goal.mine", "planner.goal.oracle"])
+@pytest.mark.parametrize("name", ["planner.goal.shape", "planner.goal.mine", "planner.goal.oracle", "planner.goal.reader",
+                                  "planner.goal.rank"])
 def test_goal_docstring_examples_run(name: str) -> None:
     import doctest
     import importlib

@@ -40,6 +40,16 @@ def stem(word: str) -> str:
     return w
 
 
+def _e_clash(toks: Sequence[str], lab: Label) -> bool:
+    """Whether a final "e" was all that made a word match a label word that has none ("tube" is no "tub").
+
+    >>> _e_clash(["tube"], Label("tub", "class", "BathtubBasin", False)), _e_clash(["sliced"], Label("slice", "state", "Sliced", True))
+    (True, False)
+    """
+    lw = words(lab.phrase)
+    return len(lw) == len(toks) and any(t.endswith("e") and stem(t) == t[:-1] == w for t, w in zip(toks, lw))
+
+
 def words(text: str) -> list[str]:
     return _WORD.findall(text.lower())
 
@@ -115,7 +125,7 @@ class Lexicon:
         i = 0
         while i < len(stems):
             for n in range(min(self.max_len, len(stems) - i), 0, -1):
-                labs = self.index.get(tuple(stems[i: i + n]))
+                labs = [lab for lab in self.index.get(tuple(stems[i: i + n]), ()) if not _e_clash(toks[i: i + n], lab)]
                 if labs:
                     raw = " ".join(toks[i: i + n])
                     exact = [lab for lab in labs if " ".join(words(lab.phrase)) == raw]
