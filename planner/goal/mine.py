@@ -32,7 +32,7 @@ import json
 import zlib
 from collections import Counter, defaultdict
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 TRAIN_ANNOTATIONS = DATA_DIR / "alfred_train_annotations.json.gz"
@@ -284,30 +284,37 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             "plurals": {w: v for w, v in sorted(plurals.items()) if v[1] >= min_support or w == "*"}}
 
 
+def _readings(items: Iterable[Mapping[str, Any]], reader: Any, knowledge: Any, scene_types: Mapping[str, set[str]], *,
+              keep: Callable[[dict[str, Any]], bool] = lambda frame: True) -> Iterator[tuple[str, Mapping[str, Any], list[str], Any, dict[str, Any]]]:
+    """(mode, item, steps, parse, oracle frame) for each annotation with a known scene, read as a summary and with its steps."""
+    from planner.goal.oracle import goal_from_pddl
+    from planner.goal.reader import goal_frame
+
+    for it in items:
+        gold = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))
+        types = scene_types.get(it["floor_plan"], set())
+        if not types or not keep(gold):
+            continue
+        for mode, steps in (("summary", []), ("steps", list(it["high_descs"]))):
+            if mode == "steps" and not steps:
+                continue
+            yield mode, it, steps, reader.read(it["task_desc"], knowledge, types, steps), gold
+
+
 def mine_shapes(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]]) -> dict[str, Any]:
     """Fit the goal-shape models (:mod:`planner.goal.shape`): one for summaries alone, one with the steps.
 
     Each annotation is read by the offline reader without the shape layer (with the vendored
     statistics); the features are its words and the shape it read, the label the oracle goal's shape.
     """
-    from planner.goal.oracle import goal_from_pddl
-    from planner.goal.reader import goal_frame
     from planner.goal.readers.offline import OfflineReader
     from planner.goal.shape import fit, goal_shape, shape_features
 
     reader = OfflineReader(use_shape=False, rankers={})  # the shape is read before any ranker acts
     examples: dict[str, list[tuple[frozenset[str], str]]] = {"summary": [], "steps": []}
-    for it in items:
-        gold = goal_shape(goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge)))
-        types = scene_types.get(it["floor_plan"], set())
-        if not types:
-            continue
-        for mode, steps in (("summary", []), ("steps", list(it["high_descs"]))):
-            if mode == "steps" and not steps:
-                continue
-            parse = reader.read(it["task_desc"], knowledge, types, steps)
-            reading = parse.slots.get("shape", ["none"])[0]
-            examples[mode].append((shape_features(it["task_desc"], steps, reading), gold))
+    for mode, it, steps, parse, gold in _readings(items, reader, knowledge, scene_types):
+        reading = parse.slots.get("shape", ["none"])[0]
+        examples[mode].append((shape_features(it["task_desc"], steps, reading), goal_shape(gold)))
     return {"source": SOURCE, "folds": sorted({int(i["fold"]) for i in items if "fold" in i}),
             "models": {mode: {"examples": len(ex), **fit(ex).to_dict()} for mode, ex in examples.items()}}
 
@@ -370,25 +377,17 @@ def mine_rankers(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types
     Each annotation is read by the offline reader without a ranker; its destination candidates and
     their evidence, with the oracle's destination, are one example.
     """
-    from planner.goal.oracle import goal_from_pddl
-    from planner.goal.reader import goal_frame
     from planner.goal.rank import fit_ranker
     from planner.goal.readers.offline import OfflineReader
 
     prior = destination_prior(items, knowledge, scene_types)
     reader = OfflineReader(rankers={"prior": prior})
     examples: dict[str, list[tuple[dict[str, dict[str, float]], str]]] = {"summary": [], "steps": []}
-    for it in items:
-        gold = goal_frame(goal_from_pddl(it["pddl_params"], it["task_type"], knowledge))["destination"]
-        types = scene_types.get(it["floor_plan"], set())
-        if gold is None or not types:
-            continue
-        for mode, steps in (("summary", []), ("steps", list(it["high_descs"]))):
-            if mode == "steps" and not steps:
-                continue
-            cands = reader.read(it["task_desc"], knowledge, types, steps).candidates.get("destination")
-            if cands:
-                examples[mode].append((cands, gold))
+    for mode, _it, _steps, parse, gold in _readings(items, reader, knowledge, scene_types,
+                                                   keep=lambda frame: frame["destination"] is not None):
+        cands = parse.candidates.get("destination")
+        if cands:
+            examples[mode].append((cands, gold["destination"]))
     rankers = {}
     for mode, ex in examples.items():
         r = fit_ranker(ex)

@@ -303,7 +303,7 @@ class OfflineReader:
                     notes.append(f"state {s} read from the step instructions (the object passes through the rule's place)")
         bound = self._bound_states(main, obj, knowledge)
         states = self._affordable(states, obj.cls, knowledge, notes, keep=bound)
-        places = {p for s in states for r in knowledge.rules_producing(s, obj.cls) for p in (*r.placed_in, *r.activated_by)}
+        places = _rule_places(states, obj.cls, knowledge)
         activators = {a for r in knowledge.rules() for a in r.activated_by}
 
         # light: a toggleable class that is no receptacle and no rule's activator
@@ -385,7 +385,8 @@ class OfflineReader:
                 (model.threshold if model.threshold is not None else SHAPE_THRESHOLD)
             if want != shape and p >= threshold:
                 again = self._reshape(Shape.parse(want), obj, states, count, light, mrecep, dest, main=main, st=st,
-                                      resolve=resolve, knowledge=knowledge, types=types, tools=tools, places=places)
+                                      resolve=resolve, knowledge=knowledge, types=types, tools=tools, places=places,
+                                      activators=activators)
                 if again is not None:
                     states, count, light, mrecep, dest = again
                     notes.append(f"goal shape {want} rather than {shape}: the train shape model gives it p={p:.2f} for these words")
@@ -397,14 +398,13 @@ class OfflineReader:
             candidates["destination"] = cands = self._destination_evidence(
                 dest, dest_read, obj, mrecep, states, slots.get("destination", []), main=main, st=st, resolve=resolve,
                 knowledge=knowledge, types=types, tools=tools, prior=rankers.get("prior", {}),
-                places={p for s in states for r in knowledge.rules_producing(s, obj.cls) for p in (*r.placed_in, *r.activated_by)})
+                places=_rule_places(states, obj.cls, knowledge))
             ranker = rankers.get(f"destination:{'steps' if steps else 'summary'}")
             if ranker is not None and len(cands) > 1:
                 best, p = ranker.choose(cands, dest.cls)
                 if best != dest.cls:
                     notes.append(f"destination {best} rather than {dest.cls}: the train ranker gives it p={p:.2f} on the texts' evidence")
-                    dest = next((c for c in (resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class")
-                                 if c.cls == best), None) or _Cls(Mention(0, 0, best.lower(), "class", (best,)), best, None)
+                    dest = _named_or_bare(best, [resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class"])
 
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
@@ -479,7 +479,7 @@ class OfflineReader:
             return n in types or knowledge.piece_source(n) in types
 
         summary = [(m, resolve(m)) for m in main.mentions if m.kind == "class"]
-        in_steps = [(i, m, resolve(m)) for i, t in enumerate(st) for m in t.mentions if m.kind == "class"]
+        in_steps = [resolve(m) for t in st for m in t.mentions if m.kind == "class"]
         steps_dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places) if st else None
         puts = self._put_targets(st, resolve) if st else []
         last_put = max((i for i, w in enumerate(main.toks) if w in PUT_MARKERS), default=-1)
@@ -487,7 +487,7 @@ class OfflineReader:
         entry = next((table[k] for k in keys if k in table), None) or {}
         rates = entry.get("classes", {})
         names = [dest.cls, *(c.cls for c in (dest_read, steps_dest) if c is not None), *(c.cls for _, c in summary),
-                 *(c.cls for _, _, c in in_steps), *rates, *(lex_heads := Lexicon.of(knowledge).head_matches(dest.mention.phrase, types, knowledge))]
+                 *(c.cls for c in in_steps), *rates, *(lex_heads := Lexicon.of(knowledge).head_matches(dest.mention.phrase, types, knowledge))]
         skip = {obj.cls, obj.source_of, mrecep.cls if mrecep else None}
         out: dict[str, dict[str, float]] = {}
         for c in dict.fromkeys(names):
@@ -501,7 +501,7 @@ class OfflineReader:
                 "summary_landmark": float(any(_landmark(main.toks, m) for m in mine)),
                 "summary_source": float(any(_marked(main.toks, m, SOURCE_MARKERS) for m in mine)),
                 "summary_last": float(bool(summary) and summary[-1][1].cls == c),
-                "steps_named": math.log1p(sum(1 for _, _, x in in_steps if x.cls == c)),
+                "steps_named": math.log1p(sum(1 for x in in_steps if x.cls == c)),
                 "steps_put": float(any(x.cls == c for _, x in puts)),
                 "steps_last_put": float(bool(puts) and puts[-1][1].cls == c),
                 "same_head": float(c in lex_heads),
@@ -518,7 +518,8 @@ class OfflineReader:
 
     def _reshape(self, want: Shape, obj: _Cls, states: list[str], count: int, light: _Cls | None, mrecep: _Cls | None,
                  dest: _Cls | None, *, main: _Text, st: list[_Text], resolve: Any, knowledge: Any, types: set[str] | None,
-                 tools: set[str], places: set[str]) -> tuple[list[str], int, _Cls | None, _Cls | None, _Cls | None] | None:
+                 tools: set[str], places: set[str], activators: set[str]
+                 ) -> tuple[list[str], int, _Cls | None, _Cls | None, _Cls | None] | None:
         """The reading in the shape ``want``, or None where the SDT or the texts cannot give it that shape.
 
         Every wanted state must be produced for the object by a rule; a piece the text names keeps
@@ -552,14 +553,13 @@ class OfflineReader:
             if dest is None or dest.mention is mrecep.mention or dest.cls == mrecep.cls:
                 dest = None
                 if freed:
-                    dest = next((c for c in named if c.cls == freed[0]), None) or _Cls(Mention(0, 0, freed[0].lower(), "class", (freed[0],)), freed[0], None)
+                    dest = _named_or_bare(freed[0], named)
                 elif st:
                     dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
                 if dest is None:
                     return None
         elif not want.container and mrecep is not None:
             dest, mrecep = (dest or mrecep), None
-        activators = {a for r in knowledge.rules() for a in r.activated_by}
         if want.light and light is None:
             lamps = [c for c in named if c.cls != obj.cls and _is_light(c.cls, knowledge, activators)]
             if lamps:
@@ -570,13 +570,13 @@ class OfflineReader:
                               key=lambda t: (-meant[t], t))
                 if not here:
                     return None
-                light = _Cls(Mention(0, 0, here[0].lower(), "class", (here[0],)), here[0], None)
+                light = _named_or_bare(here[0], ())
         elif not want.light and light is not None:
             if dest is None:
                 return None
             light = None
         if not want.light and dest is None and freed:
-            dest = next((c for c in named if c.cls == freed[0]), None) or _Cls(Mention(0, 0, freed[0].lower(), "class", (freed[0],)), freed[0], None)
+            dest = _named_or_bare(freed[0], named)
         if not want.light and dest is None:
             return None
         return new_states, new_count, light, mrecep, dest
@@ -892,6 +892,16 @@ class OfflineReader:
                 return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
         return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
                          failure=ReadFailure.NO_OBJECT)
+
+
+def _named_or_bare(cls: str, named: Sequence[_Cls]) -> _Cls:
+    """The texts' mention of ``cls`` if they have one, else the class with no words behind it."""
+    return next((c for c in named if c.cls == cls), None) or _Cls(Mention(0, 0, cls.lower(), "class", (cls,)), cls, None)
+
+
+def _rule_places(states: Iterable[str], cls: str, knowledge: Any) -> set[str]:
+    """The places and switches of the rules producing ``states`` for ``cls``: where a rule acts, not where it ends."""
+    return {p for s in states for r in knowledge.rules_producing(s, cls) for p in (*r.placed_in, *r.activated_by)}
 
 
 @functools.lru_cache(maxsize=8)
