@@ -85,7 +85,7 @@ def build_context(sdt: Any, instruction: str, scene: SceneState | None = None, o
     knowledge = Knowledge.of(sdt)
     scene = scene if scene is not None else SceneState.read(sdt)
     if parsed_goal is None:
-        parsed_goal = parse_goal(instruction, knowledge, scene.types()).goal
+        parsed_goal = parse_goal(instruction, knowledge, scene.goal_scene()).goal
     goal = oracle_goal or parsed_goal
     types = relevant_types(goal, knowledge) if goal else set()
     rules = rules_for_goal(goal, knowledge) if goal else []

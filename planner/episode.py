@@ -218,7 +218,7 @@ class EpisodeRunner:
         parse_notes: list[str] = []
         try:
             with self.stage("goal"):
-                parsed = parse_goal(self.instruction, self.knowledge, self.scene().types(), steps=self.steps)
+                parsed = parse_goal(self.instruction, self.knowledge, self.scene().goal_scene(), steps=self.steps)
             parse_notes = parsed.notes
             self.ep_parsed = parsed.goal
             ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None

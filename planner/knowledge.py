@@ -20,9 +20,12 @@ import math
 import re
 import weakref
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Protocol, Sequence
 
 from sdt_kg.namespaces import object_id_of, scene_graph
+
+if TYPE_CHECKING:
+    from planner.goal.scene import SceneTypes
 
 SDT_NS = "https://w3id.org/sdt-planner/ontology#"
 
@@ -574,6 +577,13 @@ class SceneState:
 
     def types(self) -> set[str]:
         return {o.object_type for o in self.objects.values()}
+
+    def goal_scene(self) -> "SceneTypes":
+        """The scene as a goal reader may know it: its types and the receptacle types each stands in."""
+        from planner.goal.scene import SceneTypes
+
+        return SceneTypes.of_parents({i: o.object_type for i, o in self.objects.items()},
+                                     {i: o.parents for i, o in self.objects.items()})
 
     def pieces_of(self, object_id: str) -> list[ObjState]:
         """Pieces produced by slicing ``object_id``."""

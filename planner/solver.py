@@ -151,7 +151,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
             from planner.goal import parse_goal
             from planner.knowledge import SceneState
 
-            g = parse_goal(instruction, knowledge, SceneState.read(sdt).types()).goal
+            g = parse_goal(instruction, knowledge, SceneState.read(sdt).goal_scene()).goal
             fctx = FaultContext(target_type=g.object_type if g else None, destination_type=g.destination_type if g else None)
         records = apply_faults(emu, names, fctx, seed=seed)
         ep.faults = [r.to_dict() for r in records]

@@ -328,3 +328,50 @@ def test_a_final_e_does_not_make_a_word_another_label(k):
     assert g.object_type == "ToiletPaper" and g.destination_type == "Toilet"
     assert parse_goal("Put the soap in the tub.", k, types("FloorPlan401")).goal.destination_type == "BathtubBasin"
     assert parse_goal("Put a sliced apple in the fridge.", k, types("FloorPlan1")).goal.states == ["Sliced"]
+
+
+# -- where things stand in the scene -------------------------------------------------------------
+def _knife_scene(knife_at: str, butter_knife_at: str):
+    from planner.goal.scene import SceneTypes
+
+    return SceneTypes(types("FloorPlan3"), {"Knife": {knife_at}, "ButterKnife": {butter_knife_at}})
+
+
+def test_the_class_that_stands_where_a_step_picks_the_object_up_is_read(k):
+    """"knife" names Knife and ButterKnife in FloorPlan3; the one on the counter is the one meant."""
+    steps = ["Pick up the knife from the counter.", "Put the knife in the sink."]
+    on_counter = parse_goal("Put a knife in the sink.", k, _knife_scene("CounterTop", "Drawer"), steps=steps)
+    assert on_counter.goal.object_type == "Knife"
+    assert any("stands where the texts say" in n for n in on_counter.notes)
+    in_drawer = parse_goal("Put a knife in the sink.", k, _knife_scene("Drawer", "CounterTop"), steps=steps)
+    assert in_drawer.goal.object_type == "ButterKnife"
+
+
+def test_a_plain_set_of_types_or_a_place_no_candidate_stands_in_leaves_the_reading(k):
+    steps = ["Pick up the knife from the counter.", "Put the knife in the sink."]
+    plain = parse_goal("Put a knife in the sink.", k, types("FloorPlan3"), steps=steps).goal
+    elsewhere = parse_goal("Put a knife in the sink.", k, _knife_scene("Drawer", "Cabinet"), steps=steps).goal
+    assert plain.object_type == elsewhere.object_type
+    # "put the knife on the counter" says where it goes, not where it stood
+    put = parse_goal("Put a knife in the sink.", k, _knife_scene("CounterTop", "Drawer"),
+                     steps=["Go to the sink.", "Put the knife on the counter."]).goal
+    assert put.object_type == plain.object_type
+
+
+def test_a_source_in_the_summary_picks_the_container_class_standing_there(k):
+    from planner.goal.scene import SceneTypes
+
+    scene = SceneTypes(types("FloorPlan3"), {"Pan": {"CounterTop"}, "Pot": {"StoveBurner"}})
+    assert parse_goal("Put the pan from the stove on the table.", k, scene).goal.object_type == "Pot"
+
+
+def test_the_scene_a_reader_gets_in_an_episode_knows_where_things_stand_transitively():
+    from planner.knowledge import ObjState, SceneState
+
+    s = SceneState({"k": ObjState("k", "Knife", parents=["b"]), "b": ObjState("b", "Bowl", parents=["c"]),
+                    "c": ObjState("c", "CounterTop")})
+    g = s.goal_scene()
+    assert set(g) == {"Knife", "Bowl", "CounterTop"} and g.held_in("Knife") == {"Bowl", "CounterTop"}
+    import pickle
+
+    assert pickle.loads(pickle.dumps(g)).held_in("Bowl") == {"CounterTop"}

@@ -113,7 +113,7 @@ def test_shape_of_a_frame_counts_two_or_more_as_two():
 
 
 @pytest.mark.parametrize("name", ["planner.goal.shape", "planner.goal.mine", "planner.goal.oracle", "planner.goal.reader",
-                                  "planner.goal.rank"])
+                                  "planner.goal.rank", "planner.goal.scene"])
 def test_goal_docstring_examples_run(name: str) -> None:
     import doctest
     import importlib

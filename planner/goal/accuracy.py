@@ -2,7 +2,9 @@
 
 ``python -m planner.goal.accuracy --split train`` reads the held-out train fold (never mined, see
 :mod:`planner.goal.mine`); ``--split valid_seen`` the 251 vendored valid_seen trajectories, every
-annotation (the development set). ``--steps both`` (default) reports the summary instruction alone
+annotation (the development set), each in its trajectory's initial scene, so that the reader knows
+where things stand, as it does in an episode (train annotations come with no object poses: their
+scene is the floor plan's types alone). ``--steps both`` (default) reports the summary instruction alone
 and with ALFRED's ``high_descs``. Scene types come from each floor plan's vendored metadata.
 """
 from __future__ import annotations
@@ -15,11 +17,19 @@ from typing import Any, Iterable, Mapping, Sequence
 from planner.goal.mine import FOLDS, HELD_OUT, iter_annotations, load_train, scene_types_of
 
 
-def valid_seen_items() -> list[dict[str, Any]]:
+def valid_seen_items(placements: bool = True) -> list[dict[str, Any]]:
+    """Every valid_seen annotation; with ``placements``, the ``scene`` its trajectory starts in (types and placements)."""
+    from planner.goal.scene import SceneTypes
+    from sim.alfred.initial_state import build_initial_state
     from sim.alfred.tasks import load_compact_valid_seen
 
-    return [{"task": t.key, "task_desc": a.task_desc, "high_descs": list(a.high_descs), "pddl_params": dict(t.pddl_params),
-             "task_type": t.task_type, "floor_plan": t.floor_plan} for t in load_compact_valid_seen() for a in t.annotations]
+    out = []
+    for t in load_compact_valid_seen():
+        scene = SceneTypes.of_objects(build_initial_state(t).metadata["objects"]) if placements else None
+        out += [{"task": t.key, "task_desc": a.task_desc, "high_descs": list(a.high_descs), "pddl_params": dict(t.pddl_params),
+                 "task_type": t.task_type, "floor_plan": t.floor_plan, **({"scene": scene} if scene is not None else {})}
+                for a in t.annotations]
+    return out
 
 
 def train_items(fold: int = HELD_OUT) -> list[dict[str, Any]]:

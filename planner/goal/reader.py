@@ -252,7 +252,10 @@ def miss_class(diff: str) -> str:
 def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, scene_types: Mapping[str, set[str]] | None = None,
                     *, steps: bool = False, reader: Any = None, by_type: bool = False) -> dict[str, Any]:
     """Goal-parse accuracy over items (``task_desc``, ``pddl_params``, ``task_type``, ``floor_plan``, and
-    ``high_descs`` when ``steps``) against :func:`planner.goal.oracle.goal_from_pddl`."""
+    ``high_descs`` when ``steps``) against :func:`planner.goal.oracle.goal_from_pddl`.
+
+    An item's own ``scene`` (a :class:`planner.goal.scene.SceneTypes`) replaces its floor plan's types.
+    """
     from collections import Counter
 
     from planner.goal.oracle import goal_from_pddl
@@ -264,7 +267,8 @@ def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, sc
     per_type: dict[str, list[int]] = {}
     for it in items:
         oracle = goal_from_pddl(it["pddl_params"], it["task_type"], knowledge)
-        types = scene_types.get(it.get("floor_plan", "")) if scene_types else None
+        types = it["scene"] if it.get("scene") is not None else \
+            (scene_types.get(it.get("floor_plan", "")) if scene_types else None)
         parsed = parse_goal(it["task_desc"], knowledge, types, steps=it.get("high_descs", ()) if steps else (), reader=reader).goal
         diff = compare_goals(parsed, oracle)
         row = per_type.setdefault(it["task_type"], [0, 0])

@@ -49,6 +49,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, State
 from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
 from planner.goal.rank import load_rankers
+from planner.goal.scene import placements_of
 from planner.goal.shape import Shape, ShapeModel, load_shape_model, shape_features
 
 # English grammar, not vocabulary: these words carry no object or state meaning.
@@ -63,6 +64,8 @@ _GRAMMAR_WORDS = "and then".split()
 LANDMARK_MARKERS = frozenset("next near beside besides by side front left right under below underneath beneath behind above between".split())
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
+PICK_VERBS = frozenset("pick take grab get remove retrieve lift collect".split())  # a step that picks something up
+STANDING_IN = frozenset("on in inside at atop".split())  # "pick up the knife on the counter": where it stood
 GRAMMAR = _GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
 
 
@@ -373,6 +376,22 @@ class OfflineReader:
             if light is not None and "light" in self.learned_slots:
                 light = self._learned("light", light, slots["light"], types, knowledge, notes, doc, [main, *st])
 
+        # a class the phrase may name that stands where the texts say the thing was ("the knife from the counter")
+        placed = placements_of(scene_types)
+        if placed is not None and types is not None:
+            for slot in ("object", "container"):
+                c = obj if slot == "object" else mrecep
+                if c is None:
+                    continue
+                rivals = self._candidates(c.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)[1] \
+                    + self._slot_rivals(slot, slots.get(slot, []), types)
+                again = self._placed(slot, c, [main, *st], resolve, knowledge, types, placed, rivals, notes)
+                if slot == "object" and again is not c:
+                    obj = again
+                    states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
+                elif again is not c:
+                    mrecep = again
+
         # the goal's shape as the train model predicts it from the words, where the SDT lets the reading take it
         shape = Shape(tuple(states), count, mrecep is not None, light is not None).label()
         slots["shape"] = [shape]
@@ -464,6 +483,18 @@ class OfflineReader:
         notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often {how}")
         piece = knowledge.slices_into(best) if c.source_of is not None else None
         return _Cls(c.mention, best, piece)
+
+    def _slot_rivals(self, slot: str, keys: list[str], types: set[str]) -> list[str]:
+        """The scene's classes that train readings of the slot's phrase meant at least SLOT_MIN_SUPPORT times in this company."""
+        if not self.use_statistics:
+            return []
+        table = _slot_rates().get(slot, {})
+        entry = next((table[k] for k in keys if k in table), None)
+        if not entry:
+            return []
+        there = sorted(n for n in entry["classes"] if n in types)
+        row = entry.get("contexts", {}).get("+".join(there), {})
+        return [n for n in there if row.get(n, 0) >= SLOT_MIN_SUPPORT]
 
     def _destination_evidence(self, dest: _Cls, dest_read: _Cls | None, obj: _Cls, mrecep: _Cls | None, states: list[str],
                               keys: list[str], *, main: _Text, st: list[_Text], resolve: Any, knowledge: Any, types: set[str],
@@ -737,28 +768,82 @@ class OfflineReader:
 
     def _resolve(self, m: Mention, *, lex: Lexicon, knowledge: Any, types: set[str] | None, steps: list[_Text],
                  step_words: set[str], mods: dict[int, str] | None = None) -> _Cls:
-        names = list(m.names)
         if types is not None:
-            def here(n: str) -> bool:
-                return n in types or knowledge.piece_source(n) in types
-
-            exact_present = [n for n in names if here(n)]
-            heads = [n for n in lex.head_matches(m.phrase, types, knowledge) if here(n)]
-            pick = "Pickupable" in knowledge.affords(names[0])
-            key = f"{mods[id(m)]} {m.phrase}" if mods and id(m) in mods and f"{mods[id(m)]} {m.phrase}" in _stats() else m.phrase
-            stats = _stats().get(key, {}) if self.use_statistics else {}
-            total = sum(stats.values()) or 1
-            # a class ALFRED meant by this phrase, of the same kind (pickupable or not) as the label's own class
-            meant = [n for n, c in stats.items() if here(n) and c / total >= 0.1 and ("Pickupable" in knowledge.affords(n)) == pick]
-            pieces_src = {knowledge.piece_source(n) for n in exact_present}
-            cands = [c for c in dict.fromkeys([*exact_present, *heads, *meant]) if c not in pieces_src]
+            key, cands, exact_present = self._candidates(m, lex=lex, knowledge=knowledge, types=types, mods=mods)
             if len(cands) > 1:
                 cands = self._rank(key, cands, knowledge, steps, step_words, exact_present)
-            cls = cands[0] if cands else names[0]
+            cls = cands[0] if cands else m.names[0]
         else:
-            cls = names[0]
+            cls = m.names[0]
         src = knowledge.piece_source(cls)
         return _Cls(m, src if src else cls, cls if src else None)
+
+    def _candidates(self, m: Mention, *, lex: Lexicon, knowledge: Any, types: set[str],
+                    mods: dict[int, str] | None = None) -> tuple[str, list[str], list[str]]:
+        """(the statistics key, the present classes the mention may name, those its labels name exactly)."""
+        names = list(m.names)
+
+        def here(n: str) -> bool:
+            return n in types or knowledge.piece_source(n) in types
+
+        exact_present = [n for n in names if here(n)]
+        heads = [n for n in lex.head_matches(m.phrase, types, knowledge) if here(n)]
+        pick = "Pickupable" in knowledge.affords(names[0])
+        key = f"{mods[id(m)]} {m.phrase}" if mods and id(m) in mods and f"{mods[id(m)]} {m.phrase}" in _stats() else m.phrase
+        stats = _stats().get(key, {}) if self.use_statistics else {}
+        total = sum(stats.values()) or 1
+        # a class ALFRED meant by this phrase, of the same kind (pickupable or not) as the label's own class
+        meant = [n for n, c in stats.items() if here(n) and c / total >= 0.1 and ("Pickupable" in knowledge.affords(n)) == pick]
+        pieces_src = {knowledge.piece_source(n) for n in exact_present}
+        return key, [c for c in dict.fromkeys([*exact_present, *heads, *meant]) if c not in pieces_src], exact_present
+
+    @staticmethod
+    def _said_to_stand_in(c: _Cls, texts: Sequence[_Text], resolve: Any) -> set[str]:
+        """The receptacle classes the texts say the object stood in before it was moved.
+
+        "the knife from the counter", "pick the pan up off of the burner", and in a step that picks
+        something up and puts nothing down, "pick up the knife on the table". Every class the
+        place's words may name counts ("the table": any table of the scene).
+        """
+        ws = words(c.mention.phrase)
+        head = stem(ws[-1]) if ws else ""
+        out: set[str] = set()
+        for t in texts:
+            toks = t.toks
+            picks = any(w in PICK_VERBS for w in toks) and not any(w in PLACE_VERBS for w in toks)
+            ms = [m for m in t.mentions if m.kind == "class"]
+            for m in ms:
+                mw = words(m.phrase)
+                if not mw or stem(mw[-1]) != head:
+                    continue
+                i = m.end
+                while i < len(toks) and (toks[i] in RELATIVE or toks[i] == "up"):
+                    i += 1
+                if i >= len(toks) or not (toks[i] in SOURCE_MARKERS or (picks and toks[i] in STANDING_IN)):
+                    continue
+                i += 1 + (i + 1 < len(toks) and toks[i + 1] == "of")  # "out of", "off of"
+                place = next((n for n in ms if i <= n.start <= i + 3), None)
+                if place is not None and place is not m:
+                    out |= set(place.names) | {resolve(place).cls}
+        return out
+
+    def _placed(self, slot: str, c: _Cls, texts: Sequence[_Text], resolve: Any, knowledge: Any, types: set[str],
+                placed: Mapping[str, frozenset[str]], cands: Iterable[str], notes: list[str]) -> _Cls:
+        """The one class the mention may name that has an instance where the texts say the thing stood.
+
+        ``cands`` are the scene's classes the phrase may name; the reading changes only when the read
+        class has no instance in any place the texts give and exactly one candidate has.
+        """
+        where = self._said_to_stand_in(c, texts, resolve)
+        if not where:
+            return c
+        fits = sorted(n for n in dict.fromkeys([c.cls, *cands]) if n in types and placed.get(n, frozenset()) & where)
+        if c.cls in fits or len(fits) != 1:
+            return c
+        notes.append(f"{slot} {fits[0]} rather than {c.cls}: the scene's {fits[0]} stands where the texts say "
+                     f"the {c.mention.phrase} was ({', '.join(sorted(where & placed[fits[0]]))})")
+        piece = knowledge.slices_into(fits[0]) if c.source_of is not None else None
+        return _Cls(c.mention, fits[0], piece)
 
     def _rank(self, phrase: str, cands: list[str], knowledge: Any, steps: list[_Text], step_words: set[str],
               exact: list[str]) -> list[str]:
