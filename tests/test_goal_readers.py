@@ -375,3 +375,35 @@ def test_the_scene_a_reader_gets_in_an_episode_knows_where_things_stand_transiti
     import pickle
 
     assert pickle.loads(pickle.dumps(g)).held_in("Bowl") == {"CounterTop"}
+
+
+def _lamp_room():
+    from planner.goal.mine import scene_types_of
+
+    return scene_types_of(["FloorPlan218"])["FloorPlan218"]  # a DeskLamp on a SideTable, a FloorLamp on the floor
+
+
+LAMP_SUMMARY = "Pick up the pillow and turn on the lamp."
+
+
+@pytest.mark.parametrize("steps", [["Walk to the side table.", "Turn on the lamp."],  # where the agent went
+                                   ["Walk across the room.", "Turn the lamp on that is on the side table."]])  # where it stands
+def test_the_lamp_is_the_one_standing_where_the_steps_take_the_agent_or_say_it_stands(k, steps):
+    steps = ["Pick up the pillow from the sofa.", *steps]
+    plain = parse_goal(LAMP_SUMMARY, k, set(_lamp_room()), steps=steps).goal
+    placed = parse_goal(LAMP_SUMMARY, k, _lamp_room(), steps=steps)
+    assert plain.var("l").type == "FloorLamp" and placed.goal.var("l").type == "DeskLamp"
+    assert any("stands where the texts put the lamp" in n for n in placed.notes)
+
+
+def test_a_lamp_named_precisely_or_a_verb_that_only_looks_like_a_place_keeps_the_reading(k):
+    named = parse_goal("Pick up the pillow and turn on the floor lamp.", k, _lamp_room(),
+                       steps=["Pick up the pillow from the sofa.", "Walk to the side table.", "Turn on the lamp."]).goal
+    assert named.var("l").type == "FloorLamp"
+    steps = ["Pick up the pillow from the sofa.", "Go left to stand in front of the lamp.", "Turn on the lamp."]
+    assert parse_goal(LAMP_SUMMARY, k, _lamp_room(), steps=steps).goal == parse_goal(LAMP_SUMMARY, k, set(_lamp_room()), steps=steps).goal
+
+
+def test_train_scenes_know_only_where_the_fixed_objects_stand():
+    room = _lamp_room()
+    assert "SideTable" in room.held_in("DeskLamp") and room.held_in("Pillow") == frozenset()

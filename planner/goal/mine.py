@@ -443,15 +443,21 @@ def _clear_reader_caches() -> None:
         f.cache_clear()
 
 
-def scene_types_of(floor_plans: Iterable[str]) -> dict[str, set[str]]:
+def scene_types_of(floor_plans: Iterable[str]) -> dict[str, Any]:
+    """Each floor plan's types, with where its fixed objects stand (:class:`planner.goal.scene.SceneTypes`).
+
+    ALFRED moves the pickupable objects of every trajectory and the train annotations keep no poses,
+    so only the placements of what is never picked up (a lamp on its side table) are known here.
+    """
+    from planner.goal.scene import SceneTypes
     from sim.scenes import load_scene_metadata
 
-    out = {}
+    out: dict[str, Any] = {}
     for fp in set(floor_plans):
         try:
-            out[fp] = {o["objectType"] for o in load_scene_metadata(fp)["objects"]}
+            out[fp] = SceneTypes.of_objects(load_scene_metadata(fp)["objects"], fixed_only=True)
         except (KeyError, FileNotFoundError, ValueError):
-            out[fp] = set()
+            out[fp] = SceneTypes(())
     return out
 
 

@@ -51,11 +51,16 @@ class SceneTypes(frozenset):
         return cls(type_of.values(), placed)
 
     @classmethod
-    def of_objects(cls, objects: Iterable[Mapping[str, Any]]) -> "SceneTypes":
-        """From simulator metadata objects (``objectType``, ``objectId``, ``parentReceptacles``)."""
+    def of_objects(cls, objects: Iterable[Mapping[str, Any]], *, fixed_only: bool = False) -> "SceneTypes":
+        """From simulator metadata objects (``objectType``, ``objectId``, ``parentReceptacles``).
+
+        ``fixed_only`` keeps the placements of objects that cannot be picked up: a floor plan's own
+        metadata says where its lamps stand, but not where an ALFRED trajectory put the apples.
+        """
         objs = list(objects)
         return cls.of_parents({o["objectId"]: o["objectType"] for o in objs},
-                              {o["objectId"]: o.get("parentReceptacles") or () for o in objs})
+                              {o["objectId"]: o.get("parentReceptacles") or () for o in objs
+                               if not fixed_only or not o.get("pickupable")})
 
     def __reduce__(self) -> Any:  # frozenset's own pickling would drop ``placed``
         return (SceneTypes, (frozenset(self), dict(self.placed)))

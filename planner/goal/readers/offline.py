@@ -391,6 +391,10 @@ class OfflineReader:
                     states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
                 elif again is not c:
                     mrecep = again
+            if light is not None:
+                rivals = self._candidates(light.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)[1] \
+                    + self._slot_rivals("light", slots.get("light", []), types)
+                light = self._placed_light(light, [main, *st], resolve, knowledge, types, placed, activators, rivals, notes)
 
         # the goal's shape as the train model predicts it from the words, where the SDT lets the reading take it
         shape = Shape(tuple(states), count, mrecep is not None, light is not None).label()
@@ -483,6 +487,60 @@ class OfflineReader:
         notes.append(f"{slot} {best} rather than {c.cls}: train readings of {c.mention.phrase!r} meant it more often {how}")
         piece = knowledge.slices_into(best) if c.source_of is not None else None
         return _Cls(c.mention, best, piece)
+
+    LIGHT_EVIDENCE = ("said", "went")
+
+    def _placed_light(self, light: _Cls, texts: Sequence[_Text], resolve: Any, knowledge: Any, types: set[str],
+                      placed: Mapping[str, frozenset[str]], activators: set[str], cands: Iterable[str], notes: list[str]) -> _Cls:
+        """The one light of the scene that stands where the texts put the lamp.
+
+        "the lamp on the side table", "the small table with the lamp", or else the place the agent goes
+        to right before switching it on ("walk to the desk", "turn on the lamp").
+        """
+        lights = sorted(n for n in {light.cls, *cands} if n in types and _is_light(n, knowledge, activators))
+        if len(lights) < 2 or any(m.kind == "class" and m.names == (light.cls,) and len(words(m.phrase)) > 1
+                                  for t in texts for m in t.mentions):
+            return light  # one lamp to choose from, or a text names this one precisely ("the floor lamp")
+        said: set[str] = set()
+        went: set[str] = set()
+        lamp_steps = []
+        for i, t in enumerate(texts):
+            toks = t.toks
+            ms = [m for m in t.mentions if m.kind == "class"]
+            for k, m in enumerate(ms):
+                if resolve(m).cls not in lights:
+                    continue
+                lamp_steps.append(i)
+                j = m.end
+                if j + 1 < len(toks) and toks[j] in ("on", "off") and toks[j + 1] in RELATIVE:
+                    j += 1  # "turn the lamp on that is on the table": the first "on" is the switch
+                while j < len(toks) and toks[j] in RELATIVE:
+                    j += 1
+                if j < len(toks) and toks[j] in STANDING_IN:
+                    place = next((x for x in ms if j < x.start <= j + 4), None)
+                    if place is not None:
+                        said |= {resolve(place).cls, *place.names}
+                before = ms[k - 1] if k else None
+                between = toks[before.end:m.start] if before is not None else []
+                if before is not None and len(between) <= 3 and ("with" in between or "has" in between) \
+                        and set(between) <= {"with", "has", "that", "which", "is", "a", "an", "the"}:
+                    said |= {resolve(before).cls, *before.names}  # "the small table with the lamp"
+        if not said and lamp_steps and lamp_steps[-1] >= 2:
+            prev = texts[lamp_steps[-1] - 1]  # the step before the last one that names the lamp (texts[0] is the summary)
+            recs = [m for m in prev.mentions if m.kind == "class" and "Receptacle" in knowledge.affords(resolve(m).cls)
+                    and _goes_to(prev.toks, m)]
+            if recs:
+                went |= {resolve(recs[-1]).cls, *recs[-1].names}
+        where = {"said": said, "went": went}
+        for kind in self.LIGHT_EVIDENCE:
+            fits = [n for n in lights if placed.get(n, frozenset()) & where[kind]]
+            if len(fits) == 1 and fits[0] != light.cls:
+                notes.append(f"light {fits[0]} rather than {light.cls}: the scene's {fits[0]} stands where the texts put the lamp "
+                             f"({', '.join(sorted(where[kind] & placed[fits[0]]))})")
+                return _Cls(light.mention, fits[0], None)
+            if fits:
+                break
+        return light
 
     def _slot_rivals(self, slot: str, keys: list[str], types: set[str]) -> list[str]:
         """The scene's classes that train readings of the slot's phrase meant at least SLOT_MIN_SUPPORT times in this company."""
@@ -1106,6 +1164,25 @@ def _marked(toks: list[str], m: Mention, markers: frozenset[str]) -> bool:
     if i >= 0 and toks[i] == "of" and i >= 1 and toks[i - 1] in markers:  # "out of the fridge"
         return True
     return i >= 0 and toks[i] in markers
+
+
+GOING_TO = frozenset("to toward towards face facing reach approach".split())
+
+
+def _goes_to(toks: list[str], m: Mention) -> bool:
+    """Whether the mention is where the agent goes: "walk to the small table", "face the desk" (not "to stand").
+
+    >>> toks = "walk to the small table".split()
+    >>> _goes_to(toks, Mention(4, 5, "table", "class", ("SideTable",))), _goes_to("go left to stand".split(), Mention(3, 4, "stand", "class", ("SideTable",)))
+    (True, False)
+    """
+    i, det = m.start - 1, False
+    while i >= 0 and m.start - i <= 4 and toks[i] not in GOING_TO:
+        if toks[i] in _GRAMMAR_WORDS:  # "go to the left and stand": the clause ended
+            return False
+        det = det or toks[i] in DETERMINERS
+        i -= 1
+    return i >= 0 and toks[i] in GOING_TO and det
 
 
 def _present_first(cands: list[_Cls], types: set[str] | None) -> list[_Cls]:
