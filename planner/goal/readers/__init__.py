@@ -7,6 +7,11 @@
 Whatever a reader returns is validated by :func:`planner.goal.validate.validate_goal` in
 :func:`planner.goal.reader.parse_goal` before any planner sees it.
 
+``scene_types`` is a set of SDT class names; in an episode it is a
+:class:`planner.goal.scene.SceneTypes`, which also says which receptacle types each type's
+instances stand in (``scene_types.held_in("Knife")``). A reader that only needs the types can
+treat it as a plain set.
+
 >>> sorted(reader_names())
 ['claude', 'offline']
 >>> get_reader().name
