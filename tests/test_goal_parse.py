@@ -135,3 +135,15 @@ def test_no_label_mined_from_valid_seen_is_left_in_the_ontology(knowledge):
     for phrase, cls in [("white table", "DiningTable"), ("round table", "DiningTable"), ("black table", "SideTable"),
                         ("oven", "Microwave")]:
         assert (phrase, cls) not in phrases
+
+
+def test_valid_seen_items_are_read_in_their_trajectorys_initial_scene():
+    """The development set's reader knows where the trajectory put things, as it does in an episode."""
+    from planner.goal.accuracy import valid_seen_items
+    from planner.goal.scene import SceneTypes
+
+    items = valid_seen_items()
+    assert len(items) == 820 and all(isinstance(i["scene"], SceneTypes) for i in items)
+    posed = [i for i in items if any(i["scene"].held_in(t) for t in ("Apple", "Knife", "Mug", "Pencil", "SoapBar"))]
+    assert len(posed) > 100  # pickupables stand somewhere in every kind of room
+    assert all(isinstance(i, dict) and "scene" not in i for i in valid_seen_items(placements=False))
