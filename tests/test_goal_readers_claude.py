@@ -45,6 +45,16 @@ def test_claude_reads_a_look_goal_in_the_goal_language(k):
     assert "Pick up the book." in text and "DeskLamp" in text and "Sliced" in text  # steps, scene, SDT states
 
 
+def test_claude_is_told_where_the_scenes_instances_stand(k):
+    from planner.goal.scene import SceneTypes
+
+    replay = Replay(ok_body(reply(LOOK)))
+    scene = SceneTypes({"Book", "DeskLamp", "Desk", "Floor"}, {"Book": {"Desk", "Floor"}, "DeskLamp": {"Floor"}})
+    parse_goal("examine the book under the lamp", k, scene, reader=reader(replay))
+    text = replay.bodies()[0]["messages"][0]["content"]
+    assert "Where their instances stand: Book in Desk" in text and "DeskLamp in" not in text
+
+
 def test_claudes_goal_goes_through_the_same_validation(k):
     hot_book = {"objects": {"o": "Book", "r": "Desk"},
                 "conditions": [{"kind": "state", "object": "o", "state": "Hot"}, {"kind": "in", "object": "o", "receptacle": "r"}]}

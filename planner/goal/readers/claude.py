@@ -1,7 +1,7 @@
 """``claude``: goal reading by Claude through forced tool use (``submit_goal``), in the full goal language.
 
-The prompt gives the instruction, the step instructions when there are any, the scene's types and
-the SDT's state names; the answer is parsed by :func:`planner.proposers.claude.parse_goal` (a
+The prompt gives the instruction, the step instructions when there are any, the scene's types (and
+where their instances stand, when the scene says) and the SDT's state names; the answer is parsed by :func:`planner.proposers.claude.parse_goal` (a
 malformed answer is fed back once, as for plans) and then, like every reader's, validated by
 :func:`planner.goal.validate.validate_goal` in :func:`planner.goal.reader.parse_goal`. Network,
 key and SDK errors surface as :class:`planner.proposers.base.ProposerError`.
@@ -12,6 +12,7 @@ import json
 from typing import Any, Iterable, Sequence
 
 from planner.goal.reader import GoalParse, ReadFailure
+from planner.goal.scene import placements_of
 
 GOAL_TOOL_NAME = "submit_goal"
 
@@ -68,6 +69,10 @@ class ClaudeGoalReader:
             parts.append("Step instructions:\n" + "\n".join(f"- {s}" for s in steps))
         if scene_types is not None:
             parts.append("Types in the scene: " + ", ".join(sorted(scene_types)))
+            placed = placements_of(scene_types)
+            if placed:  # "the knife from the counter" is the one on the counter
+                parts.append("Where their instances stand: " + "; ".join(
+                    f"{t} in {', '.join(sorted(rs - {'Floor'}))}" for t, rs in sorted(placed.items()) if rs - {"Floor"}))
         parts.append("SDT states: " + ", ".join(states))
         parts.append(f"Give the goal with {GOAL_TOOL_NAME}.")
         system = [{"type": "text", "text": SYSTEM, "cache_control": {"type": "ephemeral"}}]
