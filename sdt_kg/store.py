@@ -28,7 +28,7 @@ import functools
 import re
 import time
 import warnings
-from typing import Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 from urllib.parse import urlsplit
 
 from rdflib import BNode, Dataset, Graph, Literal, URIRef
@@ -456,6 +456,7 @@ class OxigraphStore(Store):
         self._var_cache: dict[str, object] = {}
         self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)
         self._term_cache: dict[int, tuple[Node, object]] = {}  # id(term) → (term, pyoxigraph term) for writes
+        self._quad_cache: dict[Any, dict[tuple[int, int, int], tuple[Node, Node, Node, object]]] = {}  # graph → ids → quad
         self._xsd_string = str(XSD.string)
         self._lang_string = str(RDF.langString)
 
@@ -491,10 +492,28 @@ class OxigraphStore(Store):
         raise SDTError(f"unsupported term from oxigraph: {t!r}")
 
     def _quads(self, graph: URIRef, triples: Iterable[Triple]):  # type: ignore[no-untyped-def]
-        g = self._ox.NamedNode(str(graph))
+        # sync writes the same triples of the same term objects again (a distance comes back): one quad per
+        # (subject, property, value) objects, keyed by ids and checked by identity as the term cache is
+        cache = self._quad_cache.get(graph)
+        if cache is None or len(cache) > 200_000:
+            cache = self._quad_cache[graph] = {}
+        g = None
         Q = self._ox.Quad
         conv = self._to_ox_cached
-        return [Q(conv(s), conv(p), conv(o), g) for s, p, o in triples]
+        out = []
+        append = out.append
+        for s, p, o in triples:
+            k = (id(s), id(p), id(o))
+            hit = cache.get(k)
+            if hit is not None and hit[0] is s and hit[1] is p and hit[2] is o:
+                append(hit[3])
+                continue
+            if g is None:
+                g = self._ox.NamedNode(str(graph))
+            q = Q(conv(s), conv(p), conv(o), g)
+            cache[k] = (s, p, o, q)
+            append(q)
+        return out
 
     def _to_ox_cached(self, t: Node):  # type: ignore[no-untyped-def]
         # sync writes the same term objects again and again (the ABox caches its IRIs and literals);
