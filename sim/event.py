@@ -50,8 +50,13 @@ class Event:
         self.color_to_object_id: dict[tuple[int, ...], str] = {}
         self.object_id_to_color: dict[str, tuple[int, ...]] = {}
         self.third_party_camera_frames: list[Any] = []
-        self.events = [self]  # ai2thor's MultiAgentEvent-like surface
         self._by_id: dict[str, dict[str, Any]] | None = None
+
+    @property
+    def events(self) -> list["Event"]:
+        """ai2thor's MultiAgentEvent-like surface: this event alone (built on access: a stored ``[self]`` made every
+        event a reference cycle, kept with its metadata until the garbage collector ran)."""
+        return [self]
 
     def __bool__(self) -> bool:
         return bool(self.metadata["lastActionSuccess"])

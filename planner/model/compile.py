@@ -532,6 +532,7 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
         task.actions = [GroundAction(a.name, a.args, f(a.pre), tuple(ce(e) for e in a.effects)) for a in task.actions]
         task.rules = [GroundRule(r.name, f(r.cond), f(r.trigger), ns(r.add), ns(r.delete)) for r in task.rules]
     task.atoms, task.atom_ids = table, ids
+    f = n = None  # type: ignore[assignment]  # the closures refer to themselves: a cycle would keep ``done`` for the collector
     return task
 
 
