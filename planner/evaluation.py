@@ -414,8 +414,15 @@ EVAL_GC_THRESHOLDS = (10_000, 10, 50)  # gc.set_threshold in an evaluation proce
 
 def _preload() -> None:
     """What every episode needs once per process: the SDT (a snapshot load), its parsed action templates and
-    TBox index, the goal reader's lexicon, and the resolver's networkx."""
+    TBox index, the goal reader's lexicon and vendored files, the modules an episode imports, and the resolver's
+    networkx."""
     import sdt_kg.action_graph  # noqa: F401 - imports networkx (~0.5 s), else paid at a worker's first failure
+    import planner.goal.validate  # noqa: F401 - what an episode imports on first use, else paid by the first episode
+    import planner.model.planner  # noqa: F401
+    import planner.model.search  # noqa: F401
+    import planner.proposers.symbolic  # noqa: F401
+    import sim.goals  # noqa: F401
+    from planner.goal.readers import offline
     from planner.goal.reader import Lexicon
     from planner.knowledge import Knowledge
     from planner.model.compile import warm_up
@@ -427,6 +434,7 @@ def _preload() -> None:
     knowledge.rules()
     knowledge.state_semantics()
     Lexicon.of(knowledge)
+    offline.warm_up()  # the goal reader's vendored files (each JSON file read once), not the first episode's
     settle_heap()
     # an episode allocates a few hundred thousand short-lived objects: with the default threshold (700) the
     # collector ran some 60 times an episode, a fifth of its time; episodes keep no garbage between them

@@ -914,6 +914,16 @@ def _light_prior() -> dict[str, int]:
     return out
 
 
+def warm_up() -> None:
+    """Read the vendored statistics, word models, shape models and rankers now, as a process's first reading would."""
+    for load in (_stats, _rival_stats, _slot_rates, _slot_words, _light_prior, load_plurals, load_rankers):
+        load()
+    for slot in LEARNED_SLOTS:
+        _vocab(slot)
+    for steps in (False, True):
+        load_shape_model(steps)
+
+
 def is_plural(word: str) -> bool:
     """An English plural's look: a final s that is not a double s ("books", "knives", but not "glass")."""
     return len(word) >= 3 and word.endswith("s") and not word.endswith("ss")
