@@ -17,6 +17,7 @@ import functools
 import json
 
 import math
+import operator
 import re
 import weakref
 from dataclasses import dataclass, field
@@ -649,12 +650,14 @@ def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...]
     hit = _VIEWS.get(oid)
     if hit is None or len(hit[0]) != len(parts) or hit[1].object_type != otype:
         o = _obj_state(oid, otype, triples)
+        _VIEWS[oid] = (parts, o)
+    elif all(map(operator.is_, hit[0], parts)):  # most objects at most steps: every group the same object
+        o = hit[1]
     else:
         old_parts, o = hit
         changed = [i for i, (a, b) in enumerate(zip(old_parts, parts)) if a is not b]
-        if changed:
-            o = _patched(o, [old_parts[i] for i in changed], [parts[i] for i in changed])
-    _VIEWS[oid] = (parts, o)
+        o = _patched(o, [old_parts[i] for i in changed], [parts[i] for i in changed])
+        _VIEWS[oid] = (parts, o)
     return ObjState(o.object_id, o.object_type, dict(o.props), list(o.parents), list(o.contains), list(o.controls),
                     o.slice_of, o.pos)  # callers get their own copy
 

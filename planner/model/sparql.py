@@ -190,6 +190,7 @@ def _rank(t: tuple[Any, Any, Any], b: Binding, dom: Domain) -> tuple[int, int]:
 
 
 def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: Domain) -> Iterator[tuple[Binding, Formula]]:
+    # bindings are never changed once yielded (each solution gets its own dict), so callers may share them
     if f is False:
         return
     if not triples:
@@ -217,7 +218,10 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
                 if type(o) is Variable and o == s and nb.get(s) != mo:
                     continue
                 nb[o] = mo
-            yield from _bgp(rest, nb, f, dom)
+            if rest:
+                yield from _bgp(rest, nb, f, dom)
+            else:  # the last pattern: the solution itself (one generator fewer per solution)
+                yield nb, f
         return
     subjects = [ps] if ps is not None else dom.sorted_terms(None)
     for sv in subjects:
@@ -228,7 +232,11 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
                 nb[s] = sv
             if po is None:
                 nb[o] = ov
-            yield from _bgp(rest, nb, conj([f, atom((sv, pp, ov))]), dom)
+            g = conj([f, atom((sv, pp, ov))])
+            if rest:
+                yield from _bgp(rest, nb, g, dom)
+            elif g is not False:
+                yield nb, g
 
 
 def lower(node: Any) -> tuple:
@@ -290,7 +298,7 @@ def pattern(node: tuple, b: Binding, dom: Domain) -> Iterator[tuple[Binding, For
     """The solutions of a lowered algebra node: (binding, formula over dynamic atoms under which it holds)."""
     k = node[0]
     if k == "bgp":
-        yield from _bgp(node[1], dict(b), TRUE, dom)
+        yield from _bgp(node[1], b, TRUE, dom)  # _bgp copies before it binds
     elif k == "join":
         for b1, f1 in pattern(node[1], b, dom):
             for b2, f2 in pattern(node[2], b1, dom):
