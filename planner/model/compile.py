@@ -504,10 +504,15 @@ def intern(task: Task, table: list[Atom], ids: dict[Atom, int], actions_done: bo
     def ns(atoms: Iterable[Atom]) -> frozenset:
         # numbered and inserted in a sorted order: a set's own order follows the string hash seed, and the
         # search's ties follow the numbers and the sets' order (a known atom's sort key is kept beside it)
+        if not isinstance(atoms, (frozenset, set, tuple, list)):
+            atoms = list(atoms)  # read twice below
+        known = [get(a) for a in atoms]
+        if None not in known:  # every atom numbered already: sort the ids by their atoms' keys (stable, as below)
+            known.sort(key=keys.__getitem__)
+            return frozenset(known)
         items = []
         fresh = False
-        for a in atoms:
-            i = get(a)
+        for a, i in zip(atoms, known):
             if i is None:
                 fresh = True
                 items.append((_atom_key(a), a, i))

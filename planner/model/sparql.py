@@ -232,7 +232,7 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
                 nb[s] = sv
             if po is None:
                 nb[o] = ov
-            g = conj([f, atom((sv, pp, ov))])
+            g = atom((sv, pp, ov)) if f is True else conj([f, atom((sv, pp, ov))])  # conj([TRUE, a]) is a
             if rest:
                 yield from _bgp(rest, nb, g, dom)
             elif g is not False:
@@ -283,7 +283,7 @@ def _expr(e: tuple, b: Binding, dom: Domain) -> Formula:
         left, right = _bind(e[2], b), _bind(e[3], b)
         if left is None or right is None:
             raise UnsupportedTemplate(f"comparison {e[2]} {e[1]} {e[3]} on an unbound variable")
-        same = norm(left) == norm(right)
+        same = left is right or norm(left) == norm(right)  # rdflib's == runs in Python even on one object
         return same if e[1] == "=" else not same
     if k == "and":
         return conj([_expr(x, b, dom) for x in e[1]])
@@ -364,6 +364,20 @@ def _compile_op(op: "_Op", b0: Binding, dom: Domain, template: str) -> list[Cond
         ts = frozenset(_ground(t, b0, template) for t in op.triples or [])
         return [CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset())]
     out = []
+    if not op.adds:
+        # "delete X when X holds" is "delete X" (see merge_effects, which every caller applies): one
+        # unconditional effect for all such solutions instead of one per instance (PickupObject's
+        # inReceptacle over every receptacle)
+        always: set = set()
+        for b, f in pattern(op.where, b0, dom):
+            dels = frozenset(_ground(t, b, template) for t in op.dels)
+            if not dels:
+                continue
+            if f is True or _atoms_only(f) <= dels:
+                always |= dels
+            else:
+                out.append(CondEffect(f, frozenset(), dels))
+        return [CondEffect(TRUE, frozenset(), frozenset(always)), *out] if always else out
     for b, f in pattern(op.where, b0, dom):
         ce = CondEffect(f, frozenset(_ground(t, b, template) for t in op.adds), frozenset(_ground(t, b, template) for t in op.dels))
         if ce.add or ce.delete:
