@@ -484,7 +484,11 @@ def _scene_abox(sdt: Any) -> Any:
 
 @dataclass
 class SceneState:
-    """A plain snapshot of the scene ABox (one SELECT per call of :meth:`read`)."""
+    """A plain snapshot of the scene ABox (one SELECT per call of :meth:`read`).
+
+    Read it, never edit it: from an SDT's in-memory ABox, :meth:`read` hands out the same :class:`ObjState`
+    for an object in every snapshot until one of its triples changes.
+    """
 
     objects: dict[str, ObjState] = field(default_factory=dict)
     agent: AgentState = field(default_factory=AgentState)
@@ -658,8 +662,7 @@ def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...]
         changed = [i for i, (a, b) in enumerate(zip(old_parts, parts)) if a is not b]
         o = _patched(o, [old_parts[i] for i in changed], [parts[i] for i in changed])
         _VIEWS[oid] = (parts, o)
-    return ObjState(o.object_id, o.object_type, dict(o.props), list(o.parents), list(o.contains), list(o.controls),
-                    o.slice_of, o.pos)  # callers get their own copy
+    return o  # shared with the next snapshots while its groups stay the same: snapshots are read, never edited
 
 
 def _patched(old: ObjState, gone: Iterable[frozenset], new: Iterable[frozenset]) -> ObjState:

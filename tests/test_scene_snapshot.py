@@ -1,0 +1,35 @@
+"""The planner's scene snapshot (``SceneState.read``) over an SDT's in-memory ABox, across syncs."""
+from __future__ import annotations
+
+import pytest
+
+from planner.knowledge import SceneState, _obj_state
+from sdt_kg import SDT
+from sim.scenes import load_scene_metadata
+from tests.sdt_helpers import find, set_state
+
+
+@pytest.fixture(scope="module")
+def sdt() -> SDT:
+    return SDT.load(backend="oxigraph", reasoner="hermit")
+
+
+def _rebuilt(sdt: SDT) -> dict:
+    """Every object's snapshot built from its triples alone (what a read without remembered groups gives)."""
+    box = sdt.scene()
+    return {oid: _obj_state(oid, box.types[oid], ts) for oid, ts in box.object_triples.items()}
+
+
+def test_a_snapshot_shares_an_unchanged_object_and_rebuilds_a_changed_one(sdt: SDT) -> None:
+    md = load_scene_metadata("FloorPlan1")
+    sdt.load_scene(md, graph="snap")
+    fridge, apple = find(md, "Fridge")["objectId"], find(md, "Apple")["objectId"]
+    before = SceneState.read(sdt)
+    was_open = before.objects[fridge].get("isOpen")
+    sdt.sync(set_state(md, fridge, isOpen=not was_open), graph="snap")
+    after = SceneState.read(sdt)
+    assert after.objects[apple] is before.objects[apple]  # nothing of the apple changed
+    assert after.objects[fridge] is not before.objects[fridge]
+    assert after.objects[fridge].get("isOpen") is (not was_open)
+    assert before.objects[fridge].get("isOpen") is was_open  # an earlier snapshot keeps what it read
+    assert after.objects == _rebuilt(sdt)
