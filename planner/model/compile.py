@@ -346,7 +346,8 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
         piece = knowledge.slices_into(t)
         if piece is None or not any(v.type == piece or _is_a(knowledge, piece, v.type) for v in goal.variables):
             continue
-        if any(a == (iri, SDT("isSliced"), Literal(True)) for a in init):
+        sliced = (iri, SDT("isSliced"), Literal(True))  # built once per object, not once per atom of the state
+        if any(a == sliced for a in init):
             continue  # already in pieces: the world's pieces are in the task
         for k in range(per):
             pid = f"{ids[iri]}|{piece}_p{k}"

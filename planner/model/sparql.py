@@ -68,7 +68,11 @@ class StaticFacts:
     def add(self, s: Any, p: Any, o: Any) -> None:
         if self.matches:
             self.matches.clear()
+        # the templates' own IRI objects (see _const): a lookup by a template's constant is then an identity hit
+        p = _IRIS.setdefault(p, p)
         o = norm(o)
+        if type(o) is URIRef:
+            o = _IRIS.setdefault(o, o)
         self.by_ps.setdefault((p, s), set()).add(o)
         self.by_po.setdefault((p, o), set()).add(s)
         self.by_p.setdefault(p, set()).add((s, o))
@@ -283,7 +287,12 @@ def _expr(e: tuple, b: Binding, dom: Domain) -> Formula:
         left, right = _bind(e[2], b), _bind(e[3], b)
         if left is None or right is None:
             raise UnsupportedTemplate(f"comparison {e[2]} {e[1]} {e[3]} on an unbound variable")
-        same = left is right or norm(left) == norm(right)  # rdflib's == runs in Python even on one object
+        if left is right:  # rdflib's == runs in Python, even on one object
+            same = True
+        elif type(left) is URIRef and type(right) is URIRef:  # two IRIs are equal when their strings are
+            same = str.__eq__(left, right)
+        else:
+            same = norm(left) == norm(right)
         return same if e[1] == "=" else not same
     if k == "and":
         return conj([_expr(x, b, dom) for x in e[1]])
