@@ -14,6 +14,7 @@ or a test fake), where a row is a ``{var: value}`` dict or a tuple.
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 
 import math
@@ -665,28 +666,41 @@ def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...]
     return o  # shared with the next snapshots while its groups stay the same: snapshots are read, never edited
 
 
+_POS_KEYS = ("posX", "posY", "posZ")
+
+
 def _patched(old: ObjState, gone: Iterable[frozenset], new: Iterable[frozenset]) -> ObjState:
+    gone_facts = [f for part in gone for f in _part_facts(part)]
+    new_facts = [f for part in new for f in _part_facts(part)]
+    if all(kind == 0 and name not in _POS_KEYS for kind, name, _ in itertools.chain(gone_facts, new_facts)):
+        # plain properties only (a step's distance and visibility): the relations and the position stay, and
+        # snapshots are never edited, so the new snapshot keeps the old one's lists
+        props = dict(old.props)
+        for _, name, _ in gone_facts:
+            props.pop(name, None)
+        for _, name, value in new_facts:
+            props[name] = value
+        return ObjState(old.object_id, old.object_type, props, old.parents, old.contains, old.controls, old.slice_of,
+                        old.pos)
     o = ObjState(old.object_id, old.object_type, dict(old.props), list(old.parents), list(old.contains),
                  list(old.controls), old.slice_of, None)
-    for part in gone:
-        for kind, name, value in _part_facts(part):
-            if kind == 0:
-                o.props.pop(name, None)
-            elif kind == 1:
-                getattr(o, name).remove(value)
-            else:
-                o.slice_of = None
-    for part in new:
-        for kind, name, value in _part_facts(part):
-            if kind == 0:
-                o.props[name] = value
-            elif kind == 1:
-                getattr(o, name).append(value)
-            else:
-                o.slice_of = value
+    for kind, name, value in gone_facts:
+        if kind == 0:
+            o.props.pop(name, None)
+        elif kind == 1:
+            getattr(o, name).remove(value)
+        else:
+            o.slice_of = None
+    for kind, name, value in new_facts:
+        if kind == 0:
+            o.props[name] = value
+        elif kind == 1:
+            getattr(o, name).append(value)
+        else:
+            o.slice_of = value
     for rel in ("parents", "contains", "controls"):
         getattr(o, rel).sort()  # deterministic order, as the SELECT gave
-    if all(k in o.props for k in ("posX", "posY", "posZ")):
+    if all(k in o.props for k in _POS_KEYS):
         o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
     return o
 

@@ -33,3 +33,16 @@ def test_a_snapshot_shares_an_unchanged_object_and_rebuilds_a_changed_one(sdt: S
     assert after.objects[fridge].get("isOpen") is (not was_open)
     assert before.objects[fridge].get("isOpen") is was_open  # an earlier snapshot keeps what it read
     assert after.objects == _rebuilt(sdt)
+
+
+def test_a_snapshot_after_steps_equals_one_built_from_the_triples_alone(sdt: SDT) -> None:
+    md = load_scene_metadata("FloorPlan1")
+    sdt.load_scene(md, graph="snap")
+    SceneState.read(sdt)
+    apple = find(md, "Apple")["objectId"]
+    for o in md["objects"]:  # a walk: every distance changes, nothing else
+        o["distance"] = round(o.get("distance", 0.0) + 0.5, 3)
+    sdt.sync(md, graph="snap")
+    assert SceneState.read(sdt).objects == _rebuilt(sdt)
+    sdt.sync(set_state(md, apple, parentReceptacles=[find(md, "Fridge")["objectId"]], isPickedUp=False), graph="snap")
+    assert SceneState.read(sdt).objects == _rebuilt(sdt)
