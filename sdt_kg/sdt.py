@@ -94,6 +94,9 @@ class SDT:
         self._warned_types: set[str] = set()
         #: sdt:ActionPolicy individuals (local names) included in C_a; none = the raw ai2thor 5.x world
         self.policies: frozenset[str] = frozenset()
+        #: a hash of the ontology's content and its reasoner (set by load and reload_tbox; None when built otherwise):
+        #: what TBox-level caches elsewhere are keyed by
+        self.tbox_key: str | None = None
         self._install_tbox(snapshot)
 
     @property
@@ -140,12 +143,14 @@ class SDT:
                     log.warning("TBox snapshot unusable (%s); re-reading the Turtle files", exc)
                 else:
                     log.info("SDT loaded from the TBox snapshot (closure by %s, cached)", closure.reasoner)
+                    sdt.tbox_key = tbox_hash(content, closure.reasoner)
                     return sdt
         tbox = _parse_tbox(files, extra)
         closure = compute_closure(tbox, reasoner, use_cache=use_cache, content=content)
         log.info("SDT loaded: %d TBox triples from %s, closure by %s%s", len(tbox), directory,
                  closure.reasoner, " (cached)" if closure.from_cache else "")
         sdt = cls(store, tbox, closure, directory, reasoner)
+        sdt.tbox_key = tbox_hash(content, closure.reasoner)
         if use_cache:
             _write_snapshot(content, reasoner, tbox, closure)
         return sdt
@@ -176,6 +181,7 @@ class SDT:
         content = _tbox_content(files, [])
         self.tbox = _parse_tbox(files, [])
         self.closure = compute_closure(self.tbox, self.reasoner, use_cache=use_cache, content=content)
+        self.tbox_key = tbox_hash(content, self.closure.reasoner)
         self._install_tbox()
         for name, box in self._scenes.items():
             added, removed = box.retype()

@@ -169,8 +169,40 @@ class ActionModel:
     effect: str
 
 
+_MODELS_CACHE: dict[tuple[str, frozenset[str]], list[ActionModel]] = {}  # (ontology content key, policies) → models
+_IMPLICIT_CACHE: dict[str, frozenset[str]] = {}  # ontology content key → actions the executor runs before others
+
+
 def action_models(sdt: Any, policies: frozenset[str] = frozenset()) -> list[ActionModel]:
-    """The actions of the ontology that have an effect template, with their C_a parts."""
+    """The actions of the ontology that have an effect template, with their C_a parts.
+
+    Read from the TBox: an SDT that knows its ontology's content (``tbox_key``) answers from a cache keyed by it.
+    """
+    tbox_key = getattr(sdt, "tbox_key", None)
+    if isinstance(tbox_key, str):
+        hit = _MODELS_CACHE.get((tbox_key, policies))
+        if hit is None:
+            if len(_MODELS_CACHE) > 16:  # a few ontologies and policy sets per process
+                _MODELS_CACHE.clear()
+            hit = _MODELS_CACHE[(tbox_key, policies)] = _read_action_models(sdt, policies)
+        return list(hit)
+    return _read_action_models(sdt, policies)
+
+
+def implicit_actions(sdt: Any) -> frozenset[str]:
+    """Local names of the actions marked ``sdt:implicitBefore`` (cached per ontology content, as :func:`action_models`)."""
+    tbox_key = getattr(sdt, "tbox_key", None)
+    hit = _IMPLICIT_CACHE.get(tbox_key) if isinstance(tbox_key, str) else None
+    if hit is None:
+        hit = frozenset(local(r["a"]) for r in sdt.select("SELECT ?a WHERE { ?a sdt:implicitBefore true }"))
+        if isinstance(tbox_key, str):
+            if len(_IMPLICIT_CACHE) > 16:
+                _IMPLICIT_CACHE.clear()
+            _IMPLICIT_CACHE[tbox_key] = hit
+    return hit
+
+
+def _read_action_models(sdt: Any, policies: frozenset[str]) -> list[ActionModel]:
     rows = sdt.select("SELECT ?a ?e WHERE { ?a sdt:effectTemplate ?e }")
     effect_of = {local(r["a"]): str(r["e"]) for r in rows}
     for r in sdt.select("SELECT DISTINCT ?a WHERE { ?rule sdt:performedBy ?a }"):  # a tool rule's action acts through the rule
@@ -386,7 +418,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
             raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
         task.action_key = (cache_key, forbidden)
         return intern(task, table, table_ids, actions_done=True)
-    implicit = {local(r["a"]) for r in sdt.select("SELECT ?a WHERE { ?a sdt:implicitBefore true }")}
+    implicit = implicit_actions(sdt)
     walks = [m for m in models if local(sdt.actions[m.name].iri) in implicit]
     walk_effects: dict[Any, list[CondEffect]] = {}  # per object walked to: the same for every action on it
     # relaxed reachability (as Fast Downward grounds): an action instance whose precondition needs an atom

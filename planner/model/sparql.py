@@ -436,12 +436,13 @@ _PNAME = re.compile(r"\b(" + "|".join(PREFIXES) + r"):([A-Za-z_][\w-]*)")
 _IRI = re.compile(r"<([^<>\s]+)>")
 
 
-def template_properties(template: str, update: bool = False) -> set[Any]:
-    """Every IRI a template names (a superset of its properties: what the static index must hold)."""
+@functools.lru_cache(maxsize=1024)
+def template_properties(template: str, update: bool = False) -> frozenset[Any]:
+    """Every IRI a template names (a superset of its properties: what the static index must hold); read once per text."""
     out: set[Any] = {RDF.type}
     out.update(URIRef(PREFIXES[m.group(1)] + m.group(2)) for m in _PNAME.finditer(template))
     out.update(URIRef(m.group(1)) for m in _IRI.finditer(template))
-    return out
+    return frozenset(out)
 
 
 def written_properties(template: str) -> set[Any]:
