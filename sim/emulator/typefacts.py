@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import functools
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -35,12 +35,17 @@ class TypeFacts:
     breaks: dict[str, str]
     piece_types: frozenset[str]
     toast_only: frozenset[str]
+    # held type → its placement restrictions, built once (the initial state asks it for every receptacle)
+    _placement: dict[str, frozenset[str] | None] = field(default_factory=dict, compare=False, repr=False)
 
     def placement_restrictions(self, held_type: str) -> frozenset[str] | None:
         """Receptacle types the held type may go in without forceAction; None = unrestricted (§1.3)."""
+        if held_type in self._placement:
+            return self._placement[held_type]
         entry = self.raw["types"].get(held_type)
         lst = entry and entry.get("placement_restrictions")
-        return frozenset(lst) if lst else None
+        out = self._placement[held_type] = frozenset(lst) if lst else None
+        return out
 
     def default_flags(self, obj_type: str) -> dict[str, bool]:
         """Capability flags for objects the world creates (slices, cracked eggs)."""
