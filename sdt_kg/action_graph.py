@@ -67,7 +67,7 @@ def action_search_graph(
     the failing steps (``valid=False``, with their explanation) for inspection.
 
     ``explain="lazy"`` decides every step by the action's single compiled ASK first
-    (:meth:`SDT.holds`; pair steps in bulk by :meth:`SDT.holds_pairs`) and runs C_a's
+    (:meth:`SDT.holds`; steps with arguments in bulk by :meth:`SDT.holds_pairs`) and runs C_a's
     part-by-part explanation of a refused step only when something reads it: such a node has
     ``explanation=None``, ``explained=False`` and a :class:`LazyCheck` as ``check``, which runs
     :meth:`SDT.check` on first use (on the scene as it is then: read it before the next sync).
@@ -99,11 +99,11 @@ def action_search_graph(
             grounded = [(oid, None) for oid in nodes]
         else:
             grounded = [(oid, tid) for oid in nodes for tid in nodes if tid != oid]
-        if lazy and spec.arity >= 2:
+        if lazy and spec.arity >= 1:  # one query filters the objects by the plain parts, then one ASK per survivor
             ok = sdt.holds_pairs(spec.name, grounded, graph=name)  # type: ignore[arg-type]
         for oid, tid in grounded:
             if lazy:
-                holds = (oid, tid) in ok if spec.arity >= 2 else sdt.holds(spec.name, oid, tid, graph=name)
+                holds = (oid, tid) in ok if spec.arity >= 1 else sdt.holds(spec.name, oid, tid, graph=name)
                 if not holds:
                     if include_invalid:
                         _add_unexplained(g, spec, LazyCheck(sdt, spec.name, oid, tid, name), oid, tid)

@@ -447,12 +447,14 @@ class SDT:
             bindings["target"] = box.iri(target_id)
         return self.store.ask(spec.combined_with(self.policies), bindings)
 
-    def holds_pairs(self, action: str, pairs: Iterable[tuple[str, str]], graph: str | None = None) -> set[tuple[str, str]]:
+    def holds_pairs(self, action: str, pairs: Iterable[tuple[str, str | None]],
+                    graph: str | None = None) -> set[tuple[str, str | None]]:
         """The (object, target) pairs for which C_a holds: :meth:`holds` for many pairs, in few queries.
 
         The parts of the conjunction that are plain patterns (no EXISTS) are asked once for all
         pairs, joined with a VALUES table (for a plain pattern that is the same as substituting the
-        values); only the pairs that pass them get the exact per-pair :meth:`holds`.
+        values); only the pairs that pass them get the exact per-pair :meth:`holds`. A target of
+        None (a one-argument action) is UNDEF in the table, as it is unbound in :meth:`holds`.
         """
         spec = self.action(action)
         box = self._scenes[self._graph(graph)]
@@ -460,9 +462,9 @@ class SDT:
         plain = [p.ask for p in spec.parts_with(self.policies) if "EXISTS" not in p.ask.upper()]
         bodies = [_ASK_BODY.match(a) for a in plain]
         if len(pairs) > 1 and bodies and all(bodies):
-            by_iri = {(box.iri(o), box.iri(t)): (o, t) for o, t in pairs}
+            by_iri = {(box.iri(o), box.iri(t) if t is not None else None): (o, t) for o, t in pairs}
             agent = box.agent_uri.n3()
-            rows = " ".join(f"({agent} {oi.n3()} {ti.n3()})" for oi, ti in by_iri)
+            rows = " ".join(f"({agent} {oi.n3()} {ti.n3() if ti is not None else 'UNDEF'})" for oi, ti in by_iri)
             q = ("SELECT DISTINCT ?object ?target WHERE { VALUES (?agent ?object ?target) { " + rows + " } "
                  + " ".join("{ " + b.group(1) + " }" for b in bodies if b) + " }")
             _, res = self.store.select(q)
