@@ -88,6 +88,8 @@ _DOUBLE = XSD.double
 _P_ID, _P_TYPE, _P_OBJTYPE, _P_SLICE = SDT.objectId, RDF.type, SDT.objectType, SDT.sliceOf
 _P_OPENNESS, _P_DISTANCE, _P_HOLDS = SDT.openness, SDT.distance, SDT.holds
 _P_POS = (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ))
+_P_TEMPERATURE, _P_FILL, _P_IN, _P_CONTAINS, _P_CONTROLS = SDT.temperature, SDT.fillLiquid, SDT.inReceptacle, SDT.contains, SDT.controls
+_P_HAND_EMPTY, _P_STANDING, _P_HORIZON, _P_ROTATION_Y, _AGENT = SDT.handEmpty, SDT.isStanding, SDT.cameraHorizon, SDT.rotationY, SDT.Agent
 
 
 @functools.lru_cache(maxsize=65536)
@@ -194,14 +196,21 @@ def _position(obj: Mapping[str, Any], s: URIRef, iri: IriOf, types_of: TypesOf) 
 OBJECT_FIELDS: tuple[FieldGroup, ...] = (
     FieldGroup("identity", ("objectId", "objectType", *(f for f, _ in CAPABILITY_CLASSES)), _identity),
     *(_bool_group(k, c, p) for k, c, p in BOOL_FIELDS),
-    _str_group("temperature", SDT.temperature),
-    _str_group("fillLiquid", SDT.fillLiquid),
+    _str_group("temperature", _P_TEMPERATURE),
+    _str_group("fillLiquid", _P_FILL),
     FieldGroup("openness", ("openable", "openness"), _openness),
     FieldGroup("distance", ("distance",), _distance),
     FieldGroup("position", ("position",), _position),
-    _link_group("parentReceptacles", SDT.inReceptacle),
-    _link_group("receptacleObjectIds", SDT.contains),
-    _link_group("controlledObjects", SDT.controls),
+    _link_group("parentReceptacles", _P_IN),
+    _link_group("receptacleObjectIds", _P_CONTAINS),
+    _link_group("controlledObjects", _P_CONTROLS),
+)
+#: every IRI object the ABox writes as a property or a capability class: a reader may adopt these very objects
+#: (the planner's templates do), so that its lookups by them are identity hits
+TERMS: tuple[URIRef, ...] = (
+    *(p for _, _, p in BOOL_FIELDS), *(c for _, c in CAPABILITY_CLASSES), _P_ID, _P_TYPE, _P_OBJTYPE, _P_SLICE,
+    _P_OPENNESS, _P_DISTANCE, _P_HOLDS, *(p for _, p in _P_POS), _P_TEMPERATURE, _P_FILL, _P_IN, _P_CONTAINS,
+    _P_CONTROLS, _P_HAND_EMPTY, _P_STANDING, _P_HORIZON, _P_ROTATION_Y, _AGENT,
 )
 #: the metadata keys that feed an object's triples (a change elsewhere is ignored by sync)
 OBJECT_KEYS: tuple[str, ...] = tuple(sorted({k for f in OBJECT_FIELDS for k in f.keys}))
@@ -236,22 +245,22 @@ def agent_triples(metadata: Mapping[str, Any], graph_name: str) -> set[Triple]:
     """The agent's triples: what it holds, hand state, posture, camera and position."""
     a = agent_iri(graph_name)
     held = held_ids(metadata)
-    out: set[Triple] = {(a, RDF.type, SDT.Agent), (a, SDT.handEmpty, Literal(not held))}
+    out: set[Triple] = {(a, _P_TYPE, _AGENT), (a, _P_HAND_EMPTY, _FALSE if held else _TRUE)}
     for h in held:
-        out.add((a, SDT.holds, inst_iri(h, graph_name)))
+        out.add((a, _P_HOLDS, inst_iri(h, graph_name)))
     agent = metadata.get("agent")
     if isinstance(agent, Mapping):
         if agent.get("isStanding") is not None:
-            out.add((a, SDT.isStanding, Literal(bool(agent["isStanding"]))))
+            out.add((a, _P_STANDING, _TRUE if agent["isStanding"] else _FALSE))
         if agent.get("cameraHorizon") is not None:
-            out.add((a, SDT.cameraHorizon, _num(agent["cameraHorizon"])))
+            out.add((a, _P_HORIZON, _num(agent["cameraHorizon"])))
         pos = agent.get("position") or {}
         for axis, prop in _P_POS:
             if pos.get(axis) is not None:
                 out.add((a, prop, _num(pos[axis])))
         rot = agent.get("rotation") or {}
         if rot.get("y") is not None:
-            out.add((a, SDT.rotationY, _num(rot["y"])))
+            out.add((a, _P_ROTATION_Y, _num(rot["y"])))
     return out
 
 

@@ -29,6 +29,7 @@ from rdflib.plugins.sparql.parser import parseUpdate
 from rdflib.plugins.sparql.parserutils import CompValue
 
 from planner.model.formula import TRUE, Atom, Formula, atom, conj, disj, neg
+from sdt_kg.abox import TERMS as _ABOX_TERMS
 
 SDT_NS = "https://w3id.org/sdt-planner/ontology#"
 PREFIXES = {"sdt": SDT_NS, "rdf": str(RDF), "rdfs": str(RDFS), "owl": str(OWL), "xsd": str(XSD), "skos": str(SKOS)}
@@ -172,6 +173,8 @@ def _var(name: str) -> Variable:
 
 
 _IRIS: dict[URIRef, URIRef] = {}  # one object per IRI the templates name (equal atoms of two templates are then identical)
+for _t in _ABOX_TERMS:  # the ABox's own property and class objects: a scene's atoms then hold the templates' objects
+    _IRIS.setdefault(_t, _t)
 
 
 def _const(term: Any) -> Any:
