@@ -83,16 +83,19 @@ class VisibilityModel:
         yu = lz * sh + d[..., 1] * ch
         t = math.tan(math.radians(self.fov_deg / 2)) + 1e-6
         ok = (horiz <= self.visibility_distance) & (zf > 1e-3) & (np.abs(lx) <= zf * t) & (np.abs(yu) <= zf * t)
-        seen = ok.any(axis=1)
+        seen = ok.any(axis=1).tolist()  # Python bools: indexing a numpy array element by element is slower
         ap = world.agent_position
+        ax, ay, az = ap["x"], ap["y"], ap["z"]
         visible: dict[str, bool] = {}
         dist: dict[str, float] = {}
         standing = world.standing
+        held = world.held
+        objects = world.objects
         for i, oid in enumerate(self._ids):
-            o = world.objects[oid]
+            o = objects[oid]
             p = o["position"]
-            dist[oid] = math.sqrt((p["x"] - ap["x"]) ** 2 + (p["y"] - ap["y"]) ** 2 + (p["z"] - ap["z"]) ** 2)
-            if oid == world.held:
+            dist[oid] = math.sqrt((p["x"] - ax) ** 2 + (p["y"] - ay) ** 2 + (p["z"] - az) ** 2)
+            if oid == held:
                 visible[oid] = True
             elif o["isSliced"]:  # §2.5: the deactivated source of its pieces
                 visible[oid] = False
