@@ -456,7 +456,7 @@ class OxigraphStore(Store):
         self._var_cache: dict[str, object] = {}
         self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)
         self._term_cache: dict[int, tuple[Node, object]] = {}  # id(term) → (term, pyoxigraph term) for writes
-        self._quad_cache: dict[Any, dict[tuple[int, int, int], tuple[Node, Node, Node, object]]] = {}  # graph → ids → quad
+        self._written: dict[Any, dict[int, tuple[Triple, object]]] = {}  # graph → id(triple) → (triple, its quad), see add
         self._xsd_string = str(XSD.string)
         self._lang_string = str(RDF.langString)
 
@@ -492,28 +492,10 @@ class OxigraphStore(Store):
         raise SDTError(f"unsupported term from oxigraph: {t!r}")
 
     def _quads(self, graph: URIRef, triples: Iterable[Triple]):  # type: ignore[no-untyped-def]
-        # sync writes the same triples of the same term objects again (a distance comes back): one quad per
-        # (subject, property, value) objects, keyed by ids and checked by identity as the term cache is
-        cache = self._quad_cache.get(graph)
-        if cache is None or len(cache) > 200_000:
-            cache = self._quad_cache[graph] = {}
-        g = None
+        g = self._ox.NamedNode(str(graph))
         Q = self._ox.Quad
         conv = self._to_ox_cached
-        out = []
-        append = out.append
-        for s, p, o in triples:
-            k = (id(s), id(p), id(o))
-            hit = cache.get(k)
-            if hit is not None and hit[0] is s and hit[1] is p and hit[2] is o:
-                append(hit[3])
-                continue
-            if g is None:
-                g = self._ox.NamedNode(str(graph))
-            q = Q(conv(s), conv(p), conv(o), g)
-            cache[k] = (s, p, o, q)
-            append(q)
-        return out
+        return [Q(conv(s), conv(p), conv(o), g) for s, p, o in triples]
 
     def _to_ox_cached(self, t: Node):  # type: ignore[no-untyped-def]
         # sync writes the same term objects again and again (the ABox caches its IRIs and literals);
@@ -528,17 +510,32 @@ class OxigraphStore(Store):
         return node
 
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        triples = triples if isinstance(triples, (list, tuple, set, frozenset)) else list(triples)
         quads = self._quads(graph, triples)
         self._writes += len(quads)
         self.store.extend(quads)
+        # a scene removes later the very triple objects it added (sync deletes a field group's old triples):
+        # remember each one's quad, so that removing it builds none (a Quad with a literal costs microseconds)
+        written = self._written.setdefault(graph, {})
+        if len(written) > 200_000:  # triples removed by other means (an update, a rebuilt store) are never popped
+            written.clear()
+        for t, q in zip(triples, quads):
+            written[id(t)] = (t, q)
 
     def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
-        quads = self._quads(graph, triples)
-        self._writes += len(quads)
-        for q in quads:
-            self.store.remove(q)
+        written = self._written.get(graph, {})
+        rm = self.store.remove
+        n = 0
+        for t in triples:
+            hit = written.pop(id(t), None)
+            # the entry holds its triple, so an id found belongs to that very object
+            q = hit[1] if hit is not None else self._quads(graph, (t,))[0]
+            rm(q)
+            n += 1
+        self._writes += n
 
     def clear(self, graph: URIRef) -> None:
+        self._written.pop(graph, None)
         g = self._ox.NamedNode(str(graph))
         if g in set(self.store.named_graphs()):
             if self._in_memory and self._writes > REBUILD_AFTER_WRITES:
