@@ -40,12 +40,22 @@ class UnsupportedTemplate(ValueError):
     """A template uses SPARQL the planning compiler cannot turn into a formula."""
 
 
+_NORMED: dict[int, tuple[Any, Any]] = {}  # id(literal) → (literal, its canonical form); the entry keeps the literal alive
+
+
 def norm(term: Any) -> Any:
     """One canonical form per RDF term (``"true"^^xsd:boolean`` and ``true`` are the same literal)."""
     if type(term) is URIRef:  # the common case, without isinstance's walk through rdflib's ABCs
         return term
+    hit = _NORMED.get(id(term))
+    if hit is not None and hit[0] is term:  # the ABox reuses its literal objects: no Python-level Literal hash
+        return hit[1]
     if isinstance(term, Literal):
-        return _norm_literal(term)
+        out = _norm_literal(term)
+        if len(_NORMED) > 100_000:
+            _NORMED.clear()
+        _NORMED[id(term)] = (term, out)
+        return out
     return term
 
 
