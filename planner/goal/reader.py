@@ -108,6 +108,9 @@ class Lexicon:
             if key:
                 self.index.setdefault(key, []).append(lab)
         self.max_len = max((len(k) for k in self.index), default=1)
+        self.by_head: dict[str, list[Label]] = {}  # last stemmed word → the labels ending with it (head_matches)
+        for key, labs in self.index.items():
+            self.by_head.setdefault(key[-1], []).extend(labs)
 
     @classmethod
     def of(cls, knowledge: Knowledge) -> "Lexicon":
@@ -144,10 +147,7 @@ class Lexicon:
     def head_matches(self, phrase: str, candidates: Iterable[str], knowledge: Knowledge) -> list[str]:
         """Classes among ``candidates`` whose label ends with the last word of ``phrase`` ("knife" → "butter knife")."""
         head = stem(words(phrase)[-1]) if words(phrase) else ""
-        out = []
-        for key, labs in self.index.items():
-            if key and key[-1] == head:
-                out += [lab.name for lab in labs if lab.kind == "class" and lab.name in candidates]
+        out = [lab.name for lab in self.by_head.get(head, ()) if lab.kind == "class" and lab.name in candidates]
         return sorted(dict.fromkeys(out))
 
 
