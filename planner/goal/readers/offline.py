@@ -772,7 +772,7 @@ class OfflineReader:
         comments = knowledge.classes()
 
         def overlap(c: str) -> int:
-            return len({stem(w) for w in words(comments.get(c, "")) if len(w) > 3} & step_words)
+            return len(_long_word_stems(comments.get(c, "")) & step_words)
 
         return sorted(cands, key=lambda c: (c not in in_steps, -stats.get(c, 0), c not in exact, -overlap(c), cands.index(c)))
 
@@ -912,6 +912,12 @@ def _light_prior() -> dict[str, int]:
         for cls, (meant, _present) in entry.get("classes", {}).items():
             out[cls] = out.get(cls, 0) + meant
     return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _long_word_stems(text: str) -> frozenset[str]:
+    """The stems of the words longer than three letters of a class comment (keyed by the text itself)."""
+    return frozenset(stem(w) for w in words(text) if len(w) > 3)
 
 
 def warm_up() -> None:
