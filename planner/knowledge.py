@@ -673,8 +673,7 @@ def _patched(old: ObjState, gone: Iterable[frozenset], new: Iterable[frozenset])
     gone_facts = [f for part in gone for f in _part_facts(part)]
     new_facts = [f for part in new for f in _part_facts(part)]
     if all(kind == 0 and name not in _POS_KEYS for kind, name, _ in itertools.chain(gone_facts, new_facts)):
-        # plain properties only (a step's distance and visibility): the relations and the position stay, and
-        # snapshots are never edited, so the new snapshot keeps the old one's lists
+        # plain properties only (a walk's distance, visibility): snapshots are never edited, so the lists are shared
         props = dict(old.props)
         for _, name, _ in gone_facts:
             props.pop(name, None)

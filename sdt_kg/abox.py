@@ -205,8 +205,7 @@ OBJECT_FIELDS: tuple[FieldGroup, ...] = (
     _link_group("receptacleObjectIds", _P_CONTAINS),
     _link_group("controlledObjects", _P_CONTROLS),
 )
-#: every IRI object the ABox writes as a property or a capability class: a reader may adopt these very objects
-#: (the planner's templates do), so that its lookups by them are identity hits
+#: the IRI objects the ABox writes as properties and capability classes (readers adopting them get identity hits)
 TERMS: tuple[URIRef, ...] = (
     *(p for _, _, p in BOOL_FIELDS), *(c for _, c in CAPABILITY_CLASSES), _P_ID, _P_TYPE, _P_OBJTYPE, _P_SLICE,
     _P_OPENNESS, _P_DISTANCE, _P_HOLDS, *(p for _, p in _P_POS), _P_TEMPERATURE, _P_FILL, _P_IN, _P_CONTAINS,

@@ -94,8 +94,7 @@ class SDT:
         self._warned_types: set[str] = set()
         #: sdt:ActionPolicy individuals (local names) included in C_a; none = the raw ai2thor 5.x world
         self.policies: frozenset[str] = frozenset()
-        #: a hash of the ontology's content and its reasoner (set by load and reload_tbox; None when built otherwise):
-        #: what TBox-level caches elsewhere are keyed by
+        #: hash of the ontology files and reasoner (set by load, reload_tbox): what TBox-level caches are keyed by
         self.tbox_key: str | None = None
         self._install_tbox(snapshot)
 

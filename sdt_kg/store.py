@@ -514,8 +514,7 @@ class OxigraphStore(Store):
         quads = self._quads(graph, triples)
         self._writes += len(quads)
         self.store.extend(quads)
-        # a scene removes later the very triple objects it added (sync deletes a field group's old triples):
-        # remember each one's quad, so that removing it builds none (a Quad with a literal costs microseconds)
+        # sync removes the very triple objects it added: keep their quads, so a removal builds none (~2 µs each)
         written = self._written.setdefault(graph, {})
         if len(written) > 200_000:  # triples removed by other means (an update, a rebuilt store) are never popped
             written.clear()

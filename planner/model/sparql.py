@@ -387,9 +387,7 @@ def _compile_op(op: "_Op", b0: Binding, dom: Domain, template: str) -> list[Cond
         return [CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset())]
     out = []
     if not op.adds:
-        # "delete X when X holds" is "delete X" (see merge_effects, which every caller applies): one
-        # unconditional effect for all such solutions instead of one per instance (PickupObject's
-        # inReceptacle over every receptacle)
+        # "delete X when X holds" is "delete X" (merge_effects, which every caller applies): one effect, not one per instance
         always: set = set()
         for b, f in pattern(op.where, b0, dom):
             dels = frozenset(_ground(t, b, template) for t in op.dels)
