@@ -448,3 +448,23 @@ def test_reloading_a_scene_over_its_synced_state_leaves_exactly_the_reloaded_sce
     live.load_scene(other, graph="g")  # another scene: replaced as a whole
     fresh.load_scene(other, graph="g")
     assert _scene_triples(live, "g") == _scene_triples(fresh, "g")
+
+
+def test_a_removed_triple_leaves_the_store_whether_or_not_it_is_the_object_that_was_added() -> None:
+    from rdflib import Literal, URIRef
+
+    from sdt_kg.store import OxigraphStore
+
+    store, g = OxigraphStore(), URIRef("https://example.org/g")
+    s, p = URIRef("https://example.org/s"), URIRef("https://example.org/p")
+    added = [(s, p, Literal(1.5)), (s, p, URIRef("https://example.org/o"))]
+    store.add(g, added)
+    store.remove(g, [added[0]])  # the very object added (its quad is remembered)
+    assert set(store.triples(g)) == {added[1]}
+    store.remove(g, [(URIRef(str(s)), URIRef(str(p)), URIRef("https://example.org/o"))])  # an equal, new object
+    assert set(store.triples(g)) == set()
+    store.add(g, added)
+    store.clear(g)
+    store.add(g, added[:1])
+    store.remove(g, added)  # one no longer there, one added again after the clear
+    assert set(store.triples(g)) == set()
