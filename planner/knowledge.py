@@ -14,9 +14,11 @@ or a test fake), where a row is a ``{var: value}`` dict or a tuple.
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 
 import math
+import operator
 import re
 import weakref
 from dataclasses import dataclass, field
@@ -486,7 +488,11 @@ def _scene_abox(sdt: Any) -> Any:
 
 @dataclass
 class SceneState:
-    """A plain snapshot of the scene ABox (one SELECT per call of :meth:`read`)."""
+    """A plain snapshot of the scene ABox (one SELECT per call of :meth:`read`).
+
+    Read it, never edit it: from an SDT's in-memory ABox, :meth:`read` hands out the same :class:`ObjState`
+    for an object in every snapshot until one of its triples changes.
+    """
 
     objects: dict[str, ObjState] = field(default_factory=dict)
     agent: AgentState = field(default_factory=AgentState)
@@ -659,38 +665,51 @@ def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...]
     hit = _VIEWS.get(oid)
     if hit is None or len(hit[0]) != len(parts) or hit[1].object_type != otype:
         o = _obj_state(oid, otype, triples)
+        _VIEWS[oid] = (parts, o)
+    elif all(map(operator.is_, hit[0], parts)):  # most objects at most steps: every group the same object
+        o = hit[1]
     else:
         old_parts, o = hit
         changed = [i for i, (a, b) in enumerate(zip(old_parts, parts)) if a is not b]
-        if changed:
-            o = _patched(o, [old_parts[i] for i in changed], [parts[i] for i in changed])
-    _VIEWS[oid] = (parts, o)
-    return ObjState(o.object_id, o.object_type, dict(o.props), list(o.parents), list(o.contains), list(o.controls),
-                    o.slice_of, o.pos)  # callers get their own copy
+        o = _patched(o, [old_parts[i] for i in changed], [parts[i] for i in changed])
+        _VIEWS[oid] = (parts, o)
+    return o  # shared with the next snapshots while its groups stay the same: snapshots are read, never edited
+
+
+_POS_KEYS = ("posX", "posY", "posZ")
 
 
 def _patched(old: ObjState, gone: Iterable[frozenset], new: Iterable[frozenset]) -> ObjState:
+    gone_facts = [f for part in gone for f in _part_facts(part)]
+    new_facts = [f for part in new for f in _part_facts(part)]
+    if all(kind == 0 and name not in _POS_KEYS for kind, name, _ in itertools.chain(gone_facts, new_facts)):
+        # plain properties only (a walk's distance, visibility): snapshots are never edited, so the lists are shared
+        props = dict(old.props)
+        for _, name, _ in gone_facts:
+            props.pop(name, None)
+        for _, name, value in new_facts:
+            props[name] = value
+        return ObjState(old.object_id, old.object_type, props, old.parents, old.contains, old.controls, old.slice_of,
+                        old.pos)
     o = ObjState(old.object_id, old.object_type, dict(old.props), list(old.parents), list(old.contains),
                  list(old.controls), old.slice_of, None)
-    for part in gone:
-        for kind, name, value in _part_facts(part):
-            if kind == 0:
-                o.props.pop(name, None)
-            elif kind == 1:
-                getattr(o, name).remove(value)
-            else:
-                o.slice_of = None
-    for part in new:
-        for kind, name, value in _part_facts(part):
-            if kind == 0:
-                o.props[name] = value
-            elif kind == 1:
-                getattr(o, name).append(value)
-            else:
-                o.slice_of = value
+    for kind, name, value in gone_facts:
+        if kind == 0:
+            o.props.pop(name, None)
+        elif kind == 1:
+            getattr(o, name).remove(value)
+        else:
+            o.slice_of = None
+    for kind, name, value in new_facts:
+        if kind == 0:
+            o.props[name] = value
+        elif kind == 1:
+            getattr(o, name).append(value)
+        else:
+            o.slice_of = value
     for rel in ("parents", "contains", "controls"):
         getattr(o, rel).sort()  # deterministic order, as the SELECT gave
-    if all(k in o.props for k in ("posX", "posY", "posZ")):
+    if all(k in o.props for k in _POS_KEYS):
         o.pos = (float(o.props["posX"]), float(o.props["posY"]), float(o.props["posZ"]))
     return o
 

@@ -94,6 +94,8 @@ class SDT:
         self._warned_types: set[str] = set()
         #: sdt:ActionPolicy individuals (local names) included in C_a; none = the raw ai2thor 5.x world
         self.policies: frozenset[str] = frozenset()
+        #: hash of the ontology files and reasoner (set by load, reload_tbox): what TBox-level caches are keyed by
+        self.tbox_key: str | None = None
         self._install_tbox(snapshot)
 
     @property
@@ -140,12 +142,14 @@ class SDT:
                     log.warning("TBox snapshot unusable (%s); re-reading the Turtle files", exc)
                 else:
                     log.info("SDT loaded from the TBox snapshot (closure by %s, cached)", closure.reasoner)
+                    sdt.tbox_key = tbox_hash(content, closure.reasoner)
                     return sdt
         tbox = _parse_tbox(files, extra)
         closure = compute_closure(tbox, reasoner, use_cache=use_cache, content=content)
         log.info("SDT loaded: %d TBox triples from %s, closure by %s%s", len(tbox), directory,
                  closure.reasoner, " (cached)" if closure.from_cache else "")
         sdt = cls(store, tbox, closure, directory, reasoner)
+        sdt.tbox_key = tbox_hash(content, closure.reasoner)
         if use_cache:
             _write_snapshot(content, reasoner, tbox, closure)
         return sdt
@@ -176,6 +180,7 @@ class SDT:
         content = _tbox_content(files, [])
         self.tbox = _parse_tbox(files, [])
         self.closure = compute_closure(self.tbox, self.reasoner, use_cache=use_cache, content=content)
+        self.tbox_key = tbox_hash(content, self.closure.reasoner)
         self._install_tbox()
         for name, box in self._scenes.items():
             added, removed = box.retype()
@@ -441,12 +446,14 @@ class SDT:
             bindings["target"] = box.iri(target_id)
         return self.store.ask(spec.combined_with(self.policies), bindings)
 
-    def holds_pairs(self, action: str, pairs: Iterable[tuple[str, str]], graph: str | None = None) -> set[tuple[str, str]]:
+    def holds_pairs(self, action: str, pairs: Iterable[tuple[str, str | None]],
+                    graph: str | None = None) -> set[tuple[str, str | None]]:
         """The (object, target) pairs for which C_a holds: :meth:`holds` for many pairs, in few queries.
 
         The parts of the conjunction that are plain patterns (no EXISTS) are asked once for all
         pairs, joined with a VALUES table (for a plain pattern that is the same as substituting the
-        values); only the pairs that pass them get the exact per-pair :meth:`holds`.
+        values); only the pairs that pass them get the exact per-pair :meth:`holds`. A target of
+        None (a one-argument action) is UNDEF in the table, as it is unbound in :meth:`holds`.
         """
         spec = self.action(action)
         box = self._scenes[self._graph(graph)]
@@ -454,9 +461,9 @@ class SDT:
         plain = [p.ask for p in spec.parts_with(self.policies) if "EXISTS" not in p.ask.upper()]
         bodies = [_ASK_BODY.match(a) for a in plain]
         if len(pairs) > 1 and bodies and all(bodies):
-            by_iri = {(box.iri(o), box.iri(t)): (o, t) for o, t in pairs}
+            by_iri = {(box.iri(o), box.iri(t) if t is not None else None): (o, t) for o, t in pairs}
             agent = box.agent_uri.n3()
-            rows = " ".join(f"({agent} {oi.n3()} {ti.n3()})" for oi, ti in by_iri)
+            rows = " ".join(f"({agent} {oi.n3()} {ti.n3() if ti is not None else 'UNDEF'})" for oi, ti in by_iri)
             q = ("SELECT DISTINCT ?object ?target WHERE { VALUES (?agent ?object ?target) { " + rows + " } "
                  + " ".join("{ " + b.group(1) + " }" for b in bodies if b) + " }")
             _, res = self.store.select(q)

@@ -28,7 +28,7 @@ import functools
 import re
 import time
 import warnings
-from typing import Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 from urllib.parse import urlsplit
 
 from rdflib import BNode, Dataset, Graph, Literal, URIRef
@@ -456,6 +456,7 @@ class OxigraphStore(Store):
         self._var_cache: dict[str, object] = {}
         self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)
         self._term_cache: dict[int, tuple[Node, object]] = {}  # id(term) → (term, pyoxigraph term) for writes
+        self._written: dict[Any, dict[int, tuple[Triple, object]]] = {}  # graph → id(triple) → (triple, its quad), see add
         self._xsd_string = str(XSD.string)
         self._lang_string = str(RDF.langString)
 
@@ -509,17 +510,31 @@ class OxigraphStore(Store):
         return node
 
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
+        triples = triples if isinstance(triples, (list, tuple, set, frozenset)) else list(triples)
         quads = self._quads(graph, triples)
         self._writes += len(quads)
         self.store.extend(quads)
+        # sync removes the very triple objects it added: keep their quads, so a removal builds none (~2 µs each)
+        written = self._written.setdefault(graph, {})
+        if len(written) > 200_000:  # triples removed by other means (an update, a rebuilt store) are never popped
+            written.clear()
+        for t, q in zip(triples, quads):
+            written[id(t)] = (t, q)
 
     def remove(self, graph: URIRef, triples: Iterable[Triple]) -> None:
-        quads = self._quads(graph, triples)
-        self._writes += len(quads)
-        for q in quads:
-            self.store.remove(q)
+        written = self._written.get(graph, {})
+        rm = self.store.remove
+        n = 0
+        for t in triples:
+            hit = written.pop(id(t), None)
+            # the entry holds its triple, so an id found belongs to that very object
+            q = hit[1] if hit is not None else self._quads(graph, (t,))[0]
+            rm(q)
+            n += 1
+        self._writes += n
 
     def clear(self, graph: URIRef) -> None:
+        self._written.pop(graph, None)
         g = self._ox.NamedNode(str(graph))
         if g in set(self.store.named_graphs()):
             if self._in_memory and self._writes > REBUILD_AFTER_WRITES:

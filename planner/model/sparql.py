@@ -29,6 +29,7 @@ from rdflib.plugins.sparql.parser import parseUpdate
 from rdflib.plugins.sparql.parserutils import CompValue
 
 from planner.model.formula import TRUE, Atom, Formula, atom, conj, disj, neg
+from sdt_kg.abox import TERMS as _ABOX_TERMS
 
 SDT_NS = "https://w3id.org/sdt-planner/ontology#"
 PREFIXES = {"sdt": SDT_NS, "rdf": str(RDF), "rdfs": str(RDFS), "owl": str(OWL), "xsd": str(XSD), "skos": str(SKOS)}
@@ -39,12 +40,22 @@ class UnsupportedTemplate(ValueError):
     """A template uses SPARQL the planning compiler cannot turn into a formula."""
 
 
+_NORMED: dict[int, tuple[Any, Any]] = {}  # id(literal) → (literal, its canonical form); the entry keeps the literal alive
+
+
 def norm(term: Any) -> Any:
     """One canonical form per RDF term (``"true"^^xsd:boolean`` and ``true`` are the same literal)."""
     if type(term) is URIRef:  # the common case, without isinstance's walk through rdflib's ABCs
         return term
+    hit = _NORMED.get(id(term))
+    if hit is not None and hit[0] is term:  # the ABox reuses its literal objects: no Python-level Literal hash
+        return hit[1]
     if isinstance(term, Literal):
-        return _norm_literal(term)
+        out = _norm_literal(term)
+        if len(_NORMED) > 100_000:
+            _NORMED.clear()
+        _NORMED[id(term)] = (term, out)
+        return out
     return term
 
 
@@ -68,7 +79,11 @@ class StaticFacts:
     def add(self, s: Any, p: Any, o: Any) -> None:
         if self.matches:
             self.matches.clear()
+        # the templates' own IRI objects (see _const): a lookup by a template's constant is then an identity hit
+        p = _IRIS.setdefault(p, p)
         o = norm(o)
+        if type(o) is URIRef:
+            o = _IRIS.setdefault(o, o)
         self.by_ps.setdefault((p, s), set()).add(o)
         self.by_po.setdefault((p, o), set()).add(s)
         self.by_p.setdefault(p, set()).add((s, o))
@@ -168,6 +183,8 @@ def _var(name: str) -> Variable:
 
 
 _IRIS: dict[URIRef, URIRef] = {}  # one object per IRI the templates name (equal atoms of two templates are then identical)
+for _t in _ABOX_TERMS:  # the ABox's own property and class objects: a scene's atoms then hold the templates' objects
+    _IRIS.setdefault(_t, _t)
 
 
 def _const(term: Any) -> Any:
@@ -190,6 +207,7 @@ def _rank(t: tuple[Any, Any, Any], b: Binding, dom: Domain) -> tuple[int, int]:
 
 
 def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: Domain) -> Iterator[tuple[Binding, Formula]]:
+    # bindings are never changed once yielded (each solution gets its own dict), so callers may share them
     if f is False:
         return
     if not triples:
@@ -217,7 +235,10 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
                 if type(o) is Variable and o == s and nb.get(s) != mo:
                     continue
                 nb[o] = mo
-            yield from _bgp(rest, nb, f, dom)
+            if rest:
+                yield from _bgp(rest, nb, f, dom)
+            else:  # the last pattern: the solution itself (one generator fewer per solution)
+                yield nb, f
         return
     subjects = [ps] if ps is not None else dom.sorted_terms(None)
     for sv in subjects:
@@ -228,7 +249,11 @@ def _bgp(triples: Sequence[tuple[Any, Any, Any]], b: Binding, f: Formula, dom: D
                 nb[s] = sv
             if po is None:
                 nb[o] = ov
-            yield from _bgp(rest, nb, conj([f, atom((sv, pp, ov))]), dom)
+            g = atom((sv, pp, ov)) if f is True else conj([f, atom((sv, pp, ov))])  # conj([TRUE, a]) is a
+            if rest:
+                yield from _bgp(rest, nb, g, dom)
+            elif g is not False:
+                yield nb, g
 
 
 def lower(node: Any) -> tuple:
@@ -275,7 +300,12 @@ def _expr(e: tuple, b: Binding, dom: Domain) -> Formula:
         left, right = _bind(e[2], b), _bind(e[3], b)
         if left is None or right is None:
             raise UnsupportedTemplate(f"comparison {e[2]} {e[1]} {e[3]} on an unbound variable")
-        same = norm(left) == norm(right)
+        if left is right:  # rdflib's == runs in Python, even on one object
+            same = True
+        elif type(left) is URIRef and type(right) is URIRef:  # two IRIs are equal when their strings are
+            same = str.__eq__(left, right)
+        else:
+            same = norm(left) == norm(right)
         return same if e[1] == "=" else not same
     if k == "and":
         return conj([_expr(x, b, dom) for x in e[1]])
@@ -290,7 +320,7 @@ def pattern(node: tuple, b: Binding, dom: Domain) -> Iterator[tuple[Binding, For
     """The solutions of a lowered algebra node: (binding, formula over dynamic atoms under which it holds)."""
     k = node[0]
     if k == "bgp":
-        yield from _bgp(node[1], dict(b), TRUE, dom)
+        yield from _bgp(node[1], b, TRUE, dom)  # _bgp copies before it binds
     elif k == "join":
         for b1, f1 in pattern(node[1], b, dom):
             for b2, f2 in pattern(node[2], b1, dom):
@@ -356,6 +386,18 @@ def _compile_op(op: "_Op", b0: Binding, dom: Domain, template: str) -> list[Cond
         ts = frozenset(_ground(t, b0, template) for t in op.triples or [])
         return [CondEffect(TRUE, ts if op.name == "InsertData" else frozenset(), ts if op.name == "DeleteData" else frozenset())]
     out = []
+    if not op.adds:
+        # "delete X when X holds" is "delete X" (merge_effects, which every caller applies): one effect, not one per instance
+        always: set = set()
+        for b, f in pattern(op.where, b0, dom):
+            dels = frozenset(_ground(t, b, template) for t in op.dels)
+            if not dels:
+                continue
+            if f is True or _atoms_only(f) <= dels:
+                always |= dels
+            else:
+                out.append(CondEffect(f, frozenset(), dels))
+        return [CondEffect(TRUE, frozenset(), frozenset(always)), *out] if always else out
     for b, f in pattern(op.where, b0, dom):
         ce = CondEffect(f, frozenset(_ground(t, b, template) for t in op.adds), frozenset(_ground(t, b, template) for t in op.dels))
         if ce.add or ce.delete:
@@ -405,12 +447,13 @@ _PNAME = re.compile(r"\b(" + "|".join(PREFIXES) + r"):([A-Za-z_][\w-]*)")
 _IRI = re.compile(r"<([^<>\s]+)>")
 
 
-def template_properties(template: str, update: bool = False) -> set[Any]:
-    """Every IRI a template names (a superset of its properties: what the static index must hold)."""
+@functools.lru_cache(maxsize=1024)
+def template_properties(template: str, update: bool = False) -> frozenset[Any]:
+    """Every IRI a template names (a superset of its properties: what the static index must hold); read once per text."""
     out: set[Any] = {RDF.type}
     out.update(URIRef(PREFIXES[m.group(1)] + m.group(2)) for m in _PNAME.finditer(template))
     out.update(URIRef(m.group(1)) for m in _IRI.finditer(template))
-    return out
+    return frozenset(out)
 
 
 def written_properties(template: str) -> set[Any]:
