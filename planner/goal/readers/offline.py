@@ -24,11 +24,15 @@ How a reading is built:
    each class of the scene, in the company of the rival classes present; for the object and the
    light also by a naive Bayes model of the text's words and the reading's parts. A plural
    object noun counts two as often as train's summaries meant two by it.
-7. *Shape*: a model fitted to train folds 1-4 predicts the goal's shape (states, count, container,
+7. *Placements*: where the scene says what stands where (:class:`planner.goal.scene.SceneTypes`), a
+   word that names several classes of the scene reads as the one standing where a text says the
+   thing was ("the knife from the counter"), and of several lamps the reader takes the one standing
+   where the texts put the lamp or take the agent before switching it on.
+8. *Shape*: a model fitted to train folds 1-4 predicts the goal's shape (states, count, container,
    light) from the words and the reading (:mod:`planner.goal.shape`); where it is sure enough and
    the SDT allows it (each state produced for the object by a rule, a named container that accepts
    the object, a lamp the text or the scene has), the reading takes that shape.
-8. *Destination*: every receptacle the texts point at is described by its evidence (where and how
+9. *Destination*: every receptacle the texts point at is described by its evidence (where and how
    often it is named, the last put of the steps, the train rate of the phrase), and a conditional
    logit fitted to train folds 1-4 (:mod:`planner.goal.rank`) replaces the reading's destination
    where it is sure of another. ``GoalParse.candidates`` keeps the evidence.
@@ -66,6 +70,7 @@ NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
 PICK_VERBS = frozenset("pick take grab get remove retrieve lift collect".split())  # a step that picks something up
 STANDING_IN = frozenset("on in inside at atop".split())  # "pick up the knife on the counter": where it stood
+HAS = frozenset("with has".split())  # "the small table with the lamp", "the table that has a lamp"
 GRAMMAR = _GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
 
 
@@ -488,8 +493,6 @@ class OfflineReader:
         piece = knowledge.slices_into(best) if c.source_of is not None else None
         return _Cls(c.mention, best, piece)
 
-    LIGHT_EVIDENCE = ("said", "went")
-
     def _placed_light(self, light: _Cls, texts: Sequence[_Text], resolve: Any, knowledge: Any, types: set[str],
                       placed: Mapping[str, frozenset[str]], activators: set[str], cands: Iterable[str], notes: list[str]) -> _Cls:
         """The one light of the scene that stands where the texts put the lamp.
@@ -522,8 +525,7 @@ class OfflineReader:
                         said |= {resolve(place).cls, *place.names}
                 before = ms[k - 1] if k else None
                 between = toks[before.end:m.start] if before is not None else []
-                if before is not None and len(between) <= 3 and ("with" in between or "has" in between) \
-                        and set(between) <= {"with", "has", "that", "which", "is", "a", "an", "the"}:
+                if before is not None and len(between) <= 3 and set(between) & HAS and set(between) <= HAS | RELATIVE | DETERMINERS:
                     said |= {resolve(before).cls, *before.names}  # "the small table with the lamp"
         if not said and lamp_steps and lamp_steps[-1] >= 2:
             prev = texts[lamp_steps[-1] - 1]  # the step before the last one that names the lamp (texts[0] is the summary)
@@ -531,16 +533,13 @@ class OfflineReader:
                     and _goes_to(prev.toks, m)]
             if recs:
                 went |= {resolve(recs[-1]).cls, *recs[-1].names}
-        where = {"said": said, "went": went}
-        for kind in self.LIGHT_EVIDENCE:
-            fits = [n for n in lights if placed.get(n, frozenset()) & where[kind]]
-            if len(fits) == 1 and fits[0] != light.cls:
-                notes.append(f"light {fits[0]} rather than {light.cls}: the scene's {fits[0]} stands where the texts put the lamp "
-                             f"({', '.join(sorted(where[kind] & placed[fits[0]]))})")
-                return _Cls(light.mention, fits[0], None)
-            if fits:
-                break
-        return light
+        where = said or went
+        fits = [n for n in lights if placed.get(n, frozenset()) & where]
+        if len(fits) != 1 or fits[0] == light.cls:
+            return light
+        notes.append(f"light {fits[0]} rather than {light.cls}: the scene's {fits[0]} stands where the texts put the lamp "
+                     f"({', '.join(sorted(where & placed[fits[0]]))})")
+        return _Cls(light.mention, fits[0], None)
 
     def _slot_rivals(self, slot: str, keys: list[str], types: set[str]) -> list[str]:
         """The scene's classes that train readings of the slot's phrase meant at least SLOT_MIN_SUPPORT times in this company."""
@@ -881,7 +880,7 @@ class OfflineReader:
                     continue
                 i += 1 + (i + 1 < len(toks) and toks[i + 1] == "of")  # "out of", "off of"
                 place = next((n for n in ms if i <= n.start <= i + 3), None)
-                if place is not None and place is not m:
+                if place is not None:
                     out |= set(place.names) | {resolve(place).cls}
         return out
 
