@@ -71,8 +71,9 @@ class ClaudeGoalReader:
             parts.append("Types in the scene: " + ", ".join(sorted(scene_types)))
             placed = placements_of(scene_types)
             if placed:  # "the knife from the counter" is the one on the counter
+                everywhere = frozenset.intersection(*placed.values())  # what holds everything (the floor) tells nothing
                 parts.append("Where their instances stand: " + "; ".join(
-                    f"{t} in {', '.join(sorted(rs - {'Floor'}))}" for t, rs in sorted(placed.items()) if rs - {"Floor"}))
+                    f"{t} in {', '.join(sorted(rs - everywhere))}" for t, rs in sorted(placed.items()) if rs - everywhere))
         parts.append("SDT states: " + ", ".join(states))
         parts.append(f"Give the goal with {GOAL_TOOL_NAME}.")
         system = [{"type": "text", "text": SYSTEM, "cache_control": {"type": "ephemeral"}}]

@@ -384,22 +384,26 @@ class OfflineReader:
         # a class the phrase may name that stands where the texts say the thing was ("the knife from the counter")
         placed = placements_of(scene_types)
         if placed is not None and types is not None:
+            def rivals(slot: str, c: _Cls) -> list[str]:  # the scene's classes the slot's phrase may name
+                return self._candidates(c.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)[1] \
+                    + self._slot_rivals(slot, slots.get(slot, []), types)
+
             for slot in ("object", "container"):
                 c = obj if slot == "object" else mrecep
                 if c is None:
                     continue
-                rivals = self._candidates(c.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)[1] \
-                    + self._slot_rivals(slot, slots.get(slot, []), types)
-                again = self._placed(slot, c, [main, *st], resolve, knowledge, types, placed, rivals, notes)
+                where = self._said_to_stand_in(c, [main, *st], resolve)
+                again = _standing_in(slot, c, rivals(slot, c), where, placed, types, knowledge, notes,
+                                     f"the texts say the {c.mention.phrase} was")
                 if slot == "object" and again is not c:
                     obj = again
                     states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
                 elif again is not c:
                     mrecep = again
             if light is not None:
-                rivals = self._candidates(light.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)[1] \
-                    + self._slot_rivals("light", slots.get("light", []), types)
-                light = self._placed_light(light, [main, *st], resolve, knowledge, types, placed, activators, rivals, notes)
+                lights = [n for n in {light.cls, *rivals("light", light)} if n in types and _is_light(n, knowledge, activators)]
+                where = self._lamp_places(light, lights, [main, *st], resolve, knowledge)
+                light = _standing_in("light", light, lights, where, placed, types, knowledge, notes, "the texts put the lamp")
 
         # the goal's shape as the train model predicts it from the words, where the SDT lets the reading take it
         shape = Shape(tuple(states), count, mrecep is not None, light is not None).label()
@@ -493,19 +497,17 @@ class OfflineReader:
         piece = knowledge.slices_into(best) if c.source_of is not None else None
         return _Cls(c.mention, best, piece)
 
-    def _placed_light(self, light: _Cls, texts: Sequence[_Text], resolve: Any, knowledge: Any, types: set[str],
-                      placed: Mapping[str, frozenset[str]], activators: set[str], cands: Iterable[str], notes: list[str]) -> _Cls:
-        """The one light of the scene that stands where the texts put the lamp.
+    @staticmethod
+    def _lamp_places(light: _Cls, lights: Sequence[str], texts: Sequence[_Text], resolve: Any, knowledge: Any) -> set[str]:
+        """The places the texts put the lamp: "the lamp on the side table", "the small table with the lamp",
+        or else the place the agent goes to right before switching it on ("walk to the desk", "turn on the lamp").
 
-        "the lamp on the side table", "the small table with the lamp", or else the place the agent goes
-        to right before switching it on ("walk to the desk", "turn on the lamp").
+        Empty where there is no other lamp of ``lights`` to choose or a text names this one precisely ("the floor lamp").
         """
-        lights = sorted(n for n in {light.cls, *cands} if n in types and _is_light(n, knowledge, activators))
-        if len(lights) < 2 or any(m.kind == "class" and m.names == (light.cls,) and len(words(m.phrase)) > 1
+        if len(set(lights)) < 2 or any(m.kind == "class" and m.names == (light.cls,) and len(words(m.phrase)) > 1
                                   for t in texts for m in t.mentions):
-            return light  # one lamp to choose from, or a text names this one precisely ("the floor lamp")
+            return set()
         said: set[str] = set()
-        went: set[str] = set()
         lamp_steps = []
         for i, t in enumerate(texts):
             toks = t.toks
@@ -527,19 +529,12 @@ class OfflineReader:
                 between = toks[before.end:m.start] if before is not None else []
                 if before is not None and len(between) <= 3 and set(between) & HAS and set(between) <= HAS | RELATIVE | DETERMINERS:
                     said |= {resolve(before).cls, *before.names}  # "the small table with the lamp"
-        if not said and lamp_steps and lamp_steps[-1] >= 2:
-            prev = texts[lamp_steps[-1] - 1]  # the step before the last one that names the lamp (texts[0] is the summary)
-            recs = [m for m in prev.mentions if m.kind == "class" and "Receptacle" in knowledge.affords(resolve(m).cls)
-                    and _goes_to(prev.toks, m)]
-            if recs:
-                went |= {resolve(recs[-1]).cls, *recs[-1].names}
-        where = said or went
-        fits = [n for n in lights if placed.get(n, frozenset()) & where]
-        if len(fits) != 1 or fits[0] == light.cls:
-            return light
-        notes.append(f"light {fits[0]} rather than {light.cls}: the scene's {fits[0]} stands where the texts put the lamp "
-                     f"({', '.join(sorted(where & placed[fits[0]]))})")
-        return _Cls(light.mention, fits[0], None)
+        if said or not lamp_steps or lamp_steps[-1] < 2:
+            return said
+        prev = texts[lamp_steps[-1] - 1]  # the step before the last one that names the lamp (texts[0] is the summary)
+        recs = [m for m in prev.mentions if m.kind == "class" and "Receptacle" in knowledge.affords(resolve(m).cls)
+                and _goes_to(prev.toks, m)]
+        return {resolve(recs[-1]).cls, *recs[-1].names} if recs else set()
 
     def _slot_rivals(self, slot: str, keys: list[str], types: set[str]) -> list[str]:
         """The scene's classes that train readings of the slot's phrase meant at least SLOT_MIN_SUPPORT times in this company."""
@@ -884,24 +879,6 @@ class OfflineReader:
                     out |= set(place.names) | {resolve(place).cls}
         return out
 
-    def _placed(self, slot: str, c: _Cls, texts: Sequence[_Text], resolve: Any, knowledge: Any, types: set[str],
-                placed: Mapping[str, frozenset[str]], cands: Iterable[str], notes: list[str]) -> _Cls:
-        """The one class the mention may name that has an instance where the texts say the thing stood.
-
-        ``cands`` are the scene's classes the phrase may name; the reading changes only when the read
-        class has no instance in any place the texts give and exactly one candidate has.
-        """
-        where = self._said_to_stand_in(c, texts, resolve)
-        if not where:
-            return c
-        fits = sorted(n for n in dict.fromkeys([c.cls, *cands]) if n in types and placed.get(n, frozenset()) & where)
-        if c.cls in fits or len(fits) != 1:
-            return c
-        notes.append(f"{slot} {fits[0]} rather than {c.cls}: the scene's {fits[0]} stands where the texts say "
-                     f"the {c.mention.phrase} was ({', '.join(sorted(where & placed[fits[0]]))})")
-        piece = knowledge.slices_into(fits[0]) if c.source_of is not None else None
-        return _Cls(c.mention, fits[0], piece)
-
     def _rank(self, phrase: str, cands: list[str], knowledge: Any, steps: list[_Text], step_words: set[str],
               exact: list[str]) -> list[str]:
         """Order classes a phrase may name: named by a step, then train statistics, then description overlap."""
@@ -1034,6 +1011,20 @@ class OfflineReader:
                 return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
         return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
                          failure=ReadFailure.NO_OBJECT)
+
+
+def _standing_in(slot: str, c: _Cls, cands: Iterable[str], where: set[str], placed: Mapping[str, frozenset[str]],
+                 types: set[str], knowledge: Any, notes: list[str], said: str) -> _Cls:
+    """The one class (of the read one and ``cands``) with an instance standing in ``where``, else the reading.
+
+    The reading changes only when the read class has no instance there and exactly one candidate has.
+    """
+    fits = sorted(n for n in {c.cls, *cands} if n in types and placed.get(n, frozenset()) & where)
+    if len(fits) != 1 or fits[0] == c.cls:
+        return c
+    notes.append(f"{slot} {fits[0]} rather than {c.cls}: the scene's {fits[0]} stands where {said} "
+                 f"({', '.join(sorted(where & placed[fits[0]]))})")
+    return _Cls(c.mention, fits[0], knowledge.slices_into(fits[0]) if c.source_of is not None else None)
 
 
 def _named_or_bare(cls: str, named: Sequence[_Cls]) -> _Cls:
