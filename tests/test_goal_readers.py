@@ -358,6 +358,19 @@ def test_a_plain_set_of_types_or_a_place_no_candidate_stands_in_leaves_the_readi
     assert put.object_type == plain.object_type
 
 
+def test_only_a_class_of_the_read_ones_kind_can_stand_in_for_it(k):
+    """A watering can picked up from the floor stays one: the garbage can there cannot be picked up."""
+    from planner.goal.scene import SceneTypes
+
+    here = types("FloorPlan3") | {"WateringCan", "GarbageCan"}
+    scene = SceneTypes(here, {"GarbageCan": {"Floor"}, "WateringCan": {"Floor"}})
+    steps = ["Walk to the watering can on the floor.", "Pick up the watering can from the floor.", "Put it in the sink."]
+    g = parse_goal("Put a watering can in the sink.", k, scene, steps=steps)
+    assert g.goal.object_type == "WateringCan" and not any("rather than" in n for n in g.notes)
+    lone = SceneTypes(here, {"GarbageCan": {"Floor"}})  # the watering can stands elsewhere: still no garbage can
+    assert parse_goal("Put a watering can in the sink.", k, lone, steps=steps).goal.object_type == "WateringCan"
+
+
 def test_a_source_in_the_summary_picks_the_container_class_standing_there(k):
     from planner.goal.scene import SceneTypes
 

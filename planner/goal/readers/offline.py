@@ -1017,9 +1017,12 @@ def _standing_in(slot: str, c: _Cls, cands: Iterable[str], where: set[str], plac
                  types: set[str], knowledge: Any, notes: list[str], said: str) -> _Cls:
     """The one class (of the read one and ``cands``) with an instance standing in ``where``, else the reading.
 
-    The reading changes only when the read class has no instance there and exactly one candidate has.
+    The reading changes only when the read class has no instance there and exactly one candidate of the
+    read class's kind has: a watering can on the floor is no garbage can, whatever stands there.
     """
-    fits = sorted(n for n in {c.cls, *cands} if n in types and placed.get(n, frozenset()) & where)
+    kind = "Pickupable" in knowledge.affords(c.cls)
+    fits = sorted(n for n in {c.cls, *cands} if n in types and placed.get(n, frozenset()) & where
+                  and ("Pickupable" in knowledge.affords(n)) == kind)
     if len(fits) != 1 or fits[0] == c.cls:
         return c
     notes.append(f"{slot} {fits[0]} rather than {c.cls}: the scene's {fits[0]} stands where {said} "
