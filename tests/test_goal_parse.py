@@ -147,3 +147,58 @@ def test_valid_seen_items_are_read_in_their_trajectorys_initial_scene():
     posed = [i for i in items if any(i["scene"].held_in(t) for t in ("Apple", "Knife", "Mug", "Pencil", "SoapBar"))]
     assert len(posed) > 100  # pickupables stand somewhere in every kind of room
     assert all(isinstance(i, dict) and "scene" not in i for i in valid_seen_items(placements=False))
+
+
+def test_scene_folds_split_floor_plans_and_keep_every_trial_of_a_floor_plan_together():
+    from planner.goal.mine import FOLDS, iter_annotations, load_train, scene_fold_of
+
+    items = list(iter_annotations(load_train()))
+    folds = {scene_fold_of(i["floor_plan"]) for i in items}
+    assert folds == set(range(FOLDS))
+    by_plan = {i["floor_plan"]: scene_fold_of(i["floor_plan"]) for i in items}
+    assert all(scene_fold_of(fp) == f for fp, f in by_plan.items())  # a stable hash, not an order
+    assert 0.1 < sum(1 for f in by_plan.values() if f == 0) / len(by_plan) < 0.3
+
+
+def test_the_reader_reads_the_mined_products_of_the_models_directory(tmp_path, knowledge):
+    """``use_models`` (or SDT_GOAL_MODELS) swaps every mined product; an absent product is an empty one."""
+    from planner.goal.mine import load_statistics, models_dir, use_models
+    from planner.goal.rank import load_rankers
+    from planner.goal.readers import offline
+    from planner.goal.shape import load_shape_model
+
+    vendored = load_statistics()
+    assert vendored["ambiguous_phrases"] and load_rankers() and load_shape_model(False) is not None
+    (tmp_path / "alfred_train_goal_stats.json").write_text(json.dumps(
+        {"ambiguous_phrases": {"zorp": {"Apple": 9}}, "excluded_scene_fold": 3}), encoding="utf-8")
+    try:
+        use_models(tmp_path)
+        assert models_dir() == tmp_path
+        assert offline._stats() == {"zorp": {"Apple": 9}}
+        assert load_rankers() == {} and load_shape_model(False) is None
+    finally:
+        use_models(None)
+    assert offline._stats() == vendored["ambiguous_phrases"] and load_rankers()
+
+
+def test_mining_without_a_scene_fold_never_overwrites_the_vendored_products():
+    from planner.goal.mine import main
+
+    for argv in (["--exclude-scene-fold", "0"], ["--exclude-scene-fold", "7", "--out", "elsewhere"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+
+
+def test_a_scene_fold_is_called_unseen_only_when_the_products_were_mined_without_it(tmp_path):
+    from planner.goal.accuracy import scene_note
+    from planner.goal.mine import use_models
+
+    assert "IN-SAMPLE" in scene_note(0)  # the vendored products saw every train scene
+    (tmp_path / "alfred_train_goal_stats.json").write_text(json.dumps({"ambiguous_phrases": {}, "excluded_scene_fold": 2}),
+                                                           encoding="utf-8")
+    try:
+        use_models(tmp_path)
+        assert "never mined" in scene_note(2) and "IN-SAMPLE" in scene_note(0)
+    finally:
+        use_models(None)

@@ -6,6 +6,13 @@ annotation (the development set), each in its trajectory's initial scene, so tha
 where things stand, as it does in an episode (train annotations come with no object poses: their
 scene is the floor plan's types alone). ``--steps both`` (default) reports the summary instruction alone
 and with ALFRED's ``high_descs``. Scene types come from each floor plan's vendored metadata.
+
+Scenes never seen: ``--scene-fold K`` keeps the floor plans of one scene fold
+(:func:`planner.goal.mine.scene_fold_of`), and ``--models DIR`` reads products mined without them
+(``python -m planner.goal.mine --exclude-scene-fold K --out DIR``)::
+
+    python -m planner.goal.mine --exclude-scene-fold 0 --out /tmp/goal-models   # about 6 min
+    python -m planner.goal.accuracy --split train --scene-fold 0 --models /tmp/goal-models
 """
 from __future__ import annotations
 
@@ -14,7 +21,7 @@ import json
 import sys
 from typing import Any, Iterable, Mapping, Sequence
 
-from planner.goal.mine import FOLDS, HELD_OUT, iter_annotations, load_train, scene_types_of
+from planner.goal.mine import FOLDS, HELD_OUT, iter_annotations, load_statistics, load_train, scene_fold_of, scene_types_of, use_models
 
 
 def valid_seen_items(placements: bool = True) -> list[dict[str, Any]]:
@@ -43,6 +50,13 @@ def measure(items: Sequence[Mapping[str, Any]], knowledge: Any, *, steps: bool, 
     return accuracy_report(items, knowledge, types, steps=steps, reader=reader, by_type=True)
 
 
+def scene_note(scene_fold: int) -> str:
+    """Whether the products being read were mined without the scene fold's floor plans."""
+    if load_statistics().get("excluded_scene_fold") == scene_fold:
+        return "(scenes never mined; the ontology's mined labels saw their wording)"
+    return "(IN-SAMPLE scenes: the products read were mined with them)"
+
+
 def render(label: str, r: Mapping[str, Any], top: int = 8) -> str:
     lines = [f"{label}: {r['exact']}/{r['n']} = {r['accuracy']:.1%}"]
     for t, v in r["by_type"].items():
@@ -64,13 +78,29 @@ def main(argv: Iterable[str] | None = None) -> int:
     ap.add_argument("--steps", choices=["both", "with", "without"], default="both")
     ap.add_argument("--reader", default=None, help="a registered goal reader (default: offline)")
     ap.add_argument("--json", default=None, help="also write the reports as JSON here")
+    ap.add_argument("--scene-fold", type=int, default=None, metavar="K",
+                    help=f"only the floor plans of scene fold K (0..{FOLDS - 1}), see planner.goal.mine.scene_fold_of")
+    ap.add_argument("--models", default=None, metavar="DIR",
+                    help="read the mined products from DIR (python -m planner.goal.mine --exclude-scene-fold K --out DIR)")
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.split == "train" and not 0 <= args.fold < FOLDS:
         ap.error(f"--fold must be in 0..{FOLDS - 1}")
+    if args.scene_fold is not None and not 0 <= args.scene_fold < FOLDS:
+        ap.error(f"--scene-fold must be in 0..{FOLDS - 1}")
+    if args.models is not None:
+        from pathlib import Path
+
+        if not (Path(args.models) / "alfred_train_goal_stats.json").exists():
+            ap.error(f"--models {args.models}: no alfred_train_goal_stats.json there (mine it with "
+                     "python -m planner.goal.mine --exclude-scene-fold K --out DIR)")
+        use_models(args.models)
     k = Knowledge.of(default_sdt())
     items = train_items(args.fold) if args.split == "train" else valid_seen_items()
     where = f"train fold {args.fold}" + (" (held out: never mined)" if args.fold == HELD_OUT else " (IN-SAMPLE: mined)") \
         if args.split == "train" else "valid_seen (development set)"
+    if args.scene_fold is not None:
+        items = [i for i in items if scene_fold_of(i["floor_plan"]) == args.scene_fold]
+        where += f", scene fold {args.scene_fold} " + scene_note(args.scene_fold)
     print(f"goal-parse accuracy vs pddl_params on {where}, {len(items)} annotations")
     out = {}
     for mode in (["without", "with"] if args.steps == "both" else [args.steps]):

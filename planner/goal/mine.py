@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
+import os
 import zlib
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -37,9 +38,37 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 TRAIN_ANNOTATIONS = DATA_DIR / "alfred_train_annotations.json.gz"
 STATS_FILE = DATA_DIR / "alfred_train_goal_stats.json"
+MODELS_ENV = "SDT_GOAL_MODELS"  # a directory of mined products that replaces the vendored ones
 FOLDS = 5
 HELD_OUT = 0
 SOURCE = "ALFRED (askforalfred/alfred, MIT), data/json_2.1.0/train annotations"
+
+
+def models_dir() -> Path:
+    """Where the mined products (statistics, shapes, rankers) are read and written: ``$SDT_GOAL_MODELS``,
+    else the vendored ``planner/data``."""
+    d = os.environ.get(MODELS_ENV)
+    return Path(d) if d else DATA_DIR
+
+
+def use_models(directory: str | Path | None) -> None:
+    """Read the mined products from ``directory`` from now on (None: the vendored ones), in this process
+    and the processes it starts."""
+    if directory is None:
+        os.environ.pop(MODELS_ENV, None)
+    else:
+        os.environ[MODELS_ENV] = str(directory)
+    _clear_reader_caches()
+
+
+def scene_fold_of(floor_plan: str) -> int:
+    """The scene fold of a floor plan (a stable hash, as :func:`fold_of` is for tasks): products mined
+    without one scene fold read its floor plans as scenes never seen.
+
+    >>> scene_fold_of("FloorPlan11"), scene_fold_of("FloorPlan1")
+    (0, 1)
+    """
+    return zlib.crc32(floor_plan.encode("utf-8")) % FOLDS
 
 
 def fold_of(task: str) -> int:
@@ -429,17 +458,20 @@ def text_words(texts: Iterable[str]) -> frozenset[str]:
 
 
 def load_statistics() -> dict[str, Any]:
-    """The vendored statistics (empty when the file is absent)."""
-    if not STATS_FILE.exists():
+    """The mined statistics of :func:`models_dir` (empty when the file is absent)."""
+    path = models_dir() / STATS_FILE.name
+    if not path.exists():
         return {"ambiguous_phrases": {}}
-    return json.loads(STATS_FILE.read_text(encoding="utf-8"))
+    return json.loads(path.read_text(encoding="utf-8"))
 
 
 def _clear_reader_caches() -> None:
+    from planner.goal.rank import load_rankers
     from planner.goal.readers import offline
+    from planner.goal.shape import load_shape_model
 
     for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline.load_plurals,
-              offline._light_prior):
+              offline._light_prior, load_rankers, load_shape_model):
         f.cache_clear()
 
 
@@ -471,22 +503,41 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--write-rankers", action="store_true", help="fit the destination rankers and write them (last)")
     ap.add_argument("--write-shapes", action="store_true", help="fit the goal-shape models and write them "
                     "(after --write-stats when both are given)")
+    ap.add_argument("--exclude-scene-fold", type=int, default=None, metavar="K",
+                    help=f"mine without the floor plans of scene fold K (0..{FOLDS - 1}); writes all three products to --out")
+    ap.add_argument("--out", default=None, metavar="DIR", help=f"write the products here instead of {DATA_DIR} "
+                    f"(read them back with {MODELS_ENV}=DIR or `accuracy --models DIR`)")
     args = ap.parse_args(argv)
+    if args.exclude_scene_fold is not None:
+        if not 0 <= args.exclude_scene_fold < FOLDS:
+            ap.error(f"--exclude-scene-fold must be in 0..{FOLDS - 1}")
+        if args.out is None or Path(args.out).resolve() == DATA_DIR.resolve():
+            ap.error("--exclude-scene-fold needs --out DIR other than the vendored data directory")
+        args.write_stats = args.write_shapes = args.write_rankers = True  # each product is fitted with the ones before it
+    if args.out is not None:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        use_models(args.out)  # every product is read back from where it was written
     k = Knowledge.of(default_sdt())
     items = list(iter_annotations(load_train(), folds=[f for f in range(FOLDS) if f != HELD_OUT]))
+    excluded = {}
+    if args.exclude_scene_fold is not None:
+        items = [i for i in items if scene_fold_of(i["floor_plan"]) != args.exclude_scene_fold]
+        excluded = {"excluded_scene_fold": args.exclude_scene_fold}
     if args.labels:
         print(json.dumps(mine_labels(items, k), indent=1))
+    out_dir = models_dir()
     if args.write_stats:
+        stats_file = out_dir / STATS_FILE.name
         scenes = scene_types_of(i["floor_plan"] for i in items)
-        stats = mine_statistics(items, k, scenes)
-        STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        stats = {**mine_statistics(items, k, scenes), **excluded}
+        stats_file.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
         _clear_reader_caches()
         stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written
-        STATS_FILE.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        print(f"wrote {STATS_FILE} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
+        stats_file.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        print(f"wrote {stats_file} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
               f"{sum(len(v) for v in stats['slot_rates']['phrases'].values())} slot phrases) from {len(items)} annotations")
     if args.write_shapes:
-        from planner.goal.shape import SHAPES_FILE, load_shape_model
+        from planner.goal.shape import SHAPES_FILE
 
         _clear_reader_caches()
         scenes = scene_types_of(i["floor_plan"] for i in items)
@@ -495,15 +546,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"shape threshold on fold {tune_fold} (models fitted without it): "
               + ", ".join(f"{th:.1f}: {a:.2%}" for th, a in scores.items()) + f" -> {threshold}")
         shapes = {**mine_shapes(items, k, scenes), "threshold": threshold, "tuned_on_fold": tune_fold,
-                  "threshold_scores": {str(th): round(a, 4) for th, a in scores.items()}}
-        tmp = SHAPES_FILE.with_suffix(".tmp")
+                  "threshold_scores": {str(th): round(a, 4) for th, a in scores.items()}, **excluded}
+        path = out_dir / SHAPES_FILE.name
+        tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(shapes, sort_keys=True, separators=(",", ":")) + "\n", encoding="utf-8")
-        tmp.replace(SHAPES_FILE)
-        load_shape_model.cache_clear()
+        tmp.replace(path)
+        _clear_reader_caches()
         sizes = ", ".join(f"{m}: {len(v['weights'])} features, {v['examples']} examples" for m, v in shapes["models"].items())
-        print(f"wrote {SHAPES_FILE} ({sizes})")
+        print(f"wrote {path} ({sizes})")
     if args.write_rankers:
-        from planner.goal.rank import RANKERS_FILE, load_rankers
+        from planner.goal.rank import RANKERS_FILE
 
         _clear_reader_caches()
         scenes = scene_types_of(i["floor_plan"] for i in items)
@@ -513,13 +565,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ranker margin, {mode}, on fold {tune_fold} (rankers fitted without it): "
                   + ", ".join(f"{mg:.2f}: {a:.2%}" for mg, a in sc.items()) + f" -> {margins[mode]}")
         rankers = {**mine_rankers(items, k, scenes, margins=margins), "tuned_on_fold": tune_fold,
-                   "margin_scores": {mode: {str(mg): round(a, 4) for mg, a in sc.items()} for mode, sc in scores.items()}}
-        tmp = RANKERS_FILE.with_suffix(".tmp")
+                   "margin_scores": {mode: {str(mg): round(a, 4) for mg, a in sc.items()} for mode, sc in scores.items()}, **excluded}
+        path = out_dir / RANKERS_FILE.name
+        tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(rankers, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        tmp.replace(RANKERS_FILE)
-        load_rankers.cache_clear()
+        tmp.replace(path)
+        _clear_reader_caches()
         sizes = ", ".join(f"{n}: {v['examples']} examples" for n, v in rankers["rankers"].items())
-        print(f"wrote {RANKERS_FILE} ({sizes})")
+        print(f"wrote {path} ({sizes})")
     return 0
 
 

@@ -98,10 +98,14 @@ def fit_ranker(examples: Sequence[tuple[Mapping[str, Mapping[str, float]], str]]
 
 @functools.lru_cache(maxsize=4)
 def load_rankers() -> dict[str, Any]:
-    """The vendored rankers by ``slot:mode`` ("destination:steps") and their class priors (empty when absent)."""
-    if not RANKERS_FILE.exists():
+    """The rankers by ``slot:mode`` ("destination:steps") and their class priors, from
+    :func:`planner.goal.mine.models_dir` (empty when absent)."""
+    from planner.goal.mine import models_dir
+
+    path = models_dir() / RANKERS_FILE.name
+    if not path.exists():
         return {}
-    data = json.loads(RANKERS_FILE.read_text(encoding="utf-8"))
+    data = json.loads(path.read_text(encoding="utf-8"))
     out: dict[str, Any] = {k: Ranker(v["weights"], v.get("margin", 0.5)) for k, v in data.get("rankers", {}).items()}
     out["prior"] = data.get("prior", {})
     return out

@@ -159,9 +159,13 @@ def fit(examples: Sequence[tuple[frozenset[str], str]], *, l2: float = 1e-4, ite
 
 @functools.lru_cache(maxsize=4)
 def load_shape_model(steps: bool) -> ShapeModel | None:
-    """The vendored model for summaries alone or with step instructions (None when the file is absent)."""
-    if not SHAPES_FILE.exists():
+    """The model for summaries alone or with step instructions, from :func:`planner.goal.mine.models_dir`
+    (None when the file is absent)."""
+    from planner.goal.mine import models_dir
+
+    path = models_dir() / SHAPES_FILE.name
+    if not path.exists():
         return None
-    data = json.loads(SHAPES_FILE.read_text(encoding="utf-8"))
+    data = json.loads(path.read_text(encoding="utf-8"))
     m = data["models"]["steps" if steps else "summary"]
     return ShapeModel(m["labels"], m["weights"], threshold=data.get("threshold"))
