@@ -420,3 +420,23 @@ def test_a_lamp_named_precisely_or_a_verb_that_only_looks_like_a_place_keeps_the
 def test_train_scenes_know_only_where_the_fixed_objects_stand():
     room = _lamp_room()
     assert "SideTable" in room.held_in("DeskLamp") and room.held_in("Pillow") == frozenset()
+
+
+def test_a_learned_class_must_take_the_states_the_text_gives_the_object(k, tmp_path):
+    """Train rates may prefer the Bottle for "glass"; "a clean glass" is still no Bottle, which nothing cleans."""
+    import json
+
+    from planner.goal.mine import use_models
+
+    rates = {"object": {"glas": {"classes": {"Bottle": [50, 60], "Cup": [10, 60]}, "n": 60}}}
+    (tmp_path / "alfred_train_goal_stats.json").write_text(json.dumps(
+        {"ambiguous_phrases": {}, "slot_rates": {"phrases": rates, "words": {}, "plurals": {}}}), encoding="utf-8")
+    scene = types("FloorPlan1") | {"Bottle", "Cup"}
+    try:
+        use_models(tmp_path)
+        plain = parse_goal("Put a glass in the microwave.", k, scene)
+        clean = parse_goal("Put a clean glass in the microwave.", k, scene)
+    finally:
+        use_models(None)
+    assert plain.goal.object_type == "Bottle"  # the rates alone decide
+    assert clean.goal is not None and clean.goal.object_type == "Cup" and clean.goal.states == ["Clean"]

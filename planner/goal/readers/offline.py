@@ -48,7 +48,7 @@ import difflib
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, State
 from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
@@ -371,7 +371,8 @@ class OfflineReader:
             doc = text_words([instruction, *steps]) | frozenset(slots["reading"])
             if "object" in self.learned_slots:
                 learned = obj
-                obj = self._learned("object", obj, slots["object"], types, knowledge, notes, doc, [main, *st])
+                obj = self._learned("object", obj, slots["object"], types, knowledge, notes, doc, [main, *st],
+                                    fits=lambda n: all(self._producible(x, n, knowledge) for x in states))
                 if obj is not learned:
                     states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
             if mrecep is not None and "container" in self.learned_slots:
@@ -449,14 +450,17 @@ class OfflineReader:
         return GoalParse(goal, main.mentions, notes, slots=slots, candidates=candidates)
 
     def _learned(self, slot: str, c: _Cls, keys: list[str], types: set[str] | None, knowledge: Any,
-                 notes: list[str], doc: frozenset[str] = frozenset(), texts: Sequence[_Text] = ()) -> _Cls:
+                 notes: list[str], doc: frozenset[str] = frozenset(), texts: Sequence[_Text] = (),
+                 fits: Callable[[str], bool] | None = None) -> _Cls:
         """The class of the scene that the slot's phrase meant most often in train where it was present.
 
         The rate of a class is (times it was meant + 0.5) / (times it was present + 1); where several
         candidates are there together, their rates in that company (times the likelihood of the
         text's words for a word slot). The reading changes only to a present class with a higher
-        rate than the read class (0 when that is absent), and never when a text names the read
-        class more precisely than the slot's phrase ("the butter knife" beside "a knife").
+        rate than the read class (0 when that is absent) that ``fits`` the rest of the reading (the
+        SDT produces its states: "a clean glass" is no Bottle, which nothing cleans), and never when
+        a text names the read class more precisely than the slot's phrase ("the butter knife" beside
+        "a knife").
         """
         if not self.use_statistics or types is None:
             return c
@@ -489,7 +493,7 @@ class OfflineReader:
                 kn = rates.get(n)
                 return (kn[0] + 0.5) / (kn[1] + 1) if kn and kn[1] >= SLOT_MIN_SUPPORT and here(n) else 0.0
 
-        best = max(there, key=lambda n: (rate(n), n == c.cls), default=None)
+        best = max((n for n in there if fits is None or n == c.cls or fits(n)), key=lambda n: (rate(n), n == c.cls), default=None)
         if best is None or best == c.cls or rate(best) <= rate(c.cls):
             return c
         how = "where it was present" if not row else "with these rivals present" + (" and the words of the text" if wm else "")
@@ -803,13 +807,17 @@ class OfflineReader:
         return None
 
     @staticmethod
+    def _producible(state: str, obj: str, knowledge: Any) -> bool:
+        """A rule produces ``state`` for the object or for its pieces."""
+        piece = knowledge.slices_into(obj)
+        return any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in knowledge.rules_producing(state))
+
+    @staticmethod
     def _affordable(states: list[str], obj: str, knowledge: Any, notes: list[str], keep: Iterable[str] = ()) -> list[str]:
         """States a rule produces for the object; a state word bound to the object ("a hot book") is kept for validation to refuse."""
         kept = []
-        piece = knowledge.slices_into(obj)
         for s in states:
-            rules = knowledge.rules_producing(s)
-            if any(knowledge.rule_applies(r, obj) or (piece and knowledge.rule_applies(r, piece)) for r in rules) or s in keep:
+            if OfflineReader._producible(s, obj, knowledge) or s in keep:
                 kept.append(s)
             else:
                 notes.append(f"state {s} dropped: no rule produces it for {obj}")
