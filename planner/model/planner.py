@@ -10,12 +10,13 @@ that the apple was already washed.
 """
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 from planner.goal.language import Goal
-from planner.model.compile import NEAR, PRODUCED, GroundAction, Task, compile_task
+from planner.model.compile import NEAR, PRODUCED, Atom, GroundAction, Task, compile_task
 
 TRACKED = frozenset({PRODUCED, NEAR})  # model-only facts: the ABox never asserts them
 from planner.model.formula import holds
@@ -51,6 +52,7 @@ class SearchPlanner:
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
         self._last_search: tuple | None = None  # (atom table, search input, its result) of the last plan
         self.calls = 0
+        self._atom_memo: tuple | None = None  # ((atom table, its size, dynamic), objectId → (its groups, ids per group, all its ids))
 
     def compile(self, goal: Goal) -> Task:
         t0 = time.perf_counter()
@@ -126,7 +128,7 @@ class SearchPlanner:
         self.history = kept | {t for t in (task.atom(i) for i in after) if t[1] in TRACKED}
 
     def current_atoms(self) -> frozenset | None:
-        """The dynamic atoms of the last task's objects in the SDT's current scene (plus history)."""
+        """The dynamic atoms of the last task's objects in the SDT's current scene (plus history), as atom ids."""
         task = self.task
         if task is None:
             return None
@@ -134,12 +136,41 @@ class SearchPlanner:
         if self.goal is not None and len(box.object_triples) != getattr(task, "_scene_size", len(box.object_triples)):
             task = self.compile(self.goal)  # the world made objects (pieces): the model must see them
         task._scene_size = len(box.object_triples)  # type: ignore[attr-defined]
-        out = set(self.history)
+        get = task.atom_ids.get
         dynamic, triples = task.dynamic, box.object_triples
+        # a group's frozenset is replaced, never changed (SceneABox.parts): its ids hold while the atom table does
+        memo_key = (task.atom_ids, len(task.atom_ids), dynamic)
+        memo = self._atom_memo
+        if memo is None or memo[0][0] is not memo_key[0] or memo[0][1:] != memo_key[1:] or len(memo[1]) > 50_000:
+            memo = self._atom_memo = (memo_key, {})
+        known = memo[1]
+        parts_of = getattr(box, "parts", None)
+        out: set[int] = {i for i in map(get, self.history) if i is not None}
         for oid in task.ids.values():
-            out.update((s, p, norm(o)) for s, p, o in triples.get(oid, ()) if p in dynamic)
-        out.update((s, p, norm(o)) for s, p, o in box.agent if p in dynamic)
-        return task.ids_of(out)
+            parts = parts_of(oid) if parts_of is not None else None
+            if parts is None:  # a placeholder piece, or an object built without field groups
+                out.update(_dynamic_ids(triples.get(oid, ()), dynamic, get))
+                continue
+            hit = known.get(oid)
+            if hit is None or len(hit[0]) != len(parts):
+                per = [_dynamic_ids(part, dynamic, get) for part in parts]
+            elif hit[0] == parts:  # no group replaced (or replaced by equal triples): the same ids
+                out.update(hit[2])
+                continue
+            else:  # a step replaced some groups (a walk: the distance): only those are read again
+                per = [ids if old is part else _dynamic_ids(part, dynamic, get)
+                       for old, part, ids in zip(hit[0], parts, hit[1])]
+            flat = tuple(itertools.chain.from_iterable(per))
+            known[oid] = (parts, per, flat)
+            out.update(flat)
+        out.update(_dynamic_ids(box.agent, dynamic, get))
+        return frozenset(out)
+
+
+def _dynamic_ids(triples: Iterable[Atom], dynamic: frozenset, get: Any) -> tuple[int, ...]:
+    """The atom ids of the dynamic triples among ``triples`` that the task knows."""
+    ids = (get((s, p, norm(o))) for s, p, o in triples if p in dynamic)
+    return tuple(i for i in ids if i is not None)
 
 
 def to_triplet(task: Task, a: GroundAction) -> Triplet:
