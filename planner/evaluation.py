@@ -18,6 +18,7 @@ seeded by the configuration only and sorted back into job order.
 """
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
 import math
@@ -31,7 +32,7 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 NOISE_LABEL = "emulated proposer error"  # the only name noise results ever carry (never "LLM")
 SUITES: tuple[str, ...] = ("paper-table1", "valid_seen-chc", "valid_seen")
@@ -367,9 +368,10 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
     proposer = make_proposer(config, job.noise)
     t0 = time.perf_counter()
     try:
-        ep_obj = solve_fn(item, proposer=proposer, faults=config.faults, setup=job.setup, goal=config.goal,
-                          seed=config.seed, max_resolver_iterations=config.max_resolver_iterations,
-                          max_replans=config.max_replans, steps=config.steps)
+        with collection_deferred():
+            ep_obj = solve_fn(item, proposer=proposer, faults=config.faults, setup=job.setup, goal=config.goal,
+                              seed=config.seed, max_resolver_iterations=config.max_resolver_iterations,
+                              max_replans=config.max_replans, steps=config.steps)
         ep = ep_obj.to_dict() if hasattr(ep_obj, "to_dict") else dict(ep_obj)
         crash = ""
     except Exception as exc:  # one broken episode must not lose the others' results; it counts as failed
@@ -410,6 +412,29 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
 
 _WORKER: dict[str, Any] = {}
 EVAL_GC_THRESHOLDS = (10_000, 10, 50)  # gc.set_threshold in an evaluation process (see _preload)
+EPISODE_GC_THRESHOLD = 1_000_000  # net allocations before a collection inside an episode (see collection_deferred)
+
+
+@contextlib.contextmanager
+def collection_deferred() -> Iterator[None]:
+    """Run the block with the young generations collected after it rather than during it.
+
+    An episode's objects mostly die with it (refcounting frees them), but each collection inside it scans
+    every object it still holds: a 10,000-allocation threshold gave some 16 young and one or two older
+    collections per 14 episodes, a twelfth of the median episode and a fifth of the p95. Collecting the
+    young generations once afterwards scans what outlives the episode only. The threshold inside stays
+    finite, so a long episode still collects; a process that turned collection off keeps it off.
+    """
+    old = gc.get_threshold()
+    if not gc.isenabled() or old[0] == 0:
+        yield
+        return
+    gc.set_threshold(max(old[0], EPISODE_GC_THRESHOLD), *old[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
+        gc.collect(1)
 
 
 def _preload() -> None:

@@ -299,6 +299,40 @@ def test_a_crashing_episode_is_recorded_as_failed_not_lost() -> None:
     assert res["summary"]["succeeded"] == 0
 
 
+
+def test_an_episode_is_collected_after_it_ends_not_during_it() -> None:
+    import gc
+    import weakref
+
+    class Node:
+        pass
+
+    seen: list[tuple[int, ...]] = []
+    refs: list[Any] = []
+
+    def cyclic(item: Any, **kw: Any) -> FakeEpisode:
+        seen.append(gc.get_threshold())
+        a, b = Node(), Node()
+        a.other, b.other = b, a  # a cycle: only the collector frees it
+        refs.append(weakref.ref(a))
+        return fake_solve(item, **kw)
+
+    before = gc.get_threshold()
+    gc.set_threshold(700, 10, 10)
+    try:
+        ev.evaluate(cfg(setups="replanner", limit=2), cyclic)
+        assert [t[0] for t in seen] == [ev.EPISODE_GC_THRESHOLD] * 2  # no young collection every 700 allocations
+        assert gc.get_threshold() == (700, 10, 10)  # the process's own thresholds between episodes
+        assert all(r() is None for r in refs)  # each episode's cyclic garbage is gone once it has ended
+        gc.disable()
+        seen.clear()
+        ev.evaluate(cfg(setups="replanner", limit=1), cyclic)
+        assert not gc.isenabled() and seen == [(700, 10, 10)]  # collection turned off stays off
+    finally:
+        gc.enable()
+        gc.set_threshold(*before)
+
+
 # ---------------------------------------------------------------------------- the figure
 
 
