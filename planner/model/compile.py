@@ -219,6 +219,8 @@ def _read_action_models(sdt: Any, policies: frozenset[str]) -> list[ActionModel]
 
 _TBOX_CACHE: dict[tuple[int, int], StaticFacts] = {}
 _GROUND_CACHE: dict[Any, tuple[GroundAction, ...]] = {}
+_GROUNDED: dict[Any, tuple[tuple[GroundAction, ...], tuple[GroundRule, ...]]] = {}  # see compile_task: groundings by all they read
+GROUNDED_ENTRIES = 8  # a few episodes' tasks: another annotation of a trajectory, a dry run before its episode
 
 
 def _tbox_facts(sdt: Any, models: Sequence[ActionModel]) -> StaticFacts:
@@ -418,6 +420,35 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
             raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
         task.action_key = (cache_key, forbidden)
         return intern(task, table, table_ids, actions_done=True)
+    tbox_key = getattr(sdt, "tbox_key", None)
+    # the grounding reads the ontology, the task's objects and static facts, and the initial state (relaxed
+    # reachability): with all of those equal a grounding is what it was, and the rest runs as after one
+    fresh_key = (cache_key, tbox_key, frozenset(facts), init_f) if isinstance(tbox_key, str) else None
+    grounded = _GROUNDED.get(fresh_key) if fresh_key is not None else None
+    if grounded is None:
+        grounded = _ground_task(sdt, models, objs, agent, placeholders, dom, init_f, tool_rules, knowledge, types, sem,
+                                static, goal, box)
+        if fresh_key is not None and GROUNDED_ENTRIES > 0:
+            while len(_GROUNDED) >= GROUNDED_ENTRIES:  # bounded: the oldest grounding goes first
+                del _GROUNDED[next(iter(_GROUNDED))]
+            _GROUNDED[fresh_key] = grounded
+    task.actions, task.rules = list(grounded[0]), list(grounded[1])
+    task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
+    if task.goal is False:
+        raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
+    task = intern(task, [], {})
+    _GROUND_CACHE.clear()  # one episode's objects and goal: the next compile is almost always the same
+    _GROUND_CACHE[cache_key] = (tuple(task.actions), tuple(task.rules), task.atoms, task.atom_ids)
+    task.actions = _allowed(task.actions, ids, forbidden)
+    task.action_key = (cache_key, forbidden)
+    return task
+
+
+def _ground_task(sdt: Any, models: Sequence[ActionModel], objs: Sequence[Any], agent: Any, placeholders: Mapping[Any, Any],
+                 dom: Domain, init_f: frozenset, tool_rules: Sequence[Any], knowledge: Knowledge, types: Mapping[Any, str],
+                 sem: Mapping[str, Any], static: StaticFacts, goal: Goal, box: Any) -> tuple[tuple[GroundAction, ...], tuple[GroundRule, ...]]:
+    """The task's ground actions (world rules with an activator attached) and its other ground rules, before interning."""
+    actions: list[GroundAction] = []
     implicit = implicit_actions(sdt)
     walks = [m for m in models if local(sdt.actions[m.name].iri) in implicit]
     walk_effects: dict[Any, list[CondEffect]] = {}  # per object walked to: the same for every action on it
@@ -446,7 +477,7 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
             if isinstance(ga, _Deferred):
                 deferred.append((m, args, ga.need))
                 continue
-            task.actions.append(ga)
+            actions.append(ga)
             for ce in ga.effects:
                 if not ce.add <= possible:
                     possible |= ce.add
@@ -455,17 +486,8 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
         if not pending or not grew:
             break
     rules = _ground_rules(knowledge, static, types, objs, sem, goal, box)
-    task.rules = [r for r in rules if r.trigger is True]
-    task.actions = _attach_activated_rules(task.actions, [r for r in rules if r.trigger is not True])
-    task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
-    if task.goal is False:
-        raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
-    task = intern(task, [], {})
-    _GROUND_CACHE.clear()  # one episode's objects and goal: the next compile is almost always the same
-    _GROUND_CACHE[cache_key] = (tuple(task.actions), tuple(task.rules), task.atoms, task.atom_ids)
-    task.actions = _allowed(task.actions, ids, forbidden)
-    task.action_key = (cache_key, forbidden)
-    return task
+    return (tuple(_attach_activated_rules(actions, [r for r in rules if r.trigger is not True])),
+            tuple(r for r in rules if r.trigger is True))
 
 
 def _allowed(actions: Sequence[GroundAction], ids: Mapping[Any, str], forbidden: frozenset) -> list[GroundAction]:

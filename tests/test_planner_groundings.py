@@ -1,0 +1,72 @@
+"""A task compiled from a remembered grounding equals one compiled from scratch, atom numbering included."""
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+import planner.model.compile as compile_mod
+from planner.model.compile import compile_task
+from planner.types import Goal
+from sim.scenes import load_scene_metadata
+from tests.sdt_helpers import find, set_state
+
+
+@pytest.fixture()
+def sdt() -> Any:
+    from planner.solver import default_sdt
+
+    s = default_sdt()
+    s.policies = frozenset()
+    s.load_scene(load_scene_metadata("FloorPlan1"), graph="groundings")
+    return s
+
+
+def _fresh(sdt: Any, goal: Goal) -> Any:
+    compile_mod._GROUND_CACHE.clear()
+    compile_mod._GROUNDED.clear()
+    return compile_task(sdt, goal)
+
+
+def test_a_task_from_a_remembered_grounding_equals_a_fresh_compile(sdt: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    goal, other = Goal("Apple", ["Cold"], "CounterTop"), Goal("Mug", ["Hot"], "CounterTop")
+    fresh = _fresh(sdt, goal)
+    compile_task(sdt, other)  # another task in between: the one-task cache of interned actions no longer has it
+    calls: list[Any] = []
+    real = compile_mod._ground_task
+    monkeypatch.setattr(compile_mod, "_ground_task", lambda *a: calls.append(a) or real(*a))
+    again = compile_task(sdt, goal)
+    assert not calls  # grounded before: not grounded again
+    assert again == fresh and again.atoms == fresh.atoms and list(again.init) == list(fresh.init)
+    assert [a.effects for a in again.actions] == [a.effects for a in fresh.actions]
+
+
+def test_a_grounding_is_not_reused_from_another_state_or_ontology(sdt: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    goal = Goal("Apple", ["Cold"], "CounterTop")
+    _fresh(sdt, goal)
+    md = load_scene_metadata("FloorPlan1")
+    fridge = find(md, "Fridge")["objectId"]
+    sdt.sync(set_state(md, fridge, isOpen=True), graph="groundings")  # relaxed reachability starts from the state
+    compile_mod._GROUND_CACHE.clear()
+    calls: list[Any] = []
+    real = compile_mod._ground_task
+    monkeypatch.setattr(compile_mod, "_ground_task", lambda *a: calls.append(a) or real(*a))
+    opened = compile_task(sdt, goal)
+    assert len(calls) == 1
+    monkeypatch.setattr(compile_mod, "_ground_task", real)
+    assert opened == _fresh(sdt, goal)
+    compile_mod._GROUND_CACHE.clear()
+    monkeypatch.setattr(sdt, "tbox_key", "another ontology")  # an edited ontology: its own groundings
+    monkeypatch.setattr(compile_mod, "_ground_task", lambda *a: calls.append(a) or real(*a))
+    compile_task(sdt, goal)
+    assert len(calls) == 2
+
+
+def test_remembered_groundings_are_bounded(sdt: Any) -> None:
+    compile_mod._GROUNDED.clear()
+    md = load_scene_metadata("FloorPlan1")
+    fridge = find(md, "Fridge")["objectId"]
+    for i in range(compile_mod.GROUNDED_ENTRIES + 3):
+        sdt.sync(set_state(md, fridge, isOpen=bool(i % 2), openness=float(i % 2)), graph="groundings")
+        compile_task(sdt, Goal("Apple", ["Cold"], "CounterTop"), history={("h", "i", i)})  # a new state each time
+    assert len(compile_mod._GROUNDED) == compile_mod.GROUNDED_ENTRIES
