@@ -61,6 +61,27 @@ def _fault_names(faults: Any, task: Any) -> list[str]:
     return parse_faults(faults)
 
 
+_INITIAL_STATES: dict[int, tuple[Any, Any]] = {}  # id(ALFRED task) → (the task, its initial state as built)
+INITIAL_STATE_ENTRIES = 4
+
+
+def initial_state(task: Any) -> Any:
+    """``build_initial_state(task)``, rebuilt once for the episodes of one trajectory (its annotations, the dry
+    run before its episode); each call gets its own copy (a copy is about a tenth of a build)."""
+    from sim.alfred.initial_state import build_initial_state
+    from sim.scenes import json_copy
+
+    hit = _INITIAL_STATES.get(id(task))
+    if hit is None or hit[0] is not task:  # the entry holds the task, so its id is its own
+        while len(_INITIAL_STATES) >= INITIAL_STATE_ENTRIES:  # bounded: the oldest trajectory goes first
+            del _INITIAL_STATES[next(iter(_INITIAL_STATES))]
+        hit = _INITIAL_STATES[id(task)] = (task, build_initial_state(task))
+    built = hit[1]
+    return dataclasses.replace(built, metadata=json_copy(built.metadata), agent_pose=json_copy(built.agent_pose),
+                               **{f.name: list(getattr(built, f.name)) for f in dataclasses.fields(built)
+                                  if isinstance(getattr(built, f.name), list)})
+
+
 _DESTINATION_FAULTS = {"recep_small", "recep_full"}
 
 
@@ -106,13 +127,13 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
 
         task = AlfredInstruction(task, int(ann or 0))
     if _is_alfred(task):
-        from sim.alfred.initial_state import build_initial_state, teleport_action
+        from sim.alfred.initial_state import teleport_action
         from sim.goals import ThorEnvLike
 
         alfred = task
         instruction = task.instruction
         sdt.policies = policies_of(getattr(sdt, "actions", {}), "alfred")  # ALFRED's task layer adds its rules (the knife for SliceObject)
-        state = build_initial_state(task.task)
+        state = initial_state(task.task)
         env = ThorEnvLike(emu)
         env.reset(state.metadata)
         env.step(teleport_action(task.task.scene.init_action))
