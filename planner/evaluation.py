@@ -421,7 +421,7 @@ def collection_deferred() -> Iterator[None]:
 
     An episode's objects mostly die with it (refcounting frees them), but each collection inside it scans
     every object it still holds: a 10,000-allocation threshold gave some 16 young and one or two older
-    collections per 14 episodes, a twelfth of the median episode and a fifth of the p95. Collecting the
+    collections per 14 paper episodes, about 7 % of their median and 20 % of their p95. Collecting the
     young generations once afterwards scans what outlives the episode only. The threshold inside stays
     finite, so a long episode still collects; a process that turned collection off keeps it off.
     """
