@@ -368,11 +368,14 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
     proposer = make_proposer(config, job.noise)
     t0 = time.perf_counter()
     try:
-        with collection_deferred():
+        collected: dict[str, float] = {}
+        with collection_deferred(collected):
             ep_obj = solve_fn(item, proposer=proposer, faults=config.faults, setup=job.setup, goal=config.goal,
                               seed=config.seed, max_resolver_iterations=config.max_resolver_iterations,
                               max_replans=config.max_replans, steps=config.steps)
         ep = ep_obj.to_dict() if hasattr(ep_obj, "to_dict") else dict(ep_obj)
+        if "wall_time" in ep:  # the episode's garbage, collected after it, is still the episode's time
+            ep["wall_time"] = float(ep["wall_time"]) + collected.get("seconds", 0.0)
         crash = ""
     except Exception as exc:  # one broken episode must not lose the others' results; it counts as failed
         ep = {"error": f"{type(exc).__name__}: {exc}", "wall_time": time.perf_counter() - t0}
@@ -416,7 +419,7 @@ EPISODE_GC_THRESHOLD = 1_000_000  # net allocations before a collection inside a
 
 
 @contextlib.contextmanager
-def collection_deferred() -> Iterator[None]:
+def collection_deferred(timing: dict[str, float] | None = None) -> Iterator[None]:
     """Run the block with the young generations collected after it rather than during it.
 
     An episode's objects mostly die with it (refcounting frees them), but each collection inside it scans
@@ -424,6 +427,7 @@ def collection_deferred() -> Iterator[None]:
     collections per 14 paper episodes, about 7 % of their median and 20 % of their p95. Collecting the
     young generations once afterwards scans what outlives the episode only. The threshold inside stays
     finite, so a long episode still collects; a process that turned collection off keeps it off.
+    ``timing["seconds"]`` gets the time the collection afterwards took (:func:`run_job` adds it to the episode's).
     """
     old = gc.get_threshold()
     if not gc.isenabled() or old[0] == 0:
@@ -434,7 +438,10 @@ def collection_deferred() -> Iterator[None]:
         yield
     finally:
         gc.set_threshold(*old)
+        t0 = time.perf_counter()
         gc.collect(1)
+        if timing is not None:
+            timing["seconds"] = time.perf_counter() - t0
 
 
 def _preload() -> None:

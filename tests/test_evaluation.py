@@ -356,3 +356,21 @@ def test_bad_api_options_are_refused_naming_the_option(kwargs: dict, message: st
 
     with pytest.raises(EvalError, match=re.escape(message)):
         make_config(**kwargs)
+
+
+def test_the_collection_after_an_episode_counts_in_its_wall_time(monkeypatch) -> None:
+    """Deferring the collector must not hide its cost: the episode's wall time includes it."""
+    import time
+
+    plain = ev.evaluate(cfg(setups="replanner", limit=2), fake_solve)
+    real_collect = ev.gc.collect
+
+    def slow_collect(*a: Any) -> int:
+        time.sleep(0.05)
+        return real_collect(*a)
+
+    monkeypatch.setattr(ev.gc, "collect", slow_collect)
+    slow = ev.evaluate(cfg(setups="replanner", limit=2), fake_solve)
+    for a, b in zip(plain["tasks"], slow["tasks"]):
+        assert b["episode"]["wall_time"] >= a["episode"]["wall_time"] + 0.05
+        assert b["metrics"]["wall_time"] == b["episode"]["wall_time"]
