@@ -298,6 +298,25 @@ class SceneABox:
         self.derived: set[Triple] = set()  # relations the SDT infers from the scene once (e.g. flowsInto)
         self._iris: dict[str, URIRef] = {}
 
+    def copy(self) -> "SceneABox":
+        """An independent ABox in the same state (what :meth:`delta` and :meth:`retype` change is copied;
+        the field groups' frozensets, the snapshots' lists and the IRIs are replaced, never edited, so shared)."""
+        new = SceneABox.__new__(SceneABox)
+        new.graph_name, new.types_of, new.agent_uri = self.graph_name, self.types_of, self.agent_uri
+        new.object_triples = {k: set(v) for k, v in self.object_triples.items()}
+        new.snapshots = dict(self.snapshots)
+        new._parts = {k: list(v) for k, v in self._parts.items()}
+        new.types = dict(self.types)
+        new.agent = set(self.agent)
+        new.metadata = dict(self.metadata)
+        new.derived = set(self.derived)
+        new._iris = self._iris
+        return new
+
+    def object_ids(self) -> list[str]:
+        """The objectIds in the order the metadata listed them when each was first seen."""
+        return list(self.snapshots)
+
     def iri(self, object_id: str) -> URIRef:
         """Instance IRI of an objectId in this scene (cached: it is on C_a's hot path)."""
         u = self._iris.get(object_id)

@@ -155,6 +155,7 @@ class SDT:
         return sdt
 
     def _install_tbox(self, snapshot: bytes | None = None) -> None:
+        self._box_templates: dict[str, tuple[str | None, SceneABox]] = {}  # graph → (tbox_key, its last load): built with the old types
         self.store.clear(TBOX_GRAPH)
         self.store.clear(INFERRED_GRAPH)
         if snapshot is not None:
@@ -213,10 +214,9 @@ class SDT:
         The scene becomes the default for :meth:`check`, :meth:`sync` and friends.
         """
         name = graph or _scene_name(metadata)
-        box = SceneABox(name, self.types_of)
-        added, _ = box.delta(metadata)
+        box = self._loaded_box(name, metadata)
         box.derived = self._flow_relations(box, metadata)
-        now = added | box.derived
+        now = box.all_triples()
         old = self._scenes.get(name)
         # what the store's graph holds, where nobody else writes to it (sync keeps the two equal)
         before = old.all_triples() if old is not None and self.store.private else None
@@ -229,6 +229,20 @@ class SDT:
             self.store.add(scene_graph(name), now)
         self._scenes[name] = box
         self.default_graph = name
+
+    def _loaded_box(self, name: str, metadata: Mapping[str, Any]) -> SceneABox:
+        """The ABox of ``metadata`` as a fresh build would make it, built as a delta from the last one loaded
+        into ``name`` when that listed the same objects in the same order (the next episode of a trajectory):
+        then only the objects that differ are rebuilt. The last load is kept as it was, apart from the syncs."""
+        ids = [o.get("objectId") for o in objects_of(metadata)]
+        last = self._box_templates.get(name)
+        if last is not None and last[0] == self.tbox_key and last[1].object_ids() == ids:
+            box = last[1].copy()
+        else:
+            box = SceneABox(name, self.types_of)
+        box.delta(metadata)
+        self._box_templates[name] = (self.tbox_key, box.copy())
+        return box
 
     def _flow_relations(self, box: SceneABox, metadata: Mapping[str, Any]) -> set[tuple[Node, Node, Node]]:
         """``faucet sdt:flowsInto basin`` for the rules whose activator flows into their place.

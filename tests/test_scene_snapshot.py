@@ -46,3 +46,28 @@ def test_a_snapshot_after_steps_equals_one_built_from_the_triples_alone(sdt: SDT
     assert SceneState.read(sdt).objects == _rebuilt(sdt)
     sdt.sync(set_state(md, apple, parentReceptacles=[find(md, "Fridge")["objectId"]], isPickedUp=False), graph="snap")
     assert SceneState.read(sdt).objects == _rebuilt(sdt)
+
+
+def _state_of(sdt: SDT, graph: str) -> tuple:
+    from sdt_kg.namespaces import scene_graph
+
+    box = sdt.scene(graph)
+    return (list(box.object_triples), {k: frozenset(v) for k, v in box.object_triples.items()}, box.snapshots, box.types,
+            frozenset(box.agent), frozenset(box.derived), frozenset(sdt.store.triples(scene_graph(graph))))
+
+
+def test_a_scene_loaded_again_after_steps_equals_a_fresh_load(sdt: SDT) -> None:
+    """The next episode of a trajectory loads its scene as a delta from the last load, with the same result."""
+    md = load_scene_metadata("FloorPlan1")
+    fridge, apple = find(md, "Fridge")["objectId"], find(md, "Apple")["objectId"]
+    sdt.load_scene(md, graph="again")
+    sdt.sync(set_state(md, fridge, isOpen=True), graph="again")  # the episode changes the scene
+    changed = set_state(md, apple, isSliced=True)  # the next load differs from the last in one object
+    for want in (md, changed, md):
+        sdt.load_scene(want, graph="again")
+        fresh = SDT.load(backend="oxigraph", reasoner="hermit")
+        fresh.load_scene(want, graph="again")
+        assert _state_of(sdt, "again") == _state_of(fresh, "again")
+    other = load_scene_metadata("FloorPlan2")  # other objects: built afresh, in the metadata's order
+    sdt.load_scene(other, graph="again")
+    assert list(sdt.scene("again").object_triples) == [o["objectId"] for o in other["objects"]]
