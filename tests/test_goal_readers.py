@@ -440,3 +440,21 @@ def test_a_learned_class_must_take_the_states_the_text_gives_the_object(k, tmp_p
         use_models(None)
     assert plain.goal.object_type == "Bottle"  # the rates alone decide
     assert clean.goal is not None and clean.goal.object_type == "Cup" and clean.goal.states == ["Clean"]
+
+
+@pytest.mark.parametrize("text", ["Put an empty roll and a full roll of toilet paper in a drawer.",
+                                  "Place the toilet paper and an empty roll on the shelf.",
+                                  "Move a roll of toilet paper and an empty cardboard roll to the toilet tank."])
+def test_two_noun_phrases_of_the_object_class_joined_by_and_are_two_objects(k, text):
+    g = parse_goal(text, k, types("FloorPlan401")).goal
+    assert g.object_type == "ToiletPaper" and g.count("ToiletPaper") == 2
+
+
+@pytest.mark.parametrize("text", ["Pick up the apple and put the apple in the fridge.",
+                                  "Take the apple and chill the apple in the fridge, then put it on the table.",
+                                  "Put the apple and the knife in the sink."])
+def test_an_and_that_joins_clauses_or_other_things_counts_one_object(k, text):
+    from planner.goal.readers.offline import OfflineReader
+
+    g = parse_goal(text, k, types("FloorPlan1"), reader=OfflineReader(use_shape=False)).goal  # the grammar alone
+    assert g.object_type == "Apple" and g.count("Apple") == 1

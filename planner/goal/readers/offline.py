@@ -15,7 +15,8 @@ How a reading is built:
    while holding the object; a second pickupable receptacle that is not a source ("from the bowl")
    holds the object on the destination; the destination is the receptacle named after a put, else
    the first one that is not a source, the object, a container or a tool.
-4. *Counts*: a number word before the object, or the object picked up more than once in the steps.
+4. *Counts*: a number word before the object, two noun phrases of its class joined by "and" ("the toilet
+   paper and an empty roll"), or the object picked up more than once in the steps.
 5. *Scene*: a word that names several classes picks one the scene has; where several are there,
    the step instructions' words, then ALFRED train statistics, then the overlap of the step
    words with each class's ``rdfs:comment`` decide.
@@ -69,6 +70,7 @@ LANDMARK_MARKERS = frozenset("next near beside besides by side front left right 
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
 PICK_VERBS = frozenset("pick take grab get remove retrieve lift collect".split())  # a step that picks something up
+COORDINATION = frozenset("and plus as well along with".split())  # "a roll and an empty roll", "X as well as Y", "X along with Y"
 STANDING_IN = frozenset("on in inside at atop".split())  # "pick up the knife on the counter": where it stood
 HAS = frozenset("with has".split())  # "the small table with the lamp", "the table that has a lamp"
 GRAMMAR = _GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
@@ -353,7 +355,7 @@ class OfflineReader:
             dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
             if dest is not None:
                 notes.append(f"destination {dest.cls} read from the step instructions")
-        count = self._count(main, st, obj, knowledge, self.use_statistics)
+        count = self._count(main, st, obj, knowledge, self.use_statistics, resolve)
         if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
             count = self._placements(st, obj, dest, resolve)
         # each slot's class as the train annotations meant its phrase, among the classes of this scene
@@ -946,7 +948,7 @@ class OfflineReader:
         return 2 if n >= 2 else 1
 
     @staticmethod
-    def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any, use_statistics: bool = True) -> int:
+    def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any, use_statistics: bool = True, resolve: Any = None) -> int:
         """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step.
 
         A plural ("books", "dishes") counts two as often as ALFRED's train summaries meant two by it:
@@ -973,6 +975,8 @@ class OfflineReader:
                     return 2  # a plural that is no label of the class names more than one
                 if rate is not None and rate >= 0.5:  # how often train's summaries meant two by this plural
                     return 2
+            if resolve is not None and _coordinated_twice(main, m, obj, resolve):
+                return 2
         else:
             nums = [NUMBERS[w] for w in toks if w in NUMBERS]
             if nums:
@@ -1019,6 +1023,27 @@ class OfflineReader:
                 return GoalParse(Goal.build({"o": c.cls}, [State("o", s) for s in ok]), main.mentions, notes)
         return GoalParse(None, main.mentions, notes + [_no_object_note(instruction, lex, knowledge, types)],
                          failure=ReadFailure.NO_OBJECT)
+
+
+def _coordinated_twice(text: _Text, m: Mention, obj: _Cls, resolve: Any) -> bool:
+    """Two noun phrases read as the object's class joined by "and" ("the toilet paper and an empty roll", "an
+    empty roll and a full roll"): between them the conjunction and determiners, then at most two adjectives
+    right before the second noun. A verb after the conjunction ("the apple and chill the apple") joins clauses."""
+    same = [x for x in text.mentions if x.kind == "class" and (x is m or resolve(x).cls == obj.cls)]
+    grammar = COORDINATION | DETERMINERS | frozenset(NUMBERS)
+    verbs = PUT_MARKERS | PLACE_VERBS | PICK_VERBS
+    for a, b in zip(same, same[1:]):
+        if m not in (a, b):
+            continue
+        between = text.toks[a.end:b.start]
+        k = len(between)
+        while k > 0 and between[k - 1] not in grammar and len(between) - k < 2:  # the second noun's adjectives
+            k -= 1
+        head, adjectives = between[:k], between[k:]
+        if not {"and", "plus", "along"} & set(head) or any(w not in grammar for w in head) or any(w in verbs for w in adjectives):
+            continue
+        return True
+    return False
 
 
 def _standing_in(slot: str, c: _Cls, cands: Iterable[str], where: set[str], placed: Mapping[str, frozenset[str]],
