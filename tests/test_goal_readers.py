@@ -458,3 +458,20 @@ def test_an_and_that_joins_clauses_or_other_things_counts_one_object(k, text):
 
     g = parse_goal(text, k, types("FloorPlan1"), reader=OfflineReader(use_shape=False)).goal  # the grammar alone
     assert g.object_type == "Apple" and g.count("Apple") == 1
+
+
+def test_a_state_dropped_for_the_read_class_returns_when_the_rates_re_read_the_object(k, tmp_path):
+    """"Slice the bell pepper": Sliced is dropped for the PepperShaker, and kept once train says a Tomato was meant."""
+    import json
+
+    from planner.goal.mine import use_models
+
+    rates = {"object": {"pepper": {"classes": {"PepperShaker": [1, 60], "Tomato": [50, 60]}, "n": 60}}}
+    (tmp_path / "alfred_train_goal_stats.json").write_text(json.dumps(
+        {"ambiguous_phrases": {}, "slot_rates": {"phrases": rates, "words": {}, "plurals": {}}}), encoding="utf-8")
+    try:
+        use_models(tmp_path)
+        g = parse_goal("Slice the pepper and put it in the fridge.", k, types("FloorPlan1")).goal
+    finally:
+        use_models(None)
+    assert g.object_type == "Tomato" and "Sliced" in g.states

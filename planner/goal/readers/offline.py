@@ -312,6 +312,7 @@ class OfflineReader:
                     states.append(s)
                     notes.append(f"state {s} read from the step instructions (the object passes through the rule's place)")
         bound = self._bound_states(main, obj, knowledge)
+        read_states = list(states)  # a later re-read of the object filters these again for its class
         states = self._affordable(states, obj.cls, knowledge, notes, keep=bound)
         places = _rule_places(states, obj.cls, knowledge)
         activators = {a for r in knowledge.rules() for a in r.activated_by}
@@ -376,7 +377,7 @@ class OfflineReader:
                 obj = self._learned("object", obj, slots["object"], types, knowledge, notes, doc, [main, *st],
                                     fits=lambda n: all(self._producible(x, n, knowledge) for x in states))
                 if obj is not learned:
-                    states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
+                    states = self._affordable(read_states, obj.cls, knowledge, [], keep=bound)
             if mrecep is not None and "container" in self.learned_slots:
                 mrecep = self._learned("container", mrecep, slots["container"], types, knowledge, notes, doc, [main, *st])
             if dest is not None and "destination" in self.learned_slots:
@@ -400,7 +401,7 @@ class OfflineReader:
                                      f"the texts say the {c.mention.phrase} was")
                 if slot == "object" and again is not c:
                     obj = again
-                    states = self._affordable(states, obj.cls, knowledge, [], keep=bound)
+                    states = self._affordable(read_states, obj.cls, knowledge, [], keep=bound)
                 elif again is not c:
                     mrecep = again
             if light is not None:
