@@ -471,7 +471,7 @@ def test_a_state_dropped_for_the_read_class_returns_when_the_rates_re_read_the_o
         {"ambiguous_phrases": {}, "slot_rates": {"phrases": rates, "words": {}, "plurals": {}}}), encoding="utf-8")
     try:
         use_models(tmp_path)
-        g = parse_goal("Slice the pepper and put it in the fridge.", k, types("FloorPlan1")).goal
+        g = parse_goal("Slice the bell pepper in the fridge.", k, types("FloorPlan1")).goal
     finally:
         use_models(None)
     assert g.object_type == "Tomato" and "Sliced" in g.states
