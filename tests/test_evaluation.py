@@ -362,15 +362,15 @@ def test_the_collection_after_an_episode_counts_in_its_wall_time(monkeypatch) ->
     """Deferring the collector must not hide its cost: the episode's wall time includes it."""
     import time
 
+    monkeypatch.setattr(ev.gc, "collect", lambda *a: 0)  # a collection that takes no time: the episode's own wall time
     plain = ev.evaluate(cfg(setups="replanner", limit=2), fake_solve)
-    real_collect = ev.gc.collect
 
     def slow_collect(*a: Any) -> int:
         time.sleep(0.05)
-        return real_collect(*a)
+        return 0
 
     monkeypatch.setattr(ev.gc, "collect", slow_collect)
     slow = ev.evaluate(cfg(setups="replanner", limit=2), fake_solve)
     for a, b in zip(plain["tasks"], slow["tasks"]):
-        assert b["episode"]["wall_time"] >= a["episode"]["wall_time"] + 0.05
+        assert b["episode"]["wall_time"] >= a["episode"]["wall_time"] + 0.045  # the 50 ms collection, less timer jitter
         assert b["metrics"]["wall_time"] == b["episode"]["wall_time"]
