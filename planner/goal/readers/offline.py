@@ -70,7 +70,8 @@ LANDMARK_MARKERS = frozenset("next near beside besides by side front left right 
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
 PICK_VERBS = frozenset("pick take grab get remove retrieve lift collect".split())  # a step that picks something up
-COORDINATION = frozenset("and plus as well along with".split())  # "a roll and an empty roll", "X as well as Y", "X along with Y"
+JOINING = frozenset("and plus along".split())  # what joins two noun phrases: "X and Y", "X plus Y", "X along with Y"
+COORDINATION = JOINING | frozenset("as well with".split())  # with the words around them: "X as well as Y"
 STANDING_IN = frozenset("on in inside at atop".split())  # "pick up the knife on the counter": where it stood
 HAS = frozenset("with has".split())  # "the small table with the lamp", "the table that has a lamp"
 GRAMMAR = _GRAMMAR = DETERMINERS | PREPOSITIONS | SOURCE_MARKERS | CONTAINER_MARKERS | PUT_MARKERS | PLACE_VERBS | PLACING | frozenset(NUMBERS) | REPEAT_MARKERS | frozenset(_GRAMMAR_WORDS)
@@ -374,6 +375,7 @@ class OfflineReader:
             doc = text_words([instruction, *steps]) | frozenset(slots["reading"])
             if "object" in self.learned_slots:
                 learned = obj
+                # the states kept for the read class: a dropped one may be a preposition read as a state ("on")
                 obj = self._learned("object", obj, slots["object"], types, knowledge, notes, doc, [main, *st],
                                     fits=lambda n: all(self._producible(x, n, knowledge) for x in states))
                 if obj is not learned:
@@ -950,7 +952,8 @@ class OfflineReader:
 
     @staticmethod
     def _count(main: _Text, st: list[_Text], obj: _Cls, knowledge: Any, use_statistics: bool = True, resolve: Any = None) -> int:
-        """Two or more: a number word in the summary, a plural object noun, or "another"/"second" in a step.
+        """Two or more: a number word in the summary, a plural object noun, two noun phrases of the object's
+        class joined by "and" (:func:`_coordinated_twice`), or "another"/"second" in a step.
 
         A plural ("books", "dishes") counts two as often as ALFRED's train summaries meant two by it:
         by the word where it occurred ``SLOT_MIN_SUPPORT`` times, else by all plurals together.
@@ -1041,7 +1044,7 @@ def _coordinated_twice(text: _Text, m: Mention, obj: _Cls, resolve: Any) -> bool
         while k > 0 and between[k - 1] not in grammar and len(between) - k < 2:  # the second noun's adjectives
             k -= 1
         head, adjectives = between[:k], between[k:]
-        if not {"and", "plus", "along"} & set(head) or any(w not in grammar for w in head) or any(w in verbs for w in adjectives):
+        if not JOINING & set(head) or any(w not in grammar for w in head) or any(w in verbs for w in adjectives):
             continue
         return True
     return False
