@@ -11,8 +11,8 @@ Scenes never seen: ``--scene-fold K`` keeps the floor plans of one scene fold
 (:func:`planner.goal.mine.scene_fold_of`), and ``--models DIR`` reads products mined without them
 (``python -m planner.goal.mine --exclude-scene-fold K --out DIR``)::
 
-    python -m planner.goal.mine --exclude-scene-fold 0 --out /tmp/goal-models   # about 6 min
-    python -m planner.goal.accuracy --split train --scene-fold 0 --models /tmp/goal-models
+    python -m planner.goal.mine --exclude-scene-fold 0 --out out/goal-models   # about 6 min
+    python -m planner.goal.accuracy --split train --scene-fold 0 --models out/goal-models
 """
 from __future__ import annotations
 
