@@ -236,13 +236,14 @@ class SDT:
         then only the objects that differ are rebuilt. The last load is kept as it was, apart from the syncs."""
         ids = [o.get("objectId") for o in objects_of(metadata)]
         last = self._box_templates.get(name)
-        if last is not None and last[0] == self.tbox_key and last[1].object_ids() == ids:
-            box = last[1].copy()
-        else:
-            box = SceneABox(name, self.types_of)
-        box.delta(metadata)
-        self._box_templates[name] = (self.tbox_key, box.copy())
-        return box
+        if last is None or last[0] != self.tbox_key or last[1].object_ids() != ids:
+            last = self._box_templates[name] = (self.tbox_key, SceneABox(name, self.types_of))
+        try:
+            last[1].delta(metadata)  # the kept load becomes this one; the scene gets its own copy to sync
+        except Exception:
+            del self._box_templates[name]  # a refused load (a duplicate objectId) leaves no half-built template
+            raise
+        return last[1].copy()
 
     def _flow_relations(self, box: SceneABox, metadata: Mapping[str, Any]) -> set[tuple[Node, Node, Node]]:
         """``faucet sdt:flowsInto basin`` for the rules whose activator flows into their place.

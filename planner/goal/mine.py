@@ -493,6 +493,14 @@ def scene_types_of(floor_plans: Iterable[str]) -> dict[str, Any]:
     return out
 
 
+def _write_json(path: Path, data: Any, compact: bool = False) -> None:
+    """Write a mined product atomically (a reader never sees half a file), keys sorted."""
+    text = json.dumps(data, sort_keys=True, **({"separators": (",", ":")} if compact else {"indent": 1}))
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(text + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     from planner.knowledge import Knowledge
     from planner.solver import default_sdt
@@ -530,10 +538,10 @@ def main(argv: list[str] | None = None) -> int:
         stats_file = out_dir / STATS_FILE.name
         scenes = scene_types_of(i["floor_plan"] for i in items)
         stats = {**mine_statistics(items, k, scenes), **excluded}
-        stats_file.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        _write_json(stats_file, stats)
         _clear_reader_caches()
         stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written
-        stats_file.write_text(json.dumps(stats, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        _write_json(stats_file, stats)
         print(f"wrote {stats_file} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
               f"{sum(len(v) for v in stats['slot_rates']['phrases'].values())} slot phrases) from {len(items)} annotations")
     if args.write_shapes:
@@ -548,9 +556,7 @@ def main(argv: list[str] | None = None) -> int:
         shapes = {**mine_shapes(items, k, scenes), "threshold": threshold, "tuned_on_fold": tune_fold,
                   "threshold_scores": {str(th): round(a, 4) for th, a in scores.items()}, **excluded}
         path = out_dir / SHAPES_FILE.name
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(shapes, sort_keys=True, separators=(",", ":")) + "\n", encoding="utf-8")
-        tmp.replace(path)
+        _write_json(path, shapes, compact=True)
         _clear_reader_caches()
         sizes = ", ".join(f"{m}: {len(v['weights'])} features, {v['examples']} examples" for m, v in shapes["models"].items())
         print(f"wrote {path} ({sizes})")
@@ -567,9 +573,7 @@ def main(argv: list[str] | None = None) -> int:
         rankers = {**mine_rankers(items, k, scenes, margins=margins), "tuned_on_fold": tune_fold,
                    "margin_scores": {mode: {str(mg): round(a, 4) for mg, a in sc.items()} for mode, sc in scores.items()}, **excluded}
         path = out_dir / RANKERS_FILE.name
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rankers, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        tmp.replace(path)
+        _write_json(path, rankers)
         _clear_reader_caches()
         sizes = ", ".join(f"{n}: {v['examples']} examples" for n, v in rankers["rankers"].items())
         print(f"wrote {path} ({sizes})")

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rdflib import Literal, URIRef
 from rdflib.namespace import RDF
@@ -170,7 +170,7 @@ class ActionModel:
 
 
 _MODELS_CACHE: dict[tuple[str, frozenset[str]], list[ActionModel]] = {}  # (ontology content key, policies) → models
-_IMPLICIT_CACHE: dict[str, frozenset[str]] = {}  # ontology content key → actions the executor runs before others
+_IMPLICIT_CACHE: dict[tuple[str], frozenset[str]] = {}  # (ontology content key,) → actions the executor runs before others
 
 
 def action_models(sdt: Any, policies: frozenset[str] = frozenset()) -> list[ActionModel]:
@@ -178,27 +178,26 @@ def action_models(sdt: Any, policies: frozenset[str] = frozenset()) -> list[Acti
 
     Read from the TBox: an SDT that knows its ontology's content (``tbox_key``) answers from a cache keyed by it.
     """
-    tbox_key = getattr(sdt, "tbox_key", None)
-    if isinstance(tbox_key, str):
-        hit = _MODELS_CACHE.get((tbox_key, policies))
-        if hit is None:
-            if len(_MODELS_CACHE) > 16:  # a few ontologies and policy sets per process
-                _MODELS_CACHE.clear()
-            hit = _MODELS_CACHE[(tbox_key, policies)] = _read_action_models(sdt, policies)
-        return list(hit)
-    return _read_action_models(sdt, policies)
+    return list(_by_tbox(_MODELS_CACHE, sdt, (policies,), lambda: _read_action_models(sdt, policies)))
 
 
 def implicit_actions(sdt: Any) -> frozenset[str]:
     """Local names of the actions marked ``sdt:implicitBefore`` (cached per ontology content, as :func:`action_models`)."""
+    return _by_tbox(_IMPLICIT_CACHE, sdt, (), lambda: frozenset(
+        local(r["a"]) for r in sdt.select("SELECT ?a WHERE { ?a sdt:implicitBefore true }")))
+
+
+def _by_tbox(cache: dict, sdt: Any, key: tuple, build: Callable[[], Any]) -> Any:
+    """``build()``, remembered per ontology content (``sdt.tbox_key``) and ``key``; an SDT without a key always builds."""
     tbox_key = getattr(sdt, "tbox_key", None)
-    hit = _IMPLICIT_CACHE.get(tbox_key) if isinstance(tbox_key, str) else None
+    if not isinstance(tbox_key, str):
+        return build()
+    full = (tbox_key, *key)
+    hit = cache.get(full)
     if hit is None:
-        hit = frozenset(local(r["a"]) for r in sdt.select("SELECT ?a WHERE { ?a sdt:implicitBefore true }"))
-        if isinstance(tbox_key, str):
-            if len(_IMPLICIT_CACHE) > 16:
-                _IMPLICIT_CACHE.clear()
-            _IMPLICIT_CACHE[tbox_key] = hit
+        if len(cache) > 16:  # a few ontologies and policy sets per process
+            cache.clear()
+        hit = cache[full] = build()
     return hit
 
 
