@@ -288,6 +288,7 @@ class SDT:
         """Remove a scene graph."""
         self.store.clear(scene_graph(graph))
         self._scenes.pop(graph, None)
+        self._box_templates.pop(graph, None)  # a request's private graph leaves nothing behind
         if self.default_graph == graph:
             self.default_graph = next(iter(self._scenes), None)
 

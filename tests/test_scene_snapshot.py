@@ -71,3 +71,11 @@ def test_a_scene_loaded_again_after_steps_equals_a_fresh_load(sdt: SDT) -> None:
     other = load_scene_metadata("FloorPlan2")  # other objects: built afresh, in the metadata's order
     sdt.load_scene(other, graph="again")
     assert list(sdt.scene("again").object_triples) == [o["objectId"] for o in other["objects"]]
+
+
+def test_a_dropped_scene_keeps_no_template_of_its_last_load(sdt: SDT) -> None:
+    """A service's private check graphs (one name per request) are dropped; nothing of theirs may stay."""
+    sdt.load_scene(load_scene_metadata("FloorPlan1"), graph="private-1")
+    assert "private-1" in sdt._box_templates
+    sdt.drop_scene("private-1")
+    assert "private-1" not in sdt._box_templates and "private-1" not in sdt.scenes()
