@@ -140,3 +140,20 @@ def test_tbox_shapes_reject_a_broken_edit(tbox, breakage):
     shapes = Graph().parse(ONTOLOGY_DIR / "shapes" / "tbox-shapes.ttl", format="turtle")
     conforms, _, text = validate(g, shacl_graph=shapes, inference="none")
     assert not conforms
+
+
+def test_a_disposition_filler_that_is_no_disposition_is_reported_by_its_class(tbox):
+    from sdt_kg.edits import validate_shacl
+
+    g = Graph()
+    g += tbox
+    r = next(iter(g.subjects(OWL.someValuesFrom, URIRef(SDT + "Pickupable"))))
+    g.set((r, OWL.someValuesFrom, URIRef(SDT + "Apple")))
+    report = validate_shacl(g, ONTOLOGY_DIR / "shapes")
+    assert report is not None
+    assert "Apple [subClassOf]: is the filler of an sdt:hasDisposition restriction" in report
+    # a restriction on another property may point anywhere (the receptacle restrictions do)
+    other = next(s for s, o in g.subject_objects(OWL.onProperty) if o != URIRef(SDT + "hasDisposition"))
+    g.set((r, OWL.someValuesFrom, URIRef(SDT + "Pickupable")))
+    g.add((other, OWL.someValuesFrom, URIRef(SDT + "Apple")))
+    assert validate_shacl(g, ONTOLOGY_DIR / "shapes") is None
