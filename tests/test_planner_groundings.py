@@ -70,3 +70,42 @@ def test_remembered_groundings_are_bounded(sdt: Any) -> None:
         sdt.sync(set_state(md, fridge, isOpen=bool(i % 2), openness=float(i % 2)), graph="groundings")
         compile_task(sdt, Goal("Apple", ["Cold"], "CounterTop"), history={("h", "i", i)})  # a new state each time
     assert len(compile_mod._GROUNDED) == compile_mod.GROUNDED_ENTRIES
+
+
+def _counting_engine(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
+    import planner.model.planner as planner_mod
+
+    calls: list[Any] = []
+    real = planner_mod.get_engine
+    monkeypatch.setattr(planner_mod, "get_engine", lambda name: (lambda task: calls.append(task) or real(name)(task)))
+    return calls
+
+
+def test_a_second_planner_asking_the_same_search_gets_the_same_plan_without_searching(
+        sdt: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    import planner.model.planner as planner_mod
+    from planner.model.planner import SearchPlanner
+
+    planner_mod._SEARCHES.clear()
+    goal = Goal("Apple", ["Cold"], "CounterTop")
+    calls = _counting_engine(monkeypatch)
+    first = SearchPlanner(sdt).plan(goal)
+    again = SearchPlanner(sdt).plan(goal)  # another episode of the same trajectory, in the same state
+    assert len(calls) == 1
+    assert again.triplets == first.triplets and again.expanded == first.expanded
+    md = load_scene_metadata("FloorPlan1")
+    sdt.sync(set_state(md, find(md, "Fridge")["objectId"], isOpen=True), graph="groundings")
+    opened = SearchPlanner(sdt).plan(goal)  # another state: searched again
+    assert len(calls) == 2 and opened.triplets != first.triplets
+
+
+def test_remembered_searches_are_bounded(sdt: Any) -> None:
+    import planner.model.planner as planner_mod
+    from planner.model.planner import SearchPlanner
+
+    planner_mod._SEARCHES.clear()
+    for i in range(planner_mod.SEARCH_ENTRIES + 3):
+        p = SearchPlanner(sdt)
+        p.history = {("h", "i", i)}  # a new initial state each time
+        p.plan(Goal("Apple", ["Cold"], "CounterTop"))
+    assert len(planner_mod._SEARCHES) == planner_mod.SEARCH_ENTRIES

@@ -25,6 +25,10 @@ from planner.model.sparql import norm
 from planner.types import ActionPair, Triplet
 
 
+_SEARCHES: dict[tuple, tuple[Any, Any]] = {}  # search input → (its atom table, the engine's result), newest last
+SEARCH_ENTRIES = 8  # a trajectory's annotations and their replans ask the same few searches
+
+
 @dataclass
 class Plan:
     """A plan as triplets (objectIds; a piece that does not exist yet is named by its class)."""
@@ -50,7 +54,6 @@ class SearchPlanner:
         self.task: Task | None = None
         self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
-        self._last_search: tuple | None = None  # (atom table, search input, its result) of the last plan
         self.calls = 0
         self._atom_memo: tuple | None = None  # ((atom table, its size, dynamic), objectId → (its groups, ids per group, all its ids))
 
@@ -76,13 +79,18 @@ class SearchPlanner:
         t0 = time.perf_counter()
         # the same ground actions (one atom table), the same initial state in the same order and the same goal:
         # the search would find the same plan again (a replanner about to repeat itself asks exactly this)
+        # and so would any episode of this process that asks it (another annotation of the same trajectory)
         key = (task.action_key, tuple(task.init), task.goal, self.engine)
-        last = self._last_search
-        if last is not None and task.action_key is not None and last[0] is task.atoms and last[1] == key:
-            result = last[2]
+        hit = _SEARCHES.get(key) if task.action_key is not None else None
+        if hit is not None and hit[0] is task.atoms:  # the ground actions' ids are the same atoms
+            result = hit[1]
         else:
             result = get_engine(self.engine)(task)
-            self._last_search = (task.atoms, key, result)
+            if task.action_key is not None and SEARCH_ENTRIES > 0:
+                _SEARCHES.pop(key, None)
+                while len(_SEARCHES) >= SEARCH_ENTRIES:  # bounded: the oldest search goes first
+                    del _SEARCHES[next(iter(_SEARCHES))]
+                _SEARCHES[key] = (task.atoms, result)
         dt = time.perf_counter() - t0
         self.timings["search"] += dt
         self.calls += 1
