@@ -34,16 +34,18 @@ deleted when a new one is written.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
 import os
 import shutil
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Iterator
 
 from rdflib import BNode, Graph, URIRef
 from rdflib.collection import Collection
@@ -268,6 +270,39 @@ def java_available() -> bool:
     return shutil.which("java") is not None
 
 
+#: JVM flags for HermiT's one-shot process: the client compiler only and the serial collector finish a
+#: classification of this TBox in 1.0-1.3 s instead of 1.6 s. ``$SDT_HERMIT_JVM_OPTIONS`` replaces them ("" for none)
+HERMIT_JVM_OPTIONS = "-XX:TieredStopAtLevel=1 -XX:+UseSerialGC"
+_JVM_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def hermit_jvm_options() -> Iterator[str]:
+    """Run owlready2's HermiT call inside the block with :data:`HERMIT_JVM_OPTIONS` added to ``JDK_JAVA_OPTIONS``.
+
+    owlready2 has no setting for JVM flags; the flags reach the java launcher through the environment of
+    that one subprocess (owlready2's keyword arguments for it), never through this process's environment.
+    Yields the options in effect ("" when none could be given).
+    """
+    import owlready2.reasoning as reasoning
+
+    opts = os.environ.get("SDT_HERMIT_JVM_OPTIONS", HERMIT_JVM_OPTIONS).strip()
+    kargs = getattr(reasoning, "_subprocess_kargs", None)
+    if not opts or not isinstance(kargs, dict):  # turned off, or an owlready2 without that hook
+        yield ""
+        return
+    with _JVM_LOCK:  # one dict for the whole process: one HermiT call at a time sets it
+        if "env" in kargs:  # somebody else's environment for owlready2's java: leave it alone
+            yield ""
+            return
+        user = os.environ.get("JDK_JAVA_OPTIONS")
+        kargs["env"] = {**os.environ, "JDK_JAVA_OPTIONS": f"{user} {opts}" if user else opts}
+        try:
+            yield opts
+        finally:
+            kargs.pop("env", None)
+
+
 def _hermit(tbox: Graph) -> tuple[dict[URIRef, set[URIRef]], list[URIRef]]:
     """Classify with HermiT through owlready2; raise InconsistentOntologyError if inconsistent."""
     import owlready2
@@ -282,7 +317,7 @@ def _hermit(tbox: Graph) -> tuple[dict[URIRef, set[URIRef]], list[URIRef]]:
         world = owlready2.World()
         onto = world.get_ontology(path.as_uri()).load()
         try:
-            with onto:
+            with onto, hermit_jvm_options():
                 owlready2.sync_reasoner_hermit(world, infer_property_values=False, debug=0)
         except owlready2.OwlReadyInconsistentOntologyError as exc:
             raise InconsistentOntologyError(f"HermiT: the ontology is inconsistent ({exc})") from exc

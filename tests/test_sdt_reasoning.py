@@ -53,6 +53,29 @@ def test_owlrl_path_agrees_with_hermit() -> None:
     assert set(reasoning.classify(tiny, "owlrl").triples()) == set(h.triples())
 
 
+@pytest.mark.skipif(not reasoning.java_available(), reason="HermiT needs Java")
+def test_hermit_runs_with_the_jvm_flags_and_classifies_the_same_without_them(tmp_path, monkeypatch) -> None:
+    import os
+    import shutil
+
+    import owlready2
+
+    seen = tmp_path / "jvm-options.txt"
+    fake = tmp_path / "java"  # records the options the launcher was given, then runs the real java
+    fake.write_text(f'#!/bin/sh\nprintf "%s\\n" "$JDK_JAVA_OPTIONS" >> {seen}\nexec {shutil.which("java")} "$@"\n')
+    fake.chmod(0o755)
+    monkeypatch.setattr(owlready2, "JAVA_EXE", str(fake))
+    monkeypatch.setenv("JDK_JAVA_OPTIONS", "-Dsdt.user=1")
+    tiny = Graph().parse(data=TINY, format="turtle")
+    fast = reasoning.classify(tiny, "hermit")
+    monkeypatch.setenv("SDT_HERMIT_JVM_OPTIONS", "")
+    plain = reasoning.classify(tiny, "hermit")
+    assert seen.read_text().splitlines() == [f"-Dsdt.user=1 {reasoning.HERMIT_JVM_OPTIONS}", "-Dsdt.user=1"]
+    assert set(fast.triples()) == set(plain.triples())
+    assert os.environ["JDK_JAVA_OPTIONS"] == "-Dsdt.user=1"  # this process's environment is never changed
+    assert "env" not in owlready2.reasoning._subprocess_kargs
+
+
 def test_missing_java_falls_back_to_owlrl_with_a_warning(monkeypatch, caplog) -> None:
     monkeypatch.setattr(reasoning.shutil, "which", lambda name: None)
     with caplog.at_level(logging.WARNING, logger="sdt_kg.reasoning"):
