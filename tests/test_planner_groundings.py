@@ -109,3 +109,29 @@ def test_remembered_searches_are_bounded(sdt: Any) -> None:
         p.history = {("h", "i", i)}  # a new initial state each time
         p.plan(Goal("Apple", ["Cold"], "CounterTop"))
     assert len(planner_mod._SEARCHES) == planner_mod.SEARCH_ENTRIES
+
+
+def test_equal_action_keys_mean_equal_actions_whichever_state_grounded_them(sdt: Any) -> None:
+    goal = Goal("Apple", ["Cold"], "CounterTop")
+    closed = _fresh(sdt, goal)
+    md = load_scene_metadata("FloorPlan1")
+    sdt.sync(set_state(md, find(md, "Fridge")["objectId"], isOpen=True), graph="groundings")
+    reused = compile_task(sdt, goal)  # the same objects: the grounding made from the closed fridge is reused
+    assert reused.action_key == closed.action_key and reused.actions == closed.actions
+    opened = _fresh(sdt, goal)  # grounded from the open fridge: its own key
+    assert opened.action_key != closed.action_key
+
+
+def test_a_search_is_reused_for_the_same_problem_interned_into_a_new_table(sdt: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    import planner.model.planner as planner_mod
+    from planner.model.planner import SearchPlanner
+
+    planner_mod._SEARCHES.clear()
+    goal = Goal("Apple", ["Cold"], "CounterTop")
+    _fresh(sdt, goal)
+    calls = _counting_engine(monkeypatch)
+    first = SearchPlanner(sdt).plan(goal)
+    compile_mod._GROUND_CACHE.clear()  # the grounding remembered by its state comes back in a new atom table
+    again = SearchPlanner(sdt).plan(goal)
+    assert again.task.atoms is not first.task.atoms and again.task.atoms == first.task.atoms
+    assert len(calls) == 1 and again.triplets == first.triplets

@@ -96,7 +96,8 @@ class Task:
     notes: list[str] = field(default_factory=list)
     atoms: list[Atom] = field(default_factory=list)  # atom id → (subject, property, value); states hold ids
     atom_ids: dict[Atom, int] = field(default_factory=dict)
-    action_key: Any = None  # equal keys: the same ground actions and rules (the heuristic's operators are reused)
+    action_key: Any = None  # equal keys: the same ground actions and rules (the heuristic's operators are reused);
+    # it names the objects, static facts, goal, refused steps and the state the actions were grounded from
     tests: Tests = field(default_factory=Tests, compare=False, repr=False)  # formula → its closure, for this task
     _effects: dict = field(default_factory=dict, compare=False, repr=False)  # id(action) → (action, its effect tests)
     _rules: Any = field(default=None, compare=False, repr=False)  # (rule list, its length, its tests)
@@ -412,12 +413,12 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
                  tuple(sorted((str(k), tuple(sorted(map(str, v)))) for k, v in dom.values.items())), policies, len(models), goal)
     cached = _GROUND_CACHE.get(cache_key)
     if cached is not None:
-        actions, rules_i, table, table_ids = cached
+        actions, rules_i, table, table_ids, origin = cached
         task.actions, task.rules = _allowed(actions, ids, forbidden), list(rules_i)
         task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
         if task.goal is False:
             raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
-        task.action_key = (cache_key, forbidden)
+        task.action_key = (cache_key, origin, forbidden)
         return intern(task, table, table_ids, actions_done=True)
     tbox_key = getattr(sdt, "tbox_key", None)
     # the grounding reads the ontology, the task's objects and static facts, and the initial state (relaxed
@@ -437,9 +438,12 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
         raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
     task = intern(task, [], {})
     _GROUND_CACHE.clear()  # one episode's objects and goal: the next compile is almost always the same
-    _GROUND_CACHE[cache_key] = (tuple(task.actions), tuple(task.rules), task.atoms, task.atom_ids)
+    # relaxed reachability grounds from the initial state: the key names the state it was grounded from, so
+    # equal keys mean equal actions (a reused grounding keeps the state it came from)
+    origin = init_f
+    _GROUND_CACHE[cache_key] = (tuple(task.actions), tuple(task.rules), task.atoms, task.atom_ids, origin)
     task.actions = _allowed(task.actions, ids, forbidden)
-    task.action_key = (cache_key, forbidden)
+    task.action_key = (cache_key, origin, forbidden)
     return task
 
 

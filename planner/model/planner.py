@@ -82,7 +82,7 @@ class SearchPlanner:
         # and so would any episode of this process that asks it (another annotation of the same trajectory)
         key = (task.action_key, tuple(task.init), task.goal, self.engine)
         hit = _SEARCHES.get(key) if task.action_key is not None else None
-        if hit is not None and hit[0] is task.atoms:  # the ground actions' ids are the same atoms
+        if hit is not None and _same_problem(hit, task):
             result = hit[1]
         else:
             result = get_engine(self.engine)(task)
@@ -173,6 +173,15 @@ class SearchPlanner:
             out.update(flat)
         out.update(_dynamic_ids(box.agent, dynamic, get))
         return frozenset(out)
+
+
+def _same_problem(hit: tuple[Any, Any], task: Task) -> bool:
+    """Whether a remembered search (its atom table) was over ``task``'s very problem.
+
+    Equal action keys mean equal ground actions, but the key's ids mean the same atoms only in an equal table:
+    a grounding remembered by its state is interned into a new, equal table each time.
+    """
+    return hit[0] is task.atoms or hit[0] == task.atoms
 
 
 def _dynamic_ids(triples: Iterable[Atom], dynamic: frozenset, get: Any) -> tuple[int, ...]:
