@@ -277,7 +277,7 @@ _JVM_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
-def hermit_jvm_options() -> Iterator[str]:
+def _hermit_jvm_options() -> Iterator[str]:
     """Run owlready2's HermiT call inside the block with :data:`HERMIT_JVM_OPTIONS` added to ``JDK_JAVA_OPTIONS``.
 
     owlready2 has no setting for JVM flags; the flags reach the java launcher through the environment of
@@ -317,7 +317,7 @@ def _hermit(tbox: Graph) -> tuple[dict[URIRef, set[URIRef]], list[URIRef]]:
         world = owlready2.World()
         onto = world.get_ontology(path.as_uri()).load()
         try:
-            with onto, hermit_jvm_options():
+            with onto, _hermit_jvm_options():
                 owlready2.sync_reasoner_hermit(world, infer_property_values=False, debug=0)
         except owlready2.OwlReadyInconsistentOntologyError as exc:
             raise InconsistentOntologyError(f"HermiT: the ontology is inconsistent ({exc})") from exc
