@@ -163,24 +163,24 @@ class Sandbox:
                     self._retire(w)
 
     def _fork_worker(self) -> "_Worker":
-        task_r, task_w = os.pipe()
-        res_r, res_w = os.pipe()
         parent = os.getpid()
-        with self.fork_lock, warnings.catch_warnings():
+        with self.fork_lock, warnings.catch_warnings():  # the worker's ends stay out of other forks (see _run)
             warnings.simplefilter("ignore", DeprecationWarning)
+            task_r, task_w = os.pipe()
+            res_r, res_w = os.pipe()
             gen = self.gen
             gc.freeze()  # the child's collector then leaves the inherited heap alone (no copy-on-write storm)
             pid = os.fork()
             if pid:
                 gc.unfreeze()  # the server's own collector goes on as before
+                os.close(task_r)
+                os.close(res_w)
         if pid == 0:
             # a worker that dies of its memory limit is the design; an inherited stack dump would read as the service crashing
             faulthandler.disable()
             os.close(task_w)
             os.close(res_r)
             self._serve(task_r, res_w, parent)
-        os.close(task_r)
-        os.close(res_w)
         self.children.add(pid)
         return _Worker(pid, task_w, res_r, gen)
 
@@ -207,18 +207,20 @@ class Sandbox:
             self.slots.release()
 
     def _run(self, fn: Callable[[], Any], timeout_s: float) -> Any:
-        r, w = os.pipe()
         parent = os.getpid()
+        # the answer ends at EOF, which comes only once every copy of the write end is closed: the pipe is made
+        # and the parent's write end closed under the fork lock, so no other fork (a pooled worker) holds a copy
         with self.fork_lock, warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)  # "multi-threaded fork": the child only computes
+            r, w = os.pipe()
             gc.freeze()
             pid = os.fork()
             if pid:
                 gc.unfreeze()
+                os.close(w)
         if pid == 0:  # the child: never returns
             os.close(r)
             self._child(w, fn, parent)
-        os.close(w)
         self.children.add(pid)
         try:
             kind, value, _ = self._await(pid, r, timeout_s, framed=False)
