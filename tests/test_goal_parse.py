@@ -81,6 +81,21 @@ def test_a_state_word_before_a_cloth_word_is_the_state(knowledge, text, goal):
     assert (g.object_type, g.states, g.destination_type) == goal
 
 
+@pytest.mark.parametrize("text,phrase,name", [
+    ("Put the lap top onto the couch.", "lap top", "Laptop"),
+    ("turn on the bedside lamp while holding a base ball bat", "base ball bat", "BaseballBat"),
+    ("Move keys from the desk shelf to the desk top", "desk", "Desk"),  # a label starts at "desk": its top
+    ("Wash cloth then place on counter.", "wash", "Clean"),  # "wash" may be the verb
+    ("Putting away CD's in the dresser drawer", "cd", "CD"),  # never across the "s" of "CD's"
+    ("place the two sauce pans on the counter", "pans", "Pan"),  # "pans" names a Pan: not the Pot's "saucepan"
+])
+def test_a_label_written_as_two_words_is_read_only_where_nothing_else_is(knowledge, text, phrase, name):
+    from planner.goal import Lexicon
+
+    mentions = {m.phrase: m.names[0] for m in Lexicon.of(knowledge).mentions(text)}
+    assert mentions.get(phrase) == name, mentions
+
+
 def test_a_class_the_scene_lacks_yields_to_one_it_has(knowledge):
     text = "heat the wine glasses with microwave, put it in the cabinet above"
     types = {"Cup", "Microwave", "Cabinet", "CounterTop"}

@@ -108,6 +108,11 @@ class Lexicon:
             if key:
                 self.index.setdefault(key, []).append(lab)
         self.max_len = max((len(k) for k in self.index), default=1)
+        # a label's words written together, stemmed ("laptop", "baseballbat"): the text may split them ("lap top")
+        self.joined: dict[str, list[Label]] = {}
+        for labs in self.index.values():
+            for lab in labs:
+                self.joined.setdefault(stem("".join(words(lab.phrase))), []).append(lab)
         self.by_head: dict[str, list[Label]] = {}  # last stemmed word → the labels ending with it (head_matches)
         for key, labs in self.index.items():
             self.by_head.setdefault(key[-1], []).extend(labs)
@@ -129,6 +134,8 @@ class Lexicon:
         while i < len(stems):
             for n in range(min(self.max_len, len(stems) - i), 0, -1):
                 labs = [lab for lab in self.index.get(tuple(stems[i: i + n]), ()) if not _e_clash(toks[i: i + n], lab)]
+                if n == 1 and not labs:  # no label starts here as written: "lap top", "base ball bat" may be one
+                    n, labs = self._split_label(toks, i) or (1, [])
                 if labs:
                     raw = " ".join(toks[i: i + n])
                     exact = [lab for lab in labs if " ".join(words(lab.phrase)) == raw]
@@ -143,6 +150,28 @@ class Lexicon:
             else:
                 i += 1
         return out
+
+    def _split_label(self, toks: Sequence[str], i: int) -> tuple[int, list[Label]] | None:
+        """The longest run of 2 to 4 words from ``toks[i]`` that is a label written together, or None.
+
+        Spelling, not vocabulary: "lap top" is the label "laptop" and "base ball bat" the label "baseball bat"
+        (ALFRED's train annotations split "laptop" 75 times in 570). Only where no label starts at ``toks[i]``
+        ("desk top" stays the desk's top, "wash cloth" may be washing it), never across a one-letter word (the
+        "s" of "CD's"), and never against the class its last word names alone ("sauce pans" stay pans, not the
+        label "saucepan" of a Pot).
+        """
+        for m in range(min(4, len(toks) - i), 1, -1):
+            run = toks[i: i + m]
+            if min(map(len, run)) < 2:
+                continue
+            labs = self.joined.get(stem("".join(run)))
+            if not labs:
+                continue
+            head = {lab.name for lab in self.index.get((stem(run[-1]),), ()) if lab.kind == "class"}
+            if head and not head & {lab.name for lab in labs if lab.kind == "class"}:
+                continue
+            return m, list(labs)
+        return None
 
     def head_matches(self, phrase: str, candidates: Iterable[str], knowledge: Knowledge) -> list[str]:
         """Classes among ``candidates`` whose label ends with the last word of ``phrase`` ("knife" → "butter knife")."""
