@@ -19,6 +19,7 @@ from typing import Any, Iterable, Mapping
 
 from planner.episode import Episode, EpisodeRunner
 from planner.goal import goal_from_pddl
+from planner.memo import remember
 from planner.knowledge import Knowledge, scene_from_metadata
 from planner.proposers import get_proposer
 from planner.proposers.base import Proposer
@@ -73,9 +74,7 @@ def initial_state(task: Any) -> Any:
 
     hit = _INITIAL_STATES.get(id(task))
     if hit is None or hit[0] is not task:  # the entry holds the task, so its id is its own
-        while len(_INITIAL_STATES) >= INITIAL_STATE_ENTRIES:  # bounded: the oldest trajectory goes first
-            del _INITIAL_STATES[next(iter(_INITIAL_STATES))]
-        hit = _INITIAL_STATES[id(task)] = (task, build_initial_state(task))
+        hit = remember(_INITIAL_STATES, id(task), (task, build_initial_state(task)), INITIAL_STATE_ENTRIES)
     built = hit[1]
     return dataclasses.replace(built, metadata=json_copy(built.metadata), agent_pose=json_copy(built.agent_pose),
                                **{f.name: list(getattr(built, f.name)) for f in dataclasses.fields(built)

@@ -135,3 +135,12 @@ def test_a_search_is_reused_for_the_same_problem_interned_into_a_new_table(sdt: 
     again = SearchPlanner(sdt).plan(goal)
     assert again.task.atoms is not first.task.atoms and again.task.atoms == first.task.atoms
     assert len(calls) == 1 and again.triplets == first.triplets
+
+
+def test_the_bounded_memory_example_runs() -> None:
+    import doctest
+
+    import planner.memo
+
+    result = doctest.testmod(planner.memo)
+    assert result.attempted > 0 and result.failed == 0

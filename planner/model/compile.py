@@ -34,6 +34,7 @@ from sdt_kg.namespaces import INFERRED_GRAPH, TBOX_GRAPH
 
 from planner.goal.language import Goal, GoalError, Held, InReceptacle, Near, ObjectVar, State
 from planner.knowledge import Knowledge, local
+from planner.memo import remember
 from planner.model.formula import (FALSE, TRUE, Atom, Formula, Tests, atom, atoms_of, conj, disj, neg, positive_dnf,
                                    required_atoms, substitute)
 from planner.model.sparql import (SDT_NS, CondEffect, Domain, StaticFacts, UnsupportedTemplate, compile_ask, compile_update,
@@ -411,13 +412,13 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     # annotation of the same trajectory, or a replan in the same episode)
     cache_key = (id(sdt), tuple(sorted(ids.items(), key=lambda kv: str(kv[0]))), hash(frozenset(facts)), excluded,
                  tuple(sorted((str(k), tuple(sorted(map(str, v)))) for k, v in dom.values.items())), policies, len(models), goal)
+    goal_f = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)  # whichever grounding serves
+    if goal_f is False:
+        raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
     cached = _GROUND_CACHE.get(cache_key)
     if cached is not None:
         actions, rules_i, table, table_ids, origin = cached
-        task.actions, task.rules = _allowed(actions, ids, forbidden), list(rules_i)
-        task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
-        if task.goal is False:
-            raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
+        task.actions, task.rules, task.goal = _allowed(actions, ids, forbidden), list(rules_i), goal_f
         task.action_key = (cache_key, origin, forbidden)
         return intern(task, table, table_ids, actions_done=True)
     tbox_key = getattr(sdt, "tbox_key", None)
@@ -428,14 +429,9 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
     if grounded is None:
         grounded = _ground_task(sdt, models, objs, agent, placeholders, dom, init_f, tool_rules, knowledge, types, sem,
                                 static, goal, box)
-        if fresh_key is not None and GROUNDED_ENTRIES > 0:
-            while len(_GROUNDED) >= GROUNDED_ENTRIES:  # bounded: the oldest grounding goes first
-                del _GROUNDED[next(iter(_GROUNDED))]
-            _GROUNDED[fresh_key] = grounded
-    task.actions, task.rules = list(grounded[0]), list(grounded[1])
-    task.goal = goal_formula(goal, knowledge, types, agent, sem, placeholders, produced)
-    if task.goal is False:
-        raise UnstateableGoal(_why_unreachable(goal, knowledge, types))
+        if fresh_key is not None:
+            remember(_GROUNDED, fresh_key, grounded, GROUNDED_ENTRIES)
+    task.actions, task.rules, task.goal = list(grounded[0]), list(grounded[1]), goal_f
     task = intern(task, [], {})
     _GROUND_CACHE.clear()  # one episode's objects and goal: the next compile is almost always the same
     # relaxed reachability grounds from the initial state: the key names the state it was grounded from, so

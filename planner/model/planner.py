@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 from planner.goal.language import Goal
+from planner.memo import remember
 from planner.model.compile import NEAR, PRODUCED, Atom, GroundAction, Task, compile_task
 
 TRACKED = frozenset({PRODUCED, NEAR})  # model-only facts: the ABox never asserts them
@@ -86,11 +87,8 @@ class SearchPlanner:
             result = hit[1]
         else:
             result = get_engine(self.engine)(task)
-            if task.action_key is not None and SEARCH_ENTRIES > 0:
-                _SEARCHES.pop(key, None)
-                while len(_SEARCHES) >= SEARCH_ENTRIES:  # bounded: the oldest search goes first
-                    del _SEARCHES[next(iter(_SEARCHES))]
-                _SEARCHES[key] = (task.atoms, result)
+            if task.action_key is not None:
+                remember(_SEARCHES, key, (task.atoms, result), SEARCH_ENTRIES)
         dt = time.perf_counter() - t0
         self.timings["search"] += dt
         self.calls += 1
