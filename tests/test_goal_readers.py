@@ -378,6 +378,46 @@ def test_a_source_in_the_summary_picks_the_container_class_standing_there(k):
     assert parse_goal("Put the pan from the stove on the table.", k, scene).goal.object_type == "Pot"
 
 
+def test_a_count_the_read_class_cannot_meet_reads_the_rival_the_scene_has_enough_of(k):
+    """"two knives" in FloorPlan18 (valid_seen: one ButterKnife, two Knives) is the Knives; unknown counts leave the reading."""
+    from planner.goal.scene import SceneTypes
+
+    here = types("FloorPlan18")
+    plain = parse_goal("Put two knives in a drawer.", k, SceneTypes(here)).goal
+    assert plain.object_type == "ButterKnife"  # the train statistics' reading, where nothing says how many there are
+    two_knives = parse_goal("Put two knives in a drawer.", k, SceneTypes(here, counts={"Knife": 2, "ButterKnife": 1}))
+    assert two_knives.goal.object_type == "Knife" and two_knives.goal.count("Knife") == 2
+    assert any("the goal needs 2" in n for n in two_knives.notes)
+    neither = parse_goal("Put two knives in a drawer.", k, SceneTypes(here, counts={"Knife": 1, "ButterKnife": 1})).goal
+    assert neither.object_type == "ButterKnife"  # no rival does better: the planner's refusal will say why
+    one = parse_goal("Put a knife in a drawer.", k, SceneTypes(here, counts={"Knife": 1, "ButterKnife": 2})).goal
+    assert one.object_type == parse_goal("Put a knife in a drawer.", k, SceneTypes(here)).goal.object_type  # one is met by either
+
+
+def test_a_destination_the_scene_lacks_gives_way_to_the_receptacle_the_texts_point_at(k):
+    """FloorPlan2 has no Shelf: the counter the steps put the mug on is the only place the goal can mean."""
+    here = types("FloorPlan2")
+    assert "Shelf" not in here
+    steps = ["Pick up the mug from the sink.", "Put the mug on the counter to the left of the stove."]
+    p = parse_goal("Put a mug on the shelf.", k, here, steps=steps)
+    assert p.goal.destination_type == "CounterTop" and any("the scene has no Shelf" in n for n in p.notes)
+    # with no receptacle of the scene in the texts the reading stays, and the planner's refusal names the missing Shelf
+    assert parse_goal("Put a mug on the shelf.", k, here).goal.destination_type == "Shelf"
+
+
+def test_the_scene_of_an_episode_counts_its_instances_and_a_floor_plans_does_not():
+    from planner.goal.scene import SceneTypes
+    from planner.knowledge import ObjState, SceneState
+
+    s = SceneState({"a": ObjState("a", "Knife"), "b": ObjState("b", "Knife"), "c": ObjState("c", "CounterTop")}).goal_scene()
+    assert (s.count("Knife"), s.count("CounterTop"), s.count("Apple")) == (2, 1, 0)
+    fixed = SceneTypes.of_objects(load_scene_metadata("FloorPlan18")["objects"], fixed_only=True)
+    assert fixed.count("Knife") is None
+    import pickle
+
+    assert pickle.loads(pickle.dumps(s)).count("Knife") == 2
+
+
 def test_the_scene_a_reader_gets_in_an_episode_knows_where_things_stand_transitively():
     from planner.knowledge import ObjState, SceneState
 

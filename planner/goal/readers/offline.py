@@ -438,11 +438,22 @@ class OfflineReader:
                 knowledge=knowledge, types=types, tools=tools, prior=rankers.get("prior", {}),
                 places=_rule_places(states, obj.cls, knowledge))
             ranker = rankers.get(f"destination:{'steps' if steps else 'summary'}")
-            if ranker is not None and len(cands) > 1:
-                best, p = ranker.choose(cands, dest.cls)
+            absent = dest.cls not in types  # no goal can put it there: the most probable receptacle the scene has, however sure
+            if ranker is not None and (len(cands) > 1 or absent and cands):
+                best, p = ranker.choose(cands, dest.cls) if not absent else \
+                    max(ranker.probabilities(cands).items(), key=lambda kv: (kv[1], kv[0]))
                 if best != dest.cls:
-                    notes.append(f"destination {best} rather than {dest.cls}: the train ranker gives it p={p:.2f} on the texts' evidence")
+                    why = f"the scene has no {dest.cls}, and " if absent else ""
+                    notes.append(f"destination {best} rather than {dest.cls}: {why}the train ranker gives it p={p:.2f} on the texts' evidence")
                     dest = _named_or_bare(best, [resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class"])
+
+        # a count the scene can meet: "two knives" is not the class the scene has one of, where a rival it has two of is there
+        if count > 1 and obj.source_of is None and getattr(scene_types, "counts", None) is not None and types is not None:
+            again = _countable(obj, count, self._candidates(obj.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)[1]
+                               + self._slot_rivals("object", slots.get("object", []), types), scene_types, knowledge, notes)
+            if again is not obj:
+                obj = again
+                states = self._affordable(read_states, obj.cls, knowledge, [], keep=bound)
 
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
@@ -1065,6 +1076,32 @@ def _standing_in(slot: str, c: _Cls, cands: Iterable[str], where: set[str], plac
     notes.append(f"{slot} {fits[0]} rather than {c.cls}: the scene's {fits[0]} stands where {said} "
                  f"({', '.join(sorted(where & placed[fits[0]]))})")
     return _Cls(c.mention, fits[0], knowledge.slices_into(fits[0]) if c.source_of is not None else None)
+
+
+def _countable(c: _Cls, count: int, cands: Iterable[str], scene: Any, knowledge: Any, notes: list[str]) -> _Cls:
+    """The reading, or the first of ``cands`` of its kind the scene has ``count`` of where it has fewer of the read class.
+
+    >>> from planner.goal.scene import SceneTypes
+    >>> class K:
+    ...     def affords(self, n): return {"Pickupable"}
+    >>> knives = _Cls(Mention(0, 1, "knives", "class", ("Knife",)), "ButterKnife", None)
+    >>> scene = SceneTypes({"Knife", "ButterKnife"}, counts={"Knife": 2, "ButterKnife": 1})
+    >>> notes = []
+    >>> _countable(knives, 2, ["ButterKnife", "Knife"], scene, K(), notes).cls, notes[0].split(":")[0]
+    ('Knife', 'object Knife rather than ButterKnife')
+    >>> _countable(knives, 2, ["Knife"], SceneTypes({"Knife", "ButterKnife"}, counts={"Knife": 1, "ButterKnife": 1}), K(), []).cls
+    'ButterKnife'
+    """
+    if scene.count(c.cls) >= count:
+        return c
+    kind = "Pickupable" in knowledge.affords(c.cls)
+    fit = next((n for n in dict.fromkeys(cands) if n != c.cls and scene.count(n) >= count
+                and ("Pickupable" in knowledge.affords(n)) == kind), None)
+    if fit is None:
+        return c
+    notes.append(f"object {fit} rather than {c.cls}: the goal needs {count} and the scene has {scene.count(c.cls)} "
+                 f"{c.cls} but {scene.count(fit)} {fit}")
+    return _Cls(c.mention, fit, None)
 
 
 def _named_or_bare(cls: str, named: Sequence[_Cls]) -> _Cls:
