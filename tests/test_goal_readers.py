@@ -405,6 +405,17 @@ def test_a_destination_the_scene_lacks_gives_way_to_the_receptacle_the_texts_poi
     assert parse_goal("Put a mug on the shelf.", k, here).goal.destination_type == "Shelf"
 
 
+def test_a_put_whose_place_no_label_names_goes_where_the_agent_went_for_it(k):
+    """"the flusher" is no label: the toilet the step before walks to is where the soap goes."""
+    steps = ["Go to the sink.", "Pick up the soap in the sink.", "Turn around and go to the toilet.", "Put the soap on the flusher."]
+    p = parse_goal("Put the soap on the flusher.", k, types("FloorPlan417"), steps=steps)
+    assert p.goal is not None and p.goal.destination_type == "Toilet"
+    assert parse_goal("Put the soap on the flusher.", k, types("FloorPlan417")).goal is None  # the summary alone names no place
+    # a pronoun for a receptacle of the same step: "open the cupboard and place the plate in it"
+    steps = ["Walk to the table.", "Pick up the plate.", "Walk to the other side of the room.", "Open the cupboard and place the plate in it."]
+    assert parse_goal("Put away the plate.", k, types("FloorPlan27"), steps=steps).goal.destination_type == "Cabinet"
+
+
 def test_the_scene_of_an_episode_counts_its_instances_and_a_floor_plans_does_not():
     from planner.goal.scene import SceneTypes
     from planner.knowledge import ObjState, SceneState

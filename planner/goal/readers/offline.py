@@ -947,6 +947,18 @@ class OfflineReader:
                     continue
                 if "Receptacle" in knowledge.affords(c.cls) and not _marked(t.toks, m, SOURCE_MARKERS):
                     return c
+        # the last put names its place by a pronoun ("open the cupboard and place the plate in it") or in words no
+        # label has ("put the soap on the flusher"): the receptacle before it in its step, or where the agent went for it
+        puts = [i for i, t in enumerate(st) if any(w in PLACE_VERBS for w in t.toks)]
+        for n, t in enumerate([st[puts[-1]], *([st[puts[-1] - 1]] if puts[-1] > 0 else [])] if puts else []):
+            put = max(i for i, w in enumerate(t.toks) if w in PLACE_VERBS) if n == 0 else len(t.toks)
+            pronoun = any(a in PLACING and b in ("it", "there") for a, b in zip(t.toks[put:], t.toks[put + 1:]))
+            went = [c for c in (resolve(m) for m in t.mentions if m.kind == "class" and m.start < put
+                                and (_goes_to(t.toks, m) or pronoun and not _marked(t.toks, m, SOURCE_MARKERS)))
+                    if c.cls not in (obj.cls, mrecep.cls if mrecep else None) and c.cls not in tools and c.cls not in places
+                    and "Receptacle" in knowledge.affords(c.cls)]
+            if went:
+                return went[-1]
         return None
 
     @staticmethod
