@@ -414,6 +414,13 @@ def test_a_put_whose_place_no_label_names_goes_where_the_agent_went_for_it(k):
     # a pronoun for a receptacle of the same step: "open the cupboard and place the plate in it"
     steps = ["Walk to the table.", "Pick up the plate.", "Walk to the other side of the room.", "Open the cupboard and place the plate in it."]
     assert parse_goal("Put away the plate.", k, types("FloorPlan27"), steps=steps).goal.destination_type == "Cabinet"
+    # the last put is read before an earlier step's "move left ... the microwave" (paper task 10)
+    steps = ["Walk to the coffee maker.", "Get the dirty mug from under the coffee maker's spout.",
+             "Turn left and walk to the counter then move left until you're facing the spot between the microwave and sink.",
+             "Wash the mug off in the sink then pick it back up.", "Walk back to the coffee maker.",
+             "Put the mug back where you got it from."]
+    assert parse_goal("Put a clean mug under the coffee maker.", k, types("FloorPlan26"), steps=steps).goal.destination_type \
+        == "CoffeeMachine"
 
 
 def test_the_scene_of_an_episode_counts_its_instances_and_a_floor_plans_does_not():

@@ -934,29 +934,42 @@ class OfflineReader:
 
     def _destination_from_steps(self, st: list[_Text], obj: _Cls, mrecep: _Cls | None, resolve: Any, knowledge: Any,
                                 tools: set[str], places: set[str]) -> _Cls | None:
-        """The receptacle named after the last put in the last step that names one."""
-        for t in reversed(st):
+        """The receptacle named after the last put in the last step that names one.
+
+        Where the last step that puts something down names no receptacle after its put, its place is a pronoun's
+        ("open the cupboard and place the plate in it") or words no label has ("put the soap on the flusher",
+        "put the mug back where you got it from"): the receptacle before the put in that step, or the one the agent
+        went to in the step before, is read before any earlier step ("then move left ... the microwave" is no put).
+        """
+        def usable(c: _Cls) -> bool:
+            return c.cls not in (obj.cls, mrecep.cls if mrecep else None) and c.cls not in tools and c.cls not in places \
+                and "Receptacle" in knowledge.affords(c.cls)
+
+        last_place = max((i for i, t in enumerate(st) if any(w in PLACE_VERBS for w in t.toks)), default=None)
+        for k in reversed(range(len(st))):
+            t = st[k]
             last_put = max((i for i, w in enumerate(t.toks) if w in PUT_MARKERS), default=None)
-            if last_put is None:
-                continue
-            for m in t.mentions:
-                if m.kind != "class" or m.start < last_put:
-                    continue
-                c = resolve(m)
-                if c.cls in (obj.cls, mrecep.cls if mrecep else None) or c.cls in tools or c.cls in places:
-                    continue
-                if "Receptacle" in knowledge.affords(c.cls) and not _marked(t.toks, m, SOURCE_MARKERS):
-                    return c
-        # the last put names its place by a pronoun ("open the cupboard and place the plate in it") or in words no
-        # label has ("put the soap on the flusher"): the receptacle before it in its step, or where the agent went for it
-        puts = [i for i, t in enumerate(st) if any(w in PLACE_VERBS for w in t.toks)]
-        for n, t in enumerate([st[puts[-1]], *([st[puts[-1] - 1]] if puts[-1] > 0 else [])] if puts else []):
+            if last_put is not None:
+                for m in t.mentions:
+                    if m.kind == "class" and m.start >= last_put and usable(c := resolve(m)) \
+                            and not _marked(t.toks, m, SOURCE_MARKERS):
+                        return c
+            if k == last_place:
+                went = self._went_for(st, k, usable, resolve)
+                if went is not None:
+                    return went
+        return None
+
+    @staticmethod
+    def _went_for(st: list[_Text], k: int, usable: Callable[[_Cls], bool], resolve: Any) -> _Cls | None:
+        """For the put of step ``k`` that names no receptacle: the one before the put that a pronoun after it
+        stands for, or the one the agent goes to there or in the step before."""
+        for n, t in enumerate([st[k], *([st[k - 1]] if k > 0 else [])]):
             put = max(i for i, w in enumerate(t.toks) if w in PLACE_VERBS) if n == 0 else len(t.toks)
             pronoun = any(a in PLACING and b in ("it", "there") for a, b in zip(t.toks[put:], t.toks[put + 1:]))
             went = [c for c in (resolve(m) for m in t.mentions if m.kind == "class" and m.start < put
                                 and (_goes_to(t.toks, m) or pronoun and not _marked(t.toks, m, SOURCE_MARKERS)))
-                    if c.cls not in (obj.cls, mrecep.cls if mrecep else None) and c.cls not in tools and c.cls not in places
-                    and "Receptacle" in knowledge.affords(c.cls)]
+                    if usable(c)]
             if went:
                 return went[-1]
         return None
