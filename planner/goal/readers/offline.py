@@ -36,7 +36,11 @@ How a reading is built:
 9. *Destination*: every receptacle the texts point at is described by its evidence (where and how
    often it is named, the last put of the steps, the train rate of the phrase), and a conditional
    logit fitted to train folds 1-4 (:mod:`planner.goal.rank`) replaces the reading's destination
-   where it is sure of another. ``GoalParse.candidates`` keeps the evidence.
+   where it is sure of another, and always where the scene has no instance of the reading's class.
+   ``GoalParse.candidates`` keeps the evidence.
+10. *Counts the scene can meet*: where the scene's instances are known and the read class has fewer than
+   the count, a rival class of the object's phrase that the scene has enough of is read ("two knives" with
+   one ButterKnife and two Knives).
 
 Grammar (English, not vocabulary): a noun compound names its last noun ("the desk drawer"), and a
 thing located on a place is the compound of the two ("the lamp on the table" is the table lamp).
