@@ -347,6 +347,16 @@ def test_the_class_that_stands_where_a_step_picks_the_object_up_is_read(k):
     assert in_drawer.goal.object_type == "ButterKnife"
 
 
+def test_where_the_object_stood_is_the_first_place_a_text_takes_it_from(k):
+    """Taking the knife back out of the sink after washing it says nothing of where it stood (valid_seen FloorPlan16)."""
+    from planner.goal.scene import SceneTypes
+
+    scene = SceneTypes(types("FloorPlan16"), {"ButterKnife": {"CounterTop", "Drawer"}, "Knife": {"Drawer", "SinkBasin"}})
+    steps = ["Pick up the knife on the counter.", "Wash the knife in the sink and remove it.", "Place the knife on the kitchen table."]
+    p = parse_goal("To wash a knife and place it on the kitchen table.", k, scene, steps=steps)
+    assert p.goal.object_type == "ButterKnife" and any("stands where the texts say" in n for n in p.notes)
+
+
 def test_a_plain_set_of_types_or_a_place_no_candidate_stands_in_leaves_the_reading(k):
     steps = ["Pick up the knife from the counter.", "Put the knife in the sink."]
     plain = parse_goal("Put a knife in the sink.", k, types("FloorPlan3"), steps=steps).goal

@@ -883,7 +883,9 @@ class OfflineReader:
 
         "the knife from the counter", "pick the pan up off of the burner", and in a step that picks
         something up and puts nothing down, "pick up the knife on the table". Every class the
-        place's words may name counts ("the table": any table of the scene).
+        place's words may name counts ("the table": any table of the scene). The first text (the summary,
+        then the steps in order) that says so decides: a later step takes it back from where an earlier one
+        put it ("wash the knife in the sink and remove it").
         """
         ws = words(c.mention.phrase)
         head = stem(ws[-1]) if ws else ""
@@ -905,6 +907,8 @@ class OfflineReader:
                 place = next((n for n in ms if i <= n.start <= i + 3), None)
                 if place is not None:
                     out |= set(place.names) | {resolve(place).cls}
+            if out:  # the first text that says it: a later pick takes it back from where a step put it ("remove it from the sink")
+                return out
         return out
 
     def _rank(self, phrase: str, cands: list[str], knowledge: Any, steps: list[_Text], step_words: set[str],
