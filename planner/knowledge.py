@@ -585,11 +585,12 @@ class SceneState:
         return {o.object_type for o in self.objects.values()}
 
     def goal_scene(self) -> "SceneTypes":
-        """The scene as a goal reader may know it: its types and the receptacle types each stands in."""
+        """The scene as a goal reader may know it: its types, the receptacle types each stands in, and where."""
         from planner.goal.scene import SceneTypes
 
         return SceneTypes.of_parents({i: o.object_type for i, o in self.objects.items()},
-                                     {i: o.parents for i, o in self.objects.items()})
+                                     {i: o.parents for i, o in self.objects.items()},
+                                     positions={i: o.pos for i, o in self.objects.items()})
 
     def pieces_of(self, object_id: str) -> list[ObjState]:
         """Pieces produced by slicing ``object_id``."""

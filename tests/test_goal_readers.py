@@ -357,6 +357,41 @@ def test_where_the_object_stood_is_the_first_place_a_text_takes_it_from(k):
     assert p.goal.object_type == "ButterKnife" and any("stands where the texts say" in n for n in p.notes)
 
 
+def test_the_class_with_an_instance_by_the_landmark_a_pick_names_is_read(k):
+    """"the knife to the right of the toaster" (paper task 3, FloorPlan30): the butter knife stands by the toaster."""
+    from planner.goal.scene import SceneTypes
+
+    here = types("FloorPlan30")
+    placed = {"Knife": {"CounterTop"}, "ButterKnife": {"CounterTop"}}
+    by_toaster = SceneTypes(here, placed, positions={"Knife": [(1.3, 0.9, 0.0)], "ButterKnife": [(0.35, 0.9, 0.1)],
+                                                     "Toaster": [(0.0, 0.9, 0.0)]})
+    steps = ["Walk to the counter ahead with the toaster.", "Pick up the knife to the right of the toaster on the counter.",
+             "Rinse the knife in the sink.", "Put the rinsed knife inside the far right drawer."]
+    p = parse_goal("Place a rinsed knife inside a drawer.", k, by_toaster, steps=steps)
+    assert p.goal.object_type == "ButterKnife" and any("from the Toaster" in n for n in p.notes)
+    # both as near: the reading stays; so it does where positions are not known
+    even = SceneTypes(here, placed, positions={"Knife": [(0.4, 0.9, 0.0)], "ButterKnife": [(0.35, 0.9, 0.1)],
+                                               "Toaster": [(0.0, 0.9, 0.0)]})
+    plain = parse_goal("Place a rinsed knife inside a drawer.", k, SceneTypes(here, placed), steps=steps).goal.object_type
+    assert parse_goal("Place a rinsed knife inside a drawer.", k, even, steps=steps).goal.object_type == plain
+    # only the first pick of the object locates it: a later one takes it from where a step put it
+    late = ["Pick up the knife.", "Rinse the knife in the sink.", "Pick up the knife next to the toaster."]
+    assert parse_goal("Place a rinsed knife inside a drawer.", k, by_toaster, steps=late).goal.object_type == \
+        parse_goal("Place a rinsed knife inside a drawer.", k, SceneTypes(here, placed), steps=late).goal.object_type
+
+
+def test_the_scene_a_reader_gets_knows_where_instances_stand():
+    from planner.goal.scene import SceneTypes
+    from planner.knowledge import ObjState, SceneState
+    import pickle
+
+    s = SceneState({"k": ObjState("k", "Knife", pos=(0.0, 0.0, 0.0)), "t": ObjState("t", "Toaster", pos=(0.3, 0.0, 0.4))}).goal_scene()
+    assert s.distance("Knife", "Toaster") == 0.5 and s.distance("Knife", "Apple") is None
+    assert pickle.loads(pickle.dumps(s)).distance("Knife", "Toaster") == 0.5
+    fixed = SceneTypes.of_objects(load_scene_metadata("FloorPlan30")["objects"], fixed_only=True)
+    assert fixed.distance("Knife", "Toaster") is None and fixed.distance("Toaster", "Sink") is not None
+
+
 def test_a_plain_set_of_types_or_a_place_no_candidate_stands_in_leaves_the_reading(k):
     steps = ["Pick up the knife from the counter.", "Put the knife in the sink."]
     plain = parse_goal("Put a knife in the sink.", k, types("FloorPlan3"), steps=steps).goal

@@ -27,8 +27,10 @@ How a reading is built:
    object noun counts two as often as train's summaries meant two by it.
 7. *Placements*: where the scene says what stands where (:class:`planner.goal.scene.SceneTypes`), a
    word that names several classes of the scene reads as the one standing where a text says the
-   thing was ("the knife from the counter"), and of several lamps the reader takes the one standing
-   where the texts put the lamp or take the agent before switching it on.
+   thing was ("the knife from the counter"); where the scene says where instances stand, the one the
+   first pick of it locates it by ("the knife next to the toaster": the class with an instance by a
+   toaster); and of several lamps the reader takes the one standing where the texts put the lamp or take
+   the agent before switching it on.
 8. *Shape*: a model fitted to train folds 1-4 predicts the goal's shape (states, count, container,
    light) from the words and the reading (:mod:`planner.goal.shape`); where it is sure enough and
    the SDT allows it (each state produced for the object by a rule, a named container that accepts
@@ -405,6 +407,10 @@ class OfflineReader:
                 where = self._said_to_stand_in(c, [main, *st], resolve)
                 again = _standing_in(slot, c, rivals(slot, c), where, placed, types, knowledge, notes,
                                      f"the texts say the {c.mention.phrase} was")
+                if again is c:  # "the knife next to the toaster": the class with an instance by the landmark
+                    near = self._said_to_be_near(c, [main, *st], resolve)
+                    named = [*c.mention.names, *lex.head_matches(c.mention.phrase, types, knowledge)]  # what the word may name
+                    again = _nearest(slot, c, named, near, scene_types, types, knowledge, notes)
                 if slot == "object" and again is not c:
                     obj = again
                     states = self._affordable(read_states, obj.cls, knowledge, [], keep=bound)
@@ -878,6 +884,32 @@ class OfflineReader:
         return key, [c for c in dict.fromkeys([*exact_present, *heads, *meant]) if c not in pieces_src], exact_present
 
     @staticmethod
+    def _said_to_be_near(c: _Cls, texts: Sequence[_Text], resolve: Any) -> set[str]:
+        """The classes the first text that picks the object up locates it by: "pick up the knife next to the
+        toaster", "the knife to the right of the sink", "grab the knife in front of the bread"."""
+        ws = words(c.mention.phrase)
+        head = stem(ws[-1]) if ws else ""
+        for t in texts:
+            toks = t.toks
+            if not any(w in PICK_VERBS for w in toks):
+                continue
+            ms = [m for m in t.mentions if m.kind == "class"]
+            out: set[str] = set()
+            named = False
+            for k, m in enumerate(ms):
+                mw = words(m.phrase)
+                if not mw or stem(mw[-1]) != head:
+                    continue
+                named = True
+                nxt = ms[k + 1] if k + 1 < len(ms) else None
+                marks = [i for i in range(m.end, min(m.end + 4, len(toks))) if toks[i] in LANDMARK_MARKERS]
+                if nxt is not None and marks and marks[0] < nxt.start <= marks[0] + 4 and stem(words(nxt.phrase)[-1]) != head:
+                    out.add(resolve(nxt).cls)
+            if named:  # the first pick of it decides, whether it names a landmark or not
+                return out
+        return set()
+
+    @staticmethod
     def _said_to_stand_in(c: _Cls, texts: Sequence[_Text], resolve: Any) -> set[str]:
         """The receptacle classes the texts say the object stood in before it was moved.
 
@@ -1109,6 +1141,47 @@ def _standing_in(slot: str, c: _Cls, cands: Iterable[str], where: set[str], plac
     notes.append(f"{slot} {fits[0]} rather than {c.cls}: the scene's {fits[0]} stands where {said} "
                  f"({', '.join(sorted(where & placed[fits[0]]))})")
     return _Cls(c.mention, fits[0], knowledge.slices_into(fits[0]) if c.source_of is not None else None)
+
+
+NEARER_BY_M = 0.5  # two grid steps of the agent: a class nearer the landmark than that and half the distance is the one meant
+
+
+def _nearest(slot: str, c: _Cls, cands: Iterable[str], near: set[str], scene: Any, types: set[str], knowledge: Any,
+             notes: list[str]) -> _Cls:
+    """The class (of the read one and ``cands``, of its kind) with an instance at most half as far from a ``near``
+    class's instance as any other candidate's, and :data:`NEARER_BY_M` nearer, else the reading; nothing changes
+    where positions are not known.
+
+    >>> from planner.goal.scene import SceneTypes
+    >>> class K:
+    ...     def affords(self, n): return {"Pickupable"}
+    >>> scene = SceneTypes({"Knife", "ButterKnife", "Toaster"}, positions={"Knife": [(2, 0, 0)], "ButterKnife": [(0.3, 0, 0)],
+    ...                                                                     "Toaster": [(0, 0, 0)]})
+    >>> knife = _Cls(Mention(0, 1, "knife", "class", ("Knife",)), "Knife", None)
+    >>> _nearest("object", knife, ["ButterKnife"], {"Toaster"}, scene, set(scene), K(), []).cls
+    'ButterKnife'
+    >>> _nearest("object", knife, ["ButterKnife"], {"Toaster"}, SceneTypes(scene), set(scene), K(), []).cls
+    'Knife'
+    """
+    positions = getattr(scene, "positions", None)
+    if not near or not positions:
+        return c
+    kind = "Pickupable" in knowledge.affords(c.cls)
+    dist: dict[str, float] = {}
+    for n in {c.cls, *cands}:
+        if n in types and n not in near and ("Pickupable" in knowledge.affords(n)) == kind:
+            ds = [d for x in near if (d := scene.distance(n, x)) is not None]
+            if ds:
+                dist[n] = min(ds)
+    if len(dist) < 2:
+        return c
+    best, *rest = sorted(dist, key=lambda n: (dist[n], n))
+    other = min(dist[n] for n in rest)
+    if best == c.cls or dist[best] * 2 > other or other - dist[best] < NEARER_BY_M:
+        return c
+    notes.append(f"{slot} {best} rather than {c.cls}: the scene's {best} stands {dist[best]:.2f} m from the "
+                 f"{', '.join(sorted(near))} the texts locate it by, the {c.cls} {dist.get(c.cls, float('inf')):.2f} m")
+    return _Cls(c.mention, best, knowledge.slices_into(best) if c.source_of is not None else None)
 
 
 def _countable(c: _Cls, count: int, cands: Iterable[str], scene: Any, knowledge: Any, notes: list[str]) -> _Cls:
