@@ -468,6 +468,20 @@ def test_a_put_whose_place_no_label_names_goes_where_the_agent_went_for_it(k):
         == "CoffeeMachine"
 
 
+def test_an_object_put_back_goes_where_it_came_from(k):
+    """"put it back": the source the text names, else where the scene's instances of the final class stand."""
+    from planner.goal.scene import SceneTypes
+
+    here = types("FloorPlan26")
+    g = parse_goal("Take the mug from the coffee machine, wash it, then put it back.", k, here).goal
+    assert g.destination_type == "CoffeeMachine" and g.states == ["Clean"]
+    scene = SceneTypes(here, {"Knife": {"Drawer", "Floor"}, "ButterKnife": {"CounterTop"}})
+    g = parse_goal("Wash a knife and put it back.", k, scene).goal  # the place follows the class read last
+    assert (g.object_type, g.destination_type) == ("Knife", "Drawer")
+    assert parse_goal("Wash a knife and put it back.", k, here).goal.destination_type is None  # nothing says where
+    assert parse_goal("Walk back to the sink with the knife.", k, here).goal.destination_type == "SinkBasin"  # no put back
+
+
 def test_the_scene_of_an_episode_counts_its_instances_and_a_floor_plans_does_not():
     from planner.goal.scene import SceneTypes
     from planner.knowledge import ObjState, SceneState

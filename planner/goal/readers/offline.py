@@ -14,7 +14,9 @@ How a reading is built:
    toggleable class that is neither a receptacle nor any rule's activator is a light to switch on
    while holding the object; a second pickupable receptacle that is not a source ("from the bowl")
    holds the object on the destination; the destination is the receptacle named after a put, else
-   the first one that is not a source, the object, a container or a tool.
+   the first one that is not a source, the object, a container or a tool; an object put back ("wash
+   the knife and put it back") goes to the source the text names, else where the scene's instances of
+   its class stand.
 4. *Counts*: a number word before the object, two noun phrases of its class joined by "and" ("the toilet
    paper and an empty roll"), or the object picked up more than once in the steps.
 5. *Scene*: a word that names several classes picks one the scene has; where several are there,
@@ -354,6 +356,13 @@ class OfflineReader:
         if dest is None:
             dest_fallback = [c for c in recs if c not in sources and (mrecep is None or c.cls != mrecep.cls)]
             dest = dest_fallback[-1] if dest_fallback else None
+        back_to_place = False  # the destination is where the scene's instances of the object stand: re-read for the final object
+        if dest is None and light is None and mrecep is None and _puts_back(toks):
+            # "take the cup from the coffee machine, wash it, then put it back": where it came from
+            dest = sources[0] if sources else _only_place(obj, placements_of(scene_types), knowledge)
+            back_to_place = dest is not None and not sources
+            if dest is not None:
+                notes.append(f"destination {dest.cls}: the text puts the {obj.cls} back where it was")
         if dest is not None and st and light is None and dest in landmarks:  # "under the sink": the steps say where
             better = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
             if better is not None and better.cls != dest.cls:
@@ -456,6 +465,12 @@ class OfflineReader:
                     why = f"the scene has no {dest.cls}, and " if absent else ""
                     notes.append(f"destination {best} rather than {dest.cls}: {why}the train ranker gives it p={p:.2f} on the texts' evidence")
                     dest = _named_or_bare(best, [resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class"])
+
+        if back_to_place:  # the object may have been re-read since: it goes back where the final class stands
+            again = _only_place(obj, placements_of(scene_types), knowledge)
+            if again is None or dest is None or again.cls != dest.cls:
+                notes.append(f"destination {again.cls if again else 'none'}: the {obj.cls} goes back where it stands")
+                dest = again
 
         # a count the scene can meet: "two knives" is not the class the scene has one of, where a rival it has two of is there
         if count > 1 and obj.source_of is None and getattr(scene_types, "counts", None) is not None and types is not None:
@@ -1208,6 +1223,30 @@ def _countable(c: _Cls, count: int, cands: Iterable[str], scene: Any, knowledge:
     notes.append(f"object {fit} rather than {c.cls}: the goal needs {count} and the scene has {scene.count(c.cls)} "
                  f"{c.cls} but {scene.count(fit)} {fit}")
     return _Cls(c.mention, fit, None)
+
+
+BACK = frozenset("back return returns returning".split())  # "put it back", "return the knife"
+
+
+def _puts_back(toks: Sequence[str]) -> bool:
+    """Whether the text returns the object to where it was: "put it back", "return the knife".
+
+    >>> _puts_back("wash a knife and put it back".split()), _puts_back("walk back to the sink".split())
+    (True, False)
+    """
+    for i, w in enumerate(toks):
+        if w in ("return", "returns", "returning") or w == "back" and any(x in PUT_MARKERS for x in toks[max(0, i - 3):i]):
+            return True
+    return False
+
+
+def _only_place(obj: _Cls, placed: Mapping[str, frozenset[str]] | None, knowledge: Any) -> _Cls | None:
+    """The one receptacle class the scene's instances of the object stand in (the floor aside), else None."""
+    if not placed:
+        return None
+    where = sorted(r for r in placed.get(obj.cls, frozenset()) if r != "Floor" and "Receptacle" in knowledge.affords(r)
+                   and "Pickupable" not in knowledge.affords(r))
+    return _Cls(Mention(0, 0, where[0].lower(), "class", (where[0],)), where[0], None) if len(where) == 1 else None
 
 
 def _named_or_bare(cls: str, named: Sequence[_Cls]) -> _Cls:
