@@ -291,7 +291,9 @@ class EpisodeRunner:
         if self.produced_states is None:
             self.planner.produced = frozenset()
         elif self.produced_states == "goal":  # ALFRED's reading: the task's states are brought about in the episode
-            self.planner.produced = frozenset(s for s in goal.states if not self.knowledge.transforms(s))
+            # by a rule ("heated in the microwave"); a state an action sets directly (a lamp switched on) has no rule's mark
+            self.planner.produced = frozenset(s for s in goal.states if not self.knowledge.transforms(s)
+                                              and self.knowledge.rules_producing(s, goal.object_type))
         else:
             self.planner.produced = frozenset(self.produced_states)
 
