@@ -380,6 +380,18 @@ def test_the_class_with_an_instance_by_the_landmark_a_pick_names_is_read(k):
         parse_goal("Place a rinsed knife inside a drawer.", k, SceneTypes(here, placed), steps=late).goal.object_type
 
 
+def test_the_lamp_a_text_locates_by_a_landmark_is_the_one_standing_by_it(k):
+    """"turn on the lamp next to the couch" (valid_seen FloorPlan216): the lamp class with an instance by the sofa."""
+    from planner.goal.reader import goal_frame
+    from planner.goal.scene import SceneTypes
+
+    here = types("FloorPlan216")
+    text = "To pick up the statue and turn on the lamp next to the couch."
+    for near, far in (("DeskLamp", "FloorLamp"), ("FloorLamp", "DeskLamp")):
+        scene = SceneTypes(here, positions={near: [(1.0, 0.0, 0.0)], far: [(5.0, 0.0, 0.0)], "Sofa": [(0.0, 0.0, 0.0)]})
+        assert goal_frame(parse_goal(text, k, scene).goal)["light"] == f"{near}:On"
+
+
 def test_the_scene_a_reader_gets_knows_where_instances_stand():
     from planner.goal.scene import SceneTypes
     from planner.knowledge import ObjState, SceneState

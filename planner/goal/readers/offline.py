@@ -32,7 +32,7 @@ How a reading is built:
    thing was ("the knife from the counter"); where the scene says where instances stand, the one the
    first pick of it locates it by ("the knife next to the toaster": the class with an instance by a
    toaster); and of several lamps the reader takes the one standing where the texts put the lamp or take
-   the agent before switching it on.
+   the agent before switching it on, else the one by the landmark a text names ("the lamp next to the couch").
 8. *Shape*: a model fitted to train folds 1-4 predicts the goal's shape (states, count, container,
    light) from the words and the reading (:mod:`planner.goal.shape`); where it is sure enough and
    the SDT allows it (each state produced for the object by a rule, a named container that accepts
@@ -428,7 +428,11 @@ class OfflineReader:
             if light is not None:
                 lights = [n for n in {light.cls, *rivals("light", light)} if n in types and _is_light(n, knowledge, activators)]
                 where = self._lamp_places(light, lights, [main, *st], resolve, knowledge)
-                light = _standing_in("light", light, lights, where, placed, types, knowledge, notes, "the texts put the lamp")
+                again = _standing_in("light", light, lights, where, placed, types, knowledge, notes, "the texts put the lamp")
+                if again is light:  # "the lamp next to the couch": the lamp class with an instance by the couch
+                    again = _nearest("light", light, lights, self._said_to_be_near(light, [main, *st], resolve, picked=False),
+                                     scene_types, types, knowledge, notes)
+                light = again
 
         # the goal's shape as the train model predicts it from the words, where the SDT lets the reading take it
         shape = Shape(tuple(states), count, mrecep is not None, light is not None).label()
@@ -899,14 +903,14 @@ class OfflineReader:
         return key, [c for c in dict.fromkeys([*exact_present, *heads, *meant]) if c not in pieces_src], exact_present
 
     @staticmethod
-    def _said_to_be_near(c: _Cls, texts: Sequence[_Text], resolve: Any) -> set[str]:
-        """The classes the first text that picks the object up locates it by: "pick up the knife next to the
-        toaster", "the knife to the right of the sink", "grab the knife in front of the bread"."""
+    def _said_to_be_near(c: _Cls, texts: Sequence[_Text], resolve: Any, picked: bool = True) -> set[str]:
+        """The classes the first text that picks the object up (any text naming it, without ``picked``) locates
+        it by: "pick up the knife next to the toaster", "the knife to the right of the sink", "the lamp by the bed"."""
         ws = words(c.mention.phrase)
         head = stem(ws[-1]) if ws else ""
         for t in texts:
             toks = t.toks
-            if not any(w in PICK_VERBS for w in toks):
+            if picked and not any(w in PICK_VERBS for w in toks):
                 continue
             ms = [m for m in t.mentions if m.kind == "class"]
             out: set[str] = set()
