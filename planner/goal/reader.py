@@ -54,6 +54,16 @@ def words(text: str) -> list[str]:
     return _WORD.findall(text.lower())
 
 
+def head_stem(phrase: str) -> str:
+    """The stemmed last word of a phrase, the word an English noun phrase names ("" for none).
+
+    >>> head_stem("the butter knife"), head_stem("")
+    ('knif', '')
+    """
+    ws = words(phrase)
+    return stem(ws[-1]) if ws else ""
+
+
 @dataclass(frozen=True)
 class Mention:
     start: int
@@ -175,7 +185,7 @@ class Lexicon:
 
     def head_matches(self, phrase: str, candidates: Iterable[str], knowledge: Knowledge) -> list[str]:
         """Classes among ``candidates`` whose label ends with the last word of ``phrase`` ("knife" → "butter knife")."""
-        head = stem(words(phrase)[-1]) if words(phrase) else ""
+        head = head_stem(phrase)
         out = [lab.name for lab in self.by_head.get(head, ()) if lab.kind == "class" and lab.name in candidates]
         return sorted(dict.fromkeys(out))
 

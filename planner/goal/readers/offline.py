@@ -60,7 +60,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from planner.goal.language import Condition, Goal, GoalError, Held, InReceptacle, Near, State
-from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, stem, transform_state, words
+from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, head_stem, stem, transform_state, words
 from planner.goal.rank import load_rankers
 from planner.goal.scene import placements_of
 from planner.goal.shape import Shape, ShapeModel, load_shape_model, shape_features
@@ -259,6 +259,7 @@ class OfflineReader:
              steps: Sequence[str] = ()) -> GoalParse:
         lex = Lexicon.of(knowledge)
         types = set(scene_types) if scene_types is not None else None
+        placed = placements_of(scene_types)  # where the scene's instances stand (None for a plain set of types)
         main = _text(lex, instruction, knowledge)
         st = [_text(lex, s, knowledge) for s in steps]
         notes: list[str] = []
@@ -359,7 +360,7 @@ class OfflineReader:
         back_to_place = False  # the destination is where the scene's instances of the object stand: re-read for the final object
         if dest is None and light is None and mrecep is None and _puts_back(toks):
             # "take the cup from the coffee machine, wash it, then put it back": where it came from
-            dest = sources[0] if sources else _only_place(obj, placements_of(scene_types), knowledge)
+            dest = sources[0] if sources else _only_place(obj, placed, knowledge)
             back_to_place = dest is not None and not sources
             if dest is not None:
                 notes.append(f"destination {dest.cls}: the text puts the {obj.cls} back where it was")
@@ -403,7 +404,6 @@ class OfflineReader:
                 light = self._learned("light", light, slots["light"], types, knowledge, notes, doc, [main, *st])
 
         # a class the phrase may name that stands where the texts say the thing was ("the knife from the counter")
-        placed = placements_of(scene_types)
         if placed is not None and types is not None:
             def rivals(slot: str, c: _Cls) -> list[str]:  # the scene's classes the slot's phrase may name
                 return self._candidates(c.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)[1] \
@@ -471,7 +471,7 @@ class OfflineReader:
                     dest = _named_or_bare(best, [resolve(m) for t in [main, *st] for m in t.mentions if m.kind == "class"])
 
         if back_to_place:  # the object may have been re-read since: it goes back where the final class stands
-            again = _only_place(obj, placements_of(scene_types), knowledge)
+            again = _only_place(obj, placed, knowledge)
             if again is None or dest is None or again.cls != dest.cls:
                 notes.append(f"destination {again.cls if again else 'none'}: the {obj.cls} goes back where it stands")
                 dest = again
@@ -509,10 +509,10 @@ class OfflineReader:
         """
         if not self.use_statistics or types is None:
             return c
-        head = stem(words(c.mention.phrase)[-1]) if words(c.mention.phrase) else ""
+        head = head_stem(c.mention.phrase)
         size = len(words(c.mention.phrase))
         if any(m.kind == "class" and m.names == ((c.source_of or c.cls),) and len(words(m.phrase)) > size
-               and stem(words(m.phrase)[-1]) == head for t in texts for m in t.mentions):
+               and head_stem(m.phrase) == head for t in texts for m in t.mentions):
             return c
         table = _slot_rates().get(slot, {})
         entry = next((table[k] for k in keys if k in table), None)
@@ -906,8 +906,7 @@ class OfflineReader:
     def _said_to_be_near(c: _Cls, texts: Sequence[_Text], resolve: Any, picked: bool = True) -> set[str]:
         """The classes the first text that picks the object up (any text naming it, without ``picked``) locates
         it by: "pick up the knife next to the toaster", "the knife to the right of the sink", "the lamp by the bed"."""
-        ws = words(c.mention.phrase)
-        head = stem(ws[-1]) if ws else ""
+        head = head_stem(c.mention.phrase)
         for t in texts:
             toks = t.toks
             if picked and not any(w in PICK_VERBS for w in toks):
@@ -916,13 +915,12 @@ class OfflineReader:
             out: set[str] = set()
             named = False
             for k, m in enumerate(ms):
-                mw = words(m.phrase)
-                if not mw or stem(mw[-1]) != head:
+                if not _headed(m, head):
                     continue
                 named = True
                 nxt = ms[k + 1] if k + 1 < len(ms) else None
                 marks = [i for i in range(m.end, min(m.end + 4, len(toks))) if toks[i] in LANDMARK_MARKERS]
-                if nxt is not None and marks and marks[0] < nxt.start <= marks[0] + 4 and stem(words(nxt.phrase)[-1]) != head:
+                if nxt is not None and marks and marks[0] < nxt.start <= marks[0] + 4 and head_stem(nxt.phrase) != head:
                     out.add(resolve(nxt).cls)
             if named:  # the first pick of it decides, whether it names a landmark or not
                 return out
@@ -938,16 +936,14 @@ class OfflineReader:
         then the steps in order) that says so decides: a later step takes it back from where an earlier one
         put it ("wash the knife in the sink and remove it").
         """
-        ws = words(c.mention.phrase)
-        head = stem(ws[-1]) if ws else ""
+        head = head_stem(c.mention.phrase)
         out: set[str] = set()
         for t in texts:
             toks = t.toks
             picks = any(w in PICK_VERBS for w in toks) and not any(w in PLACE_VERBS for w in toks)
             ms = [m for m in t.mentions if m.kind == "class"]
             for m in ms:
-                mw = words(m.phrase)
-                if not mw or stem(mw[-1]) != head:
+                if not _headed(m, head):
                     continue
                 i = m.end
                 while i < len(toks) and (toks[i] in RELATIVE or toks[i] == "up"):
@@ -1244,13 +1240,19 @@ def _puts_back(toks: Sequence[str]) -> bool:
     return False
 
 
+def _headed(m: Mention, head: str) -> bool:
+    """Whether a mention's phrase ends with the (stemmed) head word ``head``: "the knife" and "a butter knife" for "knif"."""
+    h = head_stem(m.phrase)
+    return bool(h) and h == head
+
+
 def _only_place(obj: _Cls, placed: Mapping[str, frozenset[str]] | None, knowledge: Any) -> _Cls | None:
     """The one receptacle class the scene's instances of the object stand in (the floor aside), else None."""
     if not placed:
         return None
     where = sorted(r for r in placed.get(obj.cls, frozenset()) if r != "Floor" and "Receptacle" in knowledge.affords(r)
                    and "Pickupable" not in knowledge.affords(r))
-    return _Cls(Mention(0, 0, where[0].lower(), "class", (where[0],)), where[0], None) if len(where) == 1 else None
+    return _named_or_bare(where[0], ()) if len(where) == 1 else None
 
 
 def _named_or_bare(cls: str, named: Sequence[_Cls]) -> _Cls:
