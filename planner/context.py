@@ -80,11 +80,12 @@ def build_context(sdt: Any, instruction: str, scene: SceneState | None = None, o
                   parsed_goal: Goal | None = None, examples: list[dict[str, Any]] | None = None) -> PlanningContext:
     """Build the PlanningContext of a task from the SDT's current state.
 
-    The goal that selects objects is the oracle goal when given, else the instruction's parse.
+    The goal that selects objects is the oracle goal when given (the instruction is then not read), else the
+    instruction's parse.
     """
     knowledge = Knowledge.of(sdt)
     scene = scene if scene is not None else SceneState.read(sdt)
-    if parsed_goal is None:
+    if parsed_goal is None and oracle_goal is None:  # a given goal is not read from the words
         parsed_goal = parse_goal(instruction, knowledge, scene.goal_scene()).goal
     goal = oracle_goal or parsed_goal
     types = relevant_types(goal, knowledge) if goal else set()

@@ -10,7 +10,7 @@ import time
 from collections import deque
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
-from typing import Any, Iterator
+from typing import Any, Collection, Iterator
 
 from planner.context import build_context
 from planner.executor import Executor
@@ -135,7 +135,7 @@ class EpisodeRunner:
         self.produced_states = produced_states  # None: the goal's own states must be brought about (see run)
         self.planner = SearchPlanner(sdt, engine=engine)
         self.executor = Executor(backend, sdt, self.knowledge)
-        self.grounder = Grounder(self.knowledge)
+        self.grounder = Grounder(self.knowledge, tracked=self._tracked)
         self.resolver = FailureResolver(sdt, proposer, self._act, self.scene, max_resolver_iterations, self.knowledge)
         self.ep = episode or Episode("", instruction, "", proposer.name, setup)
         self.ep.setup = setup
@@ -144,6 +144,13 @@ class EpisodeRunner:
         self._scene_at = -1
         self.goal: Goal | None = None
         self.reached: dict[str, set[str]] = {}  # objectId → goal states it has held during the episode
+        self.ep_parsed: Goal | None = None  # the reading of the instruction (none with an oracle goal)
+        self._parse_notes: list[str] = []
+
+    def _tracked(self) -> Collection[str]:
+        """The objectIds of the planner's last task (the grounder prefers them among equally usable instances)."""
+        task = self.planner.task
+        return task.ids.values() if task is not None else ()
 
     # -- stage helpers ------------------------------------------------------------------
     @contextmanager
@@ -194,7 +201,7 @@ class EpisodeRunner:
             self.grounder.commit(pair, self.scene())
             return True, ""
         before = self.scene()  # types do not change with a step: bind from the state read before it
-        atoms = self.planner.current_atoms()
+        atoms = self.planner.current_atoms((pair.object_id, pair.target_id))
         with self.stage("execute"):
             out = self.executor.execute(pair)
         rec.executed, rec.success, rec.error = True, out.success, out.error
@@ -215,21 +222,8 @@ class EpisodeRunner:
     def run(self) -> Episode:
         t0 = time.perf_counter()
         ep = self.ep
-        parse_notes: list[str] = []
         try:
-            with self.stage("goal"):
-                parsed = parse_goal(self.instruction, self.knowledge, self.scene().goal_scene(), steps=self.steps)
-            parse_notes = parsed.notes
-            self.ep_parsed = parsed.goal
-            ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None
-            ep.oracle_goal = self.oracle_goal.to_dict() if self.oracle_goal else None
-            goal0 = self.oracle_goal or self.ep_parsed
-            self._set_produced(goal0)
-            ctx = self.context()
-            with self.stage("propose"):
-                proposal = self.proposer.propose(ctx)
-            self.goal = proposal.goal
-            self._set_produced(self.goal)
+            proposal = self._propose()
             self._observe()
             ep.goal = proposal.goal.to_dict()
             ep.proposed = [t.to_list() for t in proposal.triplets]
@@ -257,6 +251,7 @@ class EpisodeRunner:
                     self.run_triplets(extra, "replan")
         except ProposerError as exc:
             ep.error = f"proposer: {exc}"
+            parse_notes = self._parse_notes
             if self.ep_parsed is None and self.oracle_goal is None and parse_notes:
                 ep.error += f" ({'; '.join(parse_notes)})"
         finally:
@@ -269,6 +264,33 @@ class EpisodeRunner:
             ep.usage = self.proposer.usage
             ep.wall_time = time.perf_counter() - t0
         return ep
+
+    def _propose(self) -> Any:
+        """Read the goal (unless an oracle goal is given), and ask the proposer for the first plan."""
+        ep = self.ep
+        self._parse_notes = []
+        if self.oracle_goal is None:  # a given goal is not read from the words again
+            with self.stage("goal"):
+                parsed = parse_goal(self.instruction, self.knowledge, self.scene().goal_scene(), steps=self.steps)
+            self._parse_notes = parsed.notes
+            self.ep_parsed = parsed.goal
+            ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None
+        ep.oracle_goal = self.oracle_goal.to_dict() if self.oracle_goal else None
+        self._set_produced(self.oracle_goal or self.ep_parsed)
+        ctx = self.context()
+        with self.stage("propose"):
+            proposal = self.proposer.propose(ctx)
+        self.goal = proposal.goal
+        self._set_produced(self.goal)
+        return proposal
+
+    def first_plan(self) -> list[Triplet]:
+        """The proposer's first plan from the current state, without acting: what a fault-free run sets out to do.
+
+        (``planner.solver`` aims the paper's small drawer at the receptacle the robot reaches for.) Raises
+        :class:`ProposerError` where :meth:`run` would record it.
+        """
+        return list(self._propose().triplets)
 
     def _refused_note(self) -> str:
         """"; the world refused for good: …" naming the steps the planner dropped, or nothing."""

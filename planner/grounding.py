@@ -22,7 +22,7 @@ import difflib
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable, Collection
 
 from planner.knowledge import Knowledge, ObjState, SceneState, innermost_parent
 from planner.types import ActionPair, Triplet
@@ -64,6 +64,9 @@ class Grounder:
     bindings: dict[str, str] = field(default_factory=dict)  # type → objectId used for it
     anchor: str | None = None  # the receptacle the plan used last
     history: list[ActionPair] = field(default_factory=list)
+    # the objectIds the planner's model reasons about now: of equally usable instances (the pieces of one
+    # slicing), the one the model tracks is taken, so that what the world does to it is what the model predicted
+    tracked: Callable[[], Collection[str]] | None = None
 
     def ground(self, triplet: Triplet, scene: SceneState) -> ActionPair:
         """Return the concrete (action, objectId, targetId); raise GroundingError naming close matches."""
@@ -168,6 +171,8 @@ class Grounder:
         moving_type = scene.objects[moving].object_type if moving and moving in scene.objects else None
 
         switches = _sets(self.knowledge, action, "isToggled")  # a switch is chosen near what it switches
+        known = self.tracked() if self.tracked is not None else ()
+        tracking = bool(known) and any(c.object_id in known for c in cands)
 
         def key(o: ObjState) -> tuple:
             unusable = 0
@@ -186,7 +191,8 @@ class Grounder:
                 related = 0 if (anchor.object_id in o.controls or o.object_id in anchor.parents or anchor.object_id in o.parents
                                 or any(c in anchor.parents for c in o.controls)) else 1  # e.g. the knob of the pot's burner
             d_anchor = scene.distance_between(o.object_id, anchor.object_id) if anchor is not None and role == "object" and switches else 0.0
-            return (unusable, full, wrong, enclosed, related if switches else 0, d_anchor,
+            untracked = 1 if tracking and o.object_id not in known else 0
+            return (unusable, full, wrong, enclosed, untracked, related if switches else 0, d_anchor,
                     0 if o.visible else 1, o.distance, o.object_id)
 
         return min(cands, key=key).object_id

@@ -84,16 +84,31 @@ def initial_state(task: Any) -> Any:
 _DESTINATION_FAULTS = {"recep_small", "recep_full"}
 
 
-def _planned_destination(task: Any, destination_type: str | None, **kwargs: Any) -> str | None:
-    """The receptacle of ``destination_type`` that a fault-free symbolic run last put something into."""
+def _planned_destination(runner: EpisodeRunner, destination_type: str | None) -> str | None:
+    """The receptacle of ``destination_type`` that the offline planner's first plan, fault-free, last puts something into.
+
+    ``runner`` stands on the fault-free scene; its plan is made and nothing is executed (a plan's search is
+    remembered, so the episode that follows, from an equal state, is served the same one).
+    """
     if not destination_type:
         return None
-    dry = solve(task, proposer="symbolic", faults=None, **kwargs)
-    for step in reversed(dry.steps):
-        pair = step.grounded
-        if step.executed and not step.error and pair and pair[0] == "PutObject" and isinstance(pair[2], str):
-            if destination_type in (pair[2].split("|", 1)[0], pair[2].rsplit("|", 1)[-1]):  # Sink|…|SinkBasin
-                return pair[2]
+    from planner.proposers.base import ProposerError
+    from planner.grounding import GroundingError
+
+    try:
+        triplets = runner.first_plan()
+    except ProposerError:
+        return None
+    scene = runner.scene()
+    for t in reversed(triplets):
+        if not t.target:
+            continue
+        try:
+            target = runner.grounder.resolve(t.target, t.action, "target", scene)
+        except GroundingError:
+            continue
+        if destination_type in (target.split("|", 1)[0], target.rsplit("|", 1)[-1]):  # Sink|…|SinkBasin
+            return target
     return None
 
 
@@ -155,13 +170,22 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
     if alfred is not None and getattr(alfred, "paper", None):
         ep.paper = dict(alfred.paper)
     names = _fault_names(faults, alfred)
+    steps_told = list(getattr(alfred.annotation, "high_descs", ()) or ()) if alfred is not None and steps else ()
+
+    def runner_for(episode: Episode, proposer_: Proposer) -> EpisodeRunner:
+        return EpisodeRunner(sdt, env, proposer_, instruction, setup=setup, oracle_goal=oracle,
+                             max_resolver_iterations=max_resolver_iterations, max_replans=max_replans,
+                             examples=examples, max_steps=max_steps, episode=episode,
+                             produced_states="goal" if alfred is not None else None, steps=steps_told)
+
     if fault_context is not None:  # aim the faults at given instances (e.g. the drawer a test expects)
         fctx = fault_context
     elif fctx is not None and set(names) & _DESTINATION_FAULTS:
-        # the paper's small drawer is the one the robot reaches for: aim the fault at the receptacle a
-        # fault-free run of the offline planner puts the object in (ALFRED's own choice may differ)
-        chosen = _planned_destination(task, fctx.destination_type, setup=setup, goal=goal, seed=seed, sdt=sdt,
-                                      max_steps=max_steps)
+        # the paper's small drawer is the one the robot reaches for: aim the fault at the receptacle the offline
+        # planner's fault-free plan puts the object in (ALFRED's own choice may differ)
+        sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
+        chosen = _planned_destination(runner_for(Episode(key, instruction, scene_name, "symbolic", setup),
+                                                 get_proposer("symbolic")), fctx.destination_type)
         if chosen:
             fctx = dataclasses.replace(fctx, destination_ids=[chosen])
     if not names or fctx is None:  # with faults aimed already, the scene is built once, after them
@@ -177,11 +201,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
         ep.faults = [r.to_dict() for r in records]
         env.step("Pass")
         sdt.load_scene(env.last_event.metadata, graph=EPISODE_GRAPH)
-    runner = EpisodeRunner(sdt, env, prop, instruction, setup=setup, oracle_goal=oracle,
-                           max_resolver_iterations=max_resolver_iterations, max_replans=max_replans,
-                           examples=examples, max_steps=max_steps, episode=ep,
-                           produced_states="goal" if alfred is not None else None,
-                           steps=list(getattr(alfred.annotation, "high_descs", ()) or ()) if alfred is not None and steps else ())
+    runner = runner_for(ep, prop)
     runner.run()
     md = env.last_event.metadata
     if alfred is not None:

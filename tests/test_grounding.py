@@ -86,3 +86,12 @@ def test_unknown_name_raises_with_close_matches():
     g = Grounder(FakeKnowledge())
     with pytest.raises(GroundingError, match="Did you mean: Fridge"):
         g.ground(Triplet("OpenObject", "Fridg"), scene(O("Fridge|1|1|1")))
+
+
+def test_of_equally_usable_pieces_the_one_the_planner_tracks_is_taken():
+    tracked = {"Apple|1|1|1|AppleSliced_3"}
+    g = Grounder(FakeKnowledge(), tracked=lambda: tracked)
+    sc = scene(O("Apple|1|1|1|AppleSliced_0", 0.5), O("Apple|1|1|1|AppleSliced_3", 0.9))
+    assert g.ground(Triplet("PickupObject", "AppleSliced"), sc).object_id == "Apple|1|1|1|AppleSliced_3"
+    tracked.clear()  # a model that tracks none of them leaves the choice to visibility and distance
+    assert g.ground(Triplet("PickupObject", "AppleSliced"), sc).object_id == "Apple|1|1|1|AppleSliced_0"

@@ -68,3 +68,29 @@ def test_a_triplet_refused_by_ca_is_never_executed(sdt):
     assert refused and ep.rejections == len(refused)
     assert all(not s.executed for s in refused)
     assert ep.executed_rejected() == []
+
+
+def test_the_paper_small_drawer_is_the_one_the_fault_free_plan_reaches_for_and_nothing_runs_to_find_it(sdt, monkeypatch):
+    import planner.episode as episode
+
+    runs = []
+    original = episode.EpisodeRunner.run
+    monkeypatch.setattr(episode.EpisodeRunner, "run", lambda self: runs.append(1) or original(self))
+    ep = solve(PAPER[3], faults="paper", goal="oracle", sdt=sdt)  # recep_small, aimed by the solver itself
+    (fault,) = ep.faults
+    fails = [f for f in ep.failures if f.grounded[0] == "PutObject"]
+    assert fails and fails[0].grounded[2] in str(fault)  # the drawer the robot first reached for is the small one
+    assert ep.success and runs == [1]  # one episode: the aim came from a plan, not from a run of its own
+
+
+def test_an_oracle_goal_is_not_read_from_the_words(sdt, monkeypatch):
+    import planner.context as context
+    import planner.episode as episode
+
+    def unread(*a, **k):  # noqa: ANN002, ANN003
+        raise AssertionError("the instruction was read although the goal was given")
+
+    monkeypatch.setattr(episode, "parse_goal", unread)
+    monkeypatch.setattr(context, "parse_goal", unread)
+    ep = solve(PAPER[11], goal="oracle", sdt=sdt)
+    assert ep.success and ep.parsed_goal is None and ep.oracle_goal and "goal" not in ep.timings

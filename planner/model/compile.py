@@ -318,6 +318,57 @@ def relevant_objects(goal: Goal, box: Any, knowledge: Knowledge, extra: Iterable
     return {w for w in want if w in box.object_triples}
 
 
+def interchangeable_pieces(want: Iterable[str], box: Any, goal: Goal, knowledge: Knowledge, dynamic: frozenset,
+                           keep: Iterable[str] = ()) -> set[str]:
+    """The pieces among ``want`` that the task can leave out: of the pieces one source was cut into that stand
+    in the same dynamic state (same class, same receptacle, same states), the goal can use only as many as it
+    counts objects of their class, so the others are interchangeable with those kept.
+
+    Slicing makes seven or more equal pieces at once; grounding every action for each of them made the
+    compile after a slicing step two to three times the first. A piece the agent holds or has moved, heated
+    or cooled stands in a state of its own and is kept. The kept ones are the first by objectId.
+
+    >>> held = SDT("isPickedUp")
+    >>> class Box:  # three pieces of one apple on the counter; the agent holds the third
+    ...     object_triples = {f"Apple|1|AppleSliced_{k}": [(k, SLICE_OF, "apple"), (k, IN, "counter"),
+    ...                                                    (k, held, Literal(k == 2))] for k in range(3)}
+    ...     types = dict.fromkeys(object_triples, "AppleSliced")
+    >>> class Classes:  # no class is a subclass of another here
+    ...     supers = staticmethod(lambda cls: set())
+    >>> goal = Goal("AppleSliced", [], "Fridge")  # one piece in the fridge
+    >>> sorted(interchangeable_pieces(Box.object_triples, Box, goal, Classes, frozenset({SLICE_OF, IN, held})))
+    ['Apple|1|AppleSliced_1']
+    """
+    counts: dict[str, int] = {}
+    for v in goal.variables:
+        counts[v.type] = counts.get(v.type, 0) + 1
+    if not counts:
+        return set()
+    groups: dict[tuple, list[str]] = {}
+    kept = set(keep)
+    for oid in want:
+        triples = box.object_triples.get(oid, ())
+        if oid in kept or not any(p == SLICE_OF for _, p, _ in triples):
+            continue
+        cls = box.types.get(oid, oid.split("|", 1)[0])
+        need = sum(n for c, n in counts.items() if _is_a(knowledge, cls, c))
+        if not need:
+            continue
+        state = frozenset((p, norm(o)) for _, p, o in triples if p in dynamic)
+        groups.setdefault((cls, need, state), []).append(oid)
+    out: set[str] = set()
+    for (_, need, _), oids in groups.items():
+        out.update(sorted(oids, key=_natural)[need:])
+    return out
+
+
+def _natural(oid: str) -> tuple:
+    """objectId order with numbers compared as numbers (``AppleSliced_2`` before ``AppleSliced_10``)."""
+    import re
+
+    return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", oid))
+
+
 def _oid(box: Any, iri: Any) -> str | None:
     from sdt_kg.namespaces import object_id_of
 
@@ -358,7 +409,9 @@ def compile_task(sdt: Any, goal: Goal, *, policies: frozenset[str] = frozenset()
             if s in sem:
                 dynamic.add(SDT(sem[s].prop))
     dynamic.add(PRODUCED)
+    extra_objects = tuple(extra_objects)
     want = relevant_objects(goal, box, knowledge, extra_objects)
+    want -= interchangeable_pieces(want, box, goal, knowledge, frozenset(dynamic), keep=extra_objects)
     ids: dict[Any, str] = {box.iri(o): o for o in sorted(want)}
     types: dict[Any, str] = {box.iri(o): box.types.get(o, o.split("|", 1)[0]) for o in want}
     agent = box.agent_uri

@@ -56,12 +56,13 @@ class SearchPlanner:
         self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
         self.calls = 0
+        self._stale = False  # the last step used an object the task left out (see observe_step)
         self._atom_memo: tuple | None = None  # ((atom table, its size, dynamic), objectId → (its groups, ids per group, all its ids))
 
-    def compile(self, goal: Goal) -> Task:
+    def compile(self, goal: Goal, involving: Iterable[str] = ()) -> Task:
         t0 = time.perf_counter()
         task = compile_task(self.sdt, goal, policies=getattr(self.sdt, "policies", frozenset()), history=self.history,
-                            produced=self.produced, forbidden=self.forbidden)
+                            produced=self.produced, forbidden=self.forbidden, extra_objects=involving)
         self.timings["compile"] += time.perf_counter() - t0
         self.task, self.goal = task, goal
         return task
@@ -127,20 +128,32 @@ class SearchPlanner:
             return
         a = ground_action_of(task, pair)
         if a is None:
+            known = set(task.ids.values())
+            # the world acted on an object the task left out (a piece interchangeable with the one it kept):
+            # the next reading compiles again, so that the model sees the object it now holds
+            self._stale = any(x and x not in known for x in (pair.object_id, pair.target_id))
             return
         after = task.apply(a, before) if holds(a.pre, before) else before
         # what the world does not report (rules' history, where the agent stands) is kept as the model predicts it
         kept = {t for t in self.history if t not in task.atom_ids}  # facts about objects outside this task stay
         self.history = kept | {t for t in (task.atom(i) for i in after) if t[1] in TRACKED}
 
-    def current_atoms(self) -> frozenset | None:
-        """The dynamic atoms of the last task's objects in the SDT's current scene (plus history), as atom ids."""
+    def current_atoms(self, involving: Iterable[str | None] = ()) -> frozenset | None:
+        """The dynamic atoms of the last task's objects in the SDT's current scene (plus history), as atom ids.
+
+        ``involving``: the objects of the step about to run. The task is compiled again when the world made
+        objects (pieces) since, or when the step uses an object the task left out (one of interchangeable pieces).
+        """
         task = self.task
         if task is None:
             return None
         box = self.sdt.scene()
-        if self.goal is not None and len(box.object_triples) != getattr(task, "_scene_size", len(box.object_triples)):
-            task = self.compile(self.goal)  # the world made objects (pieces): the model must see them
+        known = task.ids.values()
+        missing = tuple(x for x in involving if x and x in box.object_triples and x not in known)
+        if self.goal is not None and (self._stale or missing
+                                      or len(box.object_triples) != getattr(task, "_scene_size", len(box.object_triples))):
+            task = self.compile(self.goal, involving=missing)  # the model must see the objects it acts on
+            self._stale = False
         task._scene_size = len(box.object_triples)  # type: ignore[attr-defined]
         get = task.atom_ids.get
         dynamic, triples = task.dynamic, box.object_triples
