@@ -23,6 +23,7 @@ to the ``.ttl`` changes the task.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -360,6 +361,65 @@ def interchangeable_pieces(want: Iterable[str], box: Any, goal: Goal, knowledge:
     for (_, need, _), oids in groups.items():
         out.update(sorted(oids, key=_natural)[need:])
     return out
+
+
+def with_pieces_made(task: Task, box: Any, new: Iterable[str], involving: Iterable[str] = ()) -> Task | None:
+    """``task`` after the world cut sources it has placeholder pieces for: each placeholder renamed to a piece
+    the world made of its source, or None when the scene's ``new`` objects are anything else (then compile again).
+
+    A placeholder stands for one of the equal pieces a cut makes (see :func:`interchangeable_pieces`), so the
+    task compiled before the cut already holds the one the task compiled after it would keep: its actions,
+    rules and goal are the same formulas over the same atom ids, and only the atoms name the real piece. The
+    pieces a step is about to use are taken first, then the first by objectId. The atom table is copied,
+    never changed: a remembered grounding shares it.
+    """
+    if not task.placeholders:
+        return None
+    by_source: dict[Any, list[Any]] = {}
+    for p_iri, src in task.placeholders.items():
+        by_source.setdefault(src, []).append(p_iri)
+    made: dict[Any, list[str]] = {}
+    for oid in new:
+        src = next((o for _, p, o in box.object_triples.get(oid, ()) if p == SLICE_OF), None)
+        if src not in by_source:
+            return None  # an object that is no piece of a source the task cut in its model
+        made.setdefault(src, []).append(oid)
+    first = set(x for x in involving if x)
+    mapping: dict[Any, str] = {}
+    for src, pieces in made.items():
+        placeholders = sorted(by_source[src], key=str)
+        order = sorted(pieces, key=lambda o: (o not in first, _natural(o)))
+        if len(order) < len(placeholders) or any(o in first for o in order[len(placeholders):]):
+            return None
+        mapping.update(zip(placeholders, order))
+    if not mapping:
+        return None
+    iri = {p_iri: box.iri(oid) for p_iri, oid in mapping.items()}
+    old = task.atoms
+    keys = old.keys if isinstance(old, _AtomTable) else [_atom_key(a) for a in old]
+    table = _AtomTable()
+    table.keys = []
+    for a, k in zip(old, keys):
+        s, p, o = a
+        if s in iri or o in iri:
+            a = (iri.get(s, s), p, iri.get(o, o))
+            k = _atom_key(a)
+        table.append(a)
+        table.keys.append(k)
+    atom_ids = {a: i for i, a in enumerate(table)}
+    if len(atom_ids) != len(table):
+        return None
+    # the actions keep their arguments (the placeholder IRIs): their objectIds are now the pieces'
+    ids = {**task.ids, **mapping}
+    placeholders = {p_iri: src for p_iri, src in task.placeholders.items() if p_iri not in mapping}
+    return dataclasses.replace(task, atoms=table, atom_ids=atom_ids, ids=ids, placeholders=placeholders, action_key=None,
+                               tests=task.tests, _effects=task._effects, _rules=task._rules)
+
+
+def renamed_atoms(atoms: Iterable[Atom], before: Task, after: Task) -> set[Atom]:
+    """``atoms`` of ``before`` named as in ``after`` (see :func:`with_pieces_made`; other atoms stay)."""
+    table, get = after.atoms, before.atom_ids.get
+    return {table[i] if (i := get(a)) is not None and i < len(table) else a for a in atoms}
 
 
 def _natural(oid: str) -> tuple:

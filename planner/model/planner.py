@@ -17,7 +17,7 @@ from typing import Any, Iterable
 
 from planner.goal.language import Goal
 from planner.memo import remember
-from planner.model.compile import NEAR, PRODUCED, Atom, GroundAction, Task, compile_task
+from planner.model.compile import NEAR, PRODUCED, Atom, GroundAction, Task, compile_task, renamed_atoms, with_pieces_made
 
 TRACKED = frozenset({PRODUCED, NEAR})  # model-only facts: the ABox never asserts them
 from planner.model.formula import holds
@@ -148,13 +148,26 @@ class SearchPlanner:
         if task is None:
             return None
         box = self.sdt.scene()
+        objects = box.object_triples
         known = task.ids.values()
-        missing = tuple(x for x in involving if x and x in box.object_triples and x not in known)
-        if self.goal is not None and (self._stale or missing
-                                      or len(box.object_triples) != getattr(task, "_scene_size", len(box.object_triples))):
-            task = self.compile(self.goal, involving=missing)  # the model must see the objects it acts on
+        missing = tuple(x for x in involving if x and x in objects and x not in known)
+        seen = getattr(task, "_scene_objects", None)  # the scene's objects when this task was last read
+        grew = seen is not None and len(objects) != len(seen)
+        if self.goal is not None and (self._stale or missing or grew):
+            cut = None
+            if grew and not self._stale:
+                cut = with_pieces_made(task, box, [o for o in objects if o not in seen], involving=missing)
+                if cut is not None and not set(missing) <= set(cut.ids.values()):
+                    cut = None  # the step uses an object the task never had: compile
+            if cut is not None:  # the world made the pieces the task has placeholders for: they are named, not compiled
+                self.history = renamed_atoms(self.history, task, cut)
+                self.task = task = cut
+            else:
+                task = self.compile(self.goal, involving=missing)  # the model must see the objects it acts on
             self._stale = False
-        task._scene_size = len(box.object_triples)  # type: ignore[attr-defined]
+            seen = None
+        if seen is None:
+            task._scene_objects = frozenset(objects)  # type: ignore[attr-defined]
         get = task.atom_ids.get
         dynamic, triples = task.dynamic, box.object_triples
         # a group's frozenset is replaced, never changed (SceneABox.parts): its ids hold while the atom table does
