@@ -437,6 +437,9 @@ class RdflibStore(Store):
 # pyoxigraph
 
 
+BULK_ADD_MIN = 256  # triples in one add from which the in-memory store is written as N-Triples text (a scene load)
+_NT_ESCAPES = str.maketrans({"\\": "\\\\", '"': '\\"', "\n": "\\n", "\r": "\\r"})
+_NT_UNSAFE_IRI = re.compile(r'[\x00-\x20<>"{}|^`\\]')  # what an N-Triples IRI may not hold unescaped
 REBUILD_AFTER_WRITES = 50_000  # about 25 episodes' scene loads and syncs: clearing a scene then stays about a millisecond
 
 
@@ -456,6 +459,7 @@ class OxigraphStore(Store):
         self._var_cache: dict[str, object] = {}
         self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)
         self._term_cache: dict[int, tuple[Node, object]] = {}  # id(term) → (term, pyoxigraph term) for writes
+        self._nt_cache: dict[int, tuple[Node, str | None]] = {}  # id(term) → (term, its N-Triples form) for bulk writes
         self._written: dict[Any, dict[int, tuple[Triple, object]]] = {}  # graph → id(triple) → (triple, its quad), see add
         self._xsd_string = str(XSD.string)
         self._lang_string = str(RDF.langString)
@@ -509,8 +513,52 @@ class OxigraphStore(Store):
         self._term_cache[id(t)] = (t, node)
         return node
 
+    def _nt(self, t: Node) -> str | None:
+        """A term in N-Triples, or None for one that must go through pyoxigraph's own terms (a blank node, an odd IRI)."""
+        hit = self._nt_cache.get(id(t))
+        if hit is not None and hit[0] is t:
+            return hit[1]
+        out: str | None
+        if type(t) is URIRef or isinstance(t, URIRef):
+            out = None if _NT_UNSAFE_IRI.search(t) else f"<{t}>"
+        elif isinstance(t, Literal):
+            lex = '"' + str(t).translate(_NT_ESCAPES) + '"'
+            if t.language:
+                out = f"{lex}@{t.language}"
+            elif t.datatype is not None and str(t.datatype) != self._xsd_string:
+                out = None if _NT_UNSAFE_IRI.search(t.datatype) else f"{lex}^^<{t.datatype}>"
+            else:
+                out = lex
+        else:
+            out = None
+        if len(self._nt_cache) > 200_000:
+            self._nt_cache.clear()
+        self._nt_cache[id(t)] = (t, out)  # the entry keeps the term alive, so its id stays its own
+        return out
+
+    def _bulk_add(self, graph: URIRef, triples: Iterable[Triple]) -> bool:
+        """Write many triples as N-Triples text that pyoxigraph parses and indexes in Rust (a scene load: some
+        2,000 triples, where building a Quad object per triple took half the time); False when a term needs
+        the quad path or the text was refused."""
+        nt = self._nt
+        lines = []
+        for s, p, o in triples:
+            a, b, c = nt(s), nt(p), nt(o)
+            if a is None or b is None or c is None:
+                return False
+            lines.append(f"{a} {b} {c} .\n")
+        try:  # one transaction: text pyoxigraph refuses writes nothing, and the quad path then says what is wrong
+            self.store.load("".join(lines).encode("utf-8"), format=self._ox.RdfFormat.N_TRIPLES,
+                            to_graph=self._ox.NamedNode(str(graph)))
+        except (SyntaxError, ValueError):
+            return False
+        return True
+
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         triples = triples if isinstance(triples, (list, tuple, set, frozenset)) else list(triples)
+        if self._in_memory and len(triples) >= BULK_ADD_MIN and self._bulk_add(graph, triples):
+            self._writes += len(triples)  # a removal later builds its quad (sync removes a few triples a step)
+            return
         quads = self._quads(graph, triples)
         self._writes += len(quads)
         self.store.extend(quads)
