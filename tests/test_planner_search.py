@@ -197,3 +197,43 @@ def test_compiled_formulas_agree_with_holds_on_random_formulas_and_states() -> N
     for f in (True, False, ("and", ()), ("or", ()), ("and", (True, atom(1))), ("or", (False, atom(1)))):
         for state in (frozenset(), frozenset({1})):
             assert compiled(f)(state) == holds(f, state)
+
+
+def _toy(actions, init, goal):  # type: ignore[no-untyped-def]
+    from planner.model.compile import Task
+
+    return Task(frozenset(init), goal, actions, [], {}, {}, "agent")
+
+
+def test_the_heuristic_counts_what_a_negative_condition_demands_not_inside_a_closed_box_means_open_it() -> None:
+    from planner.model.compile import GroundAction
+    from planner.model.search import _Relaxed
+    from planner.model.sparql import CondEffect
+
+    closed, inside, held, opened = ("box", "open", "false"), ("x", "in", "box"), ("agent", "holds", "x"), ("box", "open", "true")
+    open_box = GroundAction("Open", ("box",), atom(closed), (CondEffect(True, frozenset({opened}), frozenset({closed})),))
+    # taking x needs it not inside a closed box: a negated conjunction, which a relaxation that drops negations ignores
+    take = GroundAction("Take", ("x",), neg(conj([atom(closed), atom(inside)])),
+                        (CondEffect(True, frozenset({held}), frozenset({inside})),))
+    task = _toy([open_box, take], {closed, inside}, atom(held))
+    h, helpful = _Relaxed(task).h(task.init)
+    assert h == 2 and helpful == {0}  # open, then take; only the opening applies now
+    assert [a.name for a in search(task).plan] == ["Open", "Take"]
+    outside = _toy([open_box, take], {closed}, atom(held))  # x is not in the box: nothing to open
+    assert _Relaxed(outside).h(outside.init) == (1.0, {1})
+
+
+def test_the_heuristic_takes_the_goal_way_with_the_cheapest_relaxed_plan_among_those_reached_together() -> None:
+    from planner.model.compile import GroundAction
+    from planner.model.search import _Relaxed
+    from planner.model.sparql import CondEffect
+
+    a_ready, a_done = ("a", "ready", "true"), ("a", "done", "true")
+    b_done, b_step = ("b", "done", "true"), ("b", "step", "true")
+    # two ways to the goal, both one layer away: "a" takes one action; "b" takes two actions in parallel
+    acts = [GroundAction("FinishA", ("a",), atom(a_ready), (CondEffect(True, frozenset({a_done}), frozenset()),)),
+            GroundAction("StepB", ("b",), True, (CondEffect(True, frozenset({b_step}), frozenset()),)),
+            GroundAction("StepB2", ("b",), True, (CondEffect(True, frozenset({("b", "step2", "true")}), frozenset()),))]
+    goal = disj([conj([atom(b_step), atom(("b", "step2", "true"))]), atom(a_done)])
+    task = _toy(acts, {a_ready}, goal)
+    assert _Relaxed(task).h(task.init)[0] == 1  # the way through "a", though the goal lists "b" first

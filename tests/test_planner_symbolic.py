@@ -79,8 +79,10 @@ def test_plan_opens_closes_and_switches_the_appliance_as_its_preconditions_and_r
     acts = [(t.action, str(t.object).split("|", 1)[0]) for t in SymbolicProposer().propose(ctx).triplets]
     order = [("OpenObject", "Microwave"), ("PutObject", "Apple"), ("CloseObject", "Microwave"), ("ToggleObjectOn", "Microwave"),
              ("ToggleObjectOff", "Microwave"), ("OpenObject", "Microwave"), ("PickupObject", "Apple")]
-    idx = [acts.index(a, acts.index(order[k - 1]) + 1 if k else 0) for k, a in enumerate(order)]
-    assert idx == sorted(idx) and acts[-1] == ("PutObject", "Apple")
+    at = -1
+    for a in order:  # each in turn after the one before it (acts.index raises if one is missing)
+        at = acts.index(a, at + 1)
+    assert acts[-1] == ("PutObject", "Apple")
 
 
 def test_repair_plans_again_from_the_current_state():

@@ -311,3 +311,42 @@ def positive_dnf(f: Formula, complement: Mapping[Any, Any] | None = None) -> lis
         if not acc:
             return []
     return acc
+
+
+
+def relaxed_dnf(f: Formula, negated: Callable[[Formula], Any]) -> list[frozenset]:
+    """The delete relaxation of ``f`` as a DNF over atoms, where each negated part is one atom: ``negated(g)``
+    names "``g`` does not hold" (None drops the condition, as :func:`positive_dnf` does).
+
+    The caller gives the negation its meaning (see ``planner.model.search``: a boolean complement, an atom
+    that deleting adds, or a derived atom with rules of its own): "not inside a closed receptacle" over twenty
+    drawers stays one condition instead of a product of twenty choices.
+
+    >>> f = conj([atom("held"), neg(disj([atom("closed"), atom("broken")]))])
+    >>> [sorted(d) for d in relaxed_dnf(f, lambda g: "not-" + g[0])]  # one atom for the negated disjunction
+    [['held', 'not-or']]
+    """
+    if f is True:
+        return [frozenset()]
+    if f is False:
+        return []
+    k = f[0]
+    if k == "atom":
+        return [frozenset({f[1]})]
+    if k == "not":
+        x = negated(f[1])
+        return [frozenset()] if x is None else [frozenset({x})]
+    if k == "or":
+        out: list[frozenset] = []
+        for x in f[1]:
+            for d in relaxed_dnf(x, negated):
+                if d not in out:
+                    out.append(d)
+        return out[:_MAX_DNF]
+    acc = [frozenset()]
+    for x in f[1]:
+        ds = relaxed_dnf(x, negated)
+        acc = list(dict.fromkeys(a | d for a in acc for d in ds))[:_MAX_DNF]
+        if not acc:
+            return []
+    return acc

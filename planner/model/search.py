@@ -1,4 +1,4 @@
-"""The in-process engine: greedy best-first search with the additive heuristic over a ground :class:`Task`.
+"""The in-process engine: greedy best-first search with the FF heuristic over a ground :class:`Task`.
 
 It plans on exactly the task that :mod:`planner.model.up` hands to Unified Planning (the same
 ground actions, effects and world rules); the tests check its plans with Unified Planning's
@@ -20,12 +20,12 @@ import heapq
 import itertools
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping
 
 from rdflib import Literal
 
 from planner.model.compile import GroundAction, Task, always_true
-from planner.model.formula import holds, positive_dnf
+from planner.model.formula import holds, positive_dnf, relaxed_dnf
 
 _GOAL = ("__goal__", "", "")
 WEIGHT = 5.0  # of the heuristic in f = g + WEIGHT·h (measured on valid_seen: 2 stalls on plateaus, 5 does not)
@@ -68,41 +68,123 @@ def complements(task: Task) -> dict[Any, Any]:
     return out
 
 
-_OPS_CACHE: dict[Any, tuple[list, list, list, list]] = {}  # the action operators of the last task's actions
+_OPS_CACHE: dict[Any, tuple[list, frozenset]] = {}  # the relaxed actions of the last task's actions, see _Relaxed
+
+
+def _not(g: Any) -> tuple[str, Any]:
+    """The relaxation's atom for "``g`` does not hold" (a tuple: never an atom id of the task)."""
+    return ("¬", g)
+
+
+class _Negations:
+    """What "does not hold" means to the relaxation, built once per formula.
+
+    A negated atom is its boolean complement where the task has one (``isOpen false`` for "not open"), else
+    an atom of its own that holds where the atom does not and that whatever deletes the atom adds (the usual
+    compilation of negative conditions). A negated compound is a derived atom with free rules: "not (A or B)"
+    from "not A" and "not B" together, "not (A and B)" from either. So "not inside a closed receptacle" stays
+    a condition the relaxation must meet (open it, or take the object out) without a product of choices
+    over every receptacle.
+    """
+
+    def __init__(self, complement: Mapping[Any, Any]) -> None:
+        self.complement = complement
+        self.atoms: set[Any] = set()  # negated atoms without a complement
+        self.rules: list[tuple[frozenset, Any]] = []  # (needed atoms, derived atom): free rules
+        self._done: dict[Any, Any] = {}
+
+    def __call__(self, g: Any) -> Any:
+        hit = self._done.get(g)
+        if hit is not None or g in self._done:
+            return hit
+        if g is True:
+            out = _not(True)  # "not true": an atom no rule derives, never reached
+        elif g is False:
+            out = None  # "not false" always holds: the condition is dropped
+        elif g[0] == "atom":
+            out = self.complement.get(g[1])
+            if out is None:
+                self.atoms.add(g[1])
+                out = _not(g[1])
+        else:
+            out = _not(g)
+            self._done[g] = out  # before the parts: a formula never contains itself, but keep the walk finite
+            if g[0] == "not":  # not (not h) is h: derived from each relaxed way of h
+                for d in relaxed_dnf(g[1], self):
+                    self.rules.append((d, out))
+            elif g[0] == "or":  # not (A or B): not A and not B
+                parts = [self(x) for x in g[1]]
+                self.rules.append((frozenset(x for x in parts if x is not None), out))
+            else:  # not (A and B): not A, or not B
+                for x in g[1]:
+                    y = self(x)
+                    self.rules.append((frozenset() if y is None else frozenset({y}), out))
+        self._done[g] = out
+        return out
+
+
+_OPS_CACHE: dict[Any, tuple[list, _Negations]] = {}  # the relaxed actions of the last task's actions, see _Relaxed
 
 
 class _Relaxed:
-    """Relaxed operators (precondition set → add set) for the additive heuristic."""
+    """Relaxed operators (precondition set → add set) for the FF heuristic, negative conditions compiled in."""
 
     def __init__(self, task: Task) -> None:
-        comp = complements(task)
         hit = _OPS_CACHE.get(task.action_key) if task.action_key is not None else None
         if hit is None:
-            hit = ([], [], [], [])
-            for k, a in enumerate(task.actions):
-                for pre in positive_dnf(a.pre, comp):
-                    for ce in a.effects:
-                        for cond in positive_dnf(ce.cond, comp):
-                            if ce.add:
-                                hit[0].append(pre | cond)
-                                hit[1].append(ce.add)
-                                hit[2].append(1)
-                                hit[3].append(k)
+            negs = _Negations(complements(task))
+            # per action: (its index, its precondition's ways, per effect: (its condition's ways, add, delete))
+            shapes = [(k, relaxed_dnf(a.pre, negs), [(relaxed_dnf(ce.cond, negs), ce.add, ce.delete) for ce in a.effects])
+                      for k, a in enumerate(task.actions)]
+            hit = (shapes, negs)
             if task.action_key is not None:
                 _OPS_CACHE.clear()
                 _OPS_CACHE[task.action_key] = hit
-        pres, adds, costs, owner = list(hit[0]), list(hit[1]), list(hit[2]), list(hit[3])
-        for r in task.rules:
-            for cond in positive_dnf(r.cond, comp):
+        shapes, cached = hit
+        negs = _Negations(cached.complement)  # the goal and the rules add their own: the cached ones stay as they were
+        negs.atoms, negs.rules, negs._done = set(cached.atoms), list(cached.rules), dict(cached._done)
+        rules = [(relaxed_dnf(r.cond, negs), r.add, r.delete) for r in task.rules]
+        goals = relaxed_dnf(task.goal, negs)
+        pres: list[frozenset] = []
+        adds: list[frozenset] = []
+        costs: list[int] = []
+        owner: list[int] = []
+        negated = negs.atoms
+
+        def made(add: frozenset, delete: frozenset) -> frozenset:
+            gone = delete & negated
+            return add | frozenset(_not(x) for x in gone) if gone else add
+
+        for k, pre_ways, effects in shapes:
+            for pre in pre_ways:
+                for cond_ways, add, delete in effects:
+                    out = made(add, delete)
+                    if out:
+                        for cond in cond_ways:
+                            pres.append(pre | cond)
+                            adds.append(out)
+                            costs.append(1)
+                            owner.append(k)
+        for cond_ways, add, delete in rules:
+            out = made(add, delete)
+            for cond in cond_ways:
                 pres.append(cond)
-                adds.append(r.add)
+                adds.append(out)
                 costs.append(0)
                 owner.append(-1)
-        for g in positive_dnf(task.goal, comp):
+        for need, derived in negs.rules:
+            pres.append(need)
+            adds.append(frozenset({derived}))
+            costs.append(0)
+            owner.append(-2)  # a derived "does not hold": true in a state when its rule's atoms are
+        first_goal = len(pres)
+        for g in goals:
             pres.append(g)
             adds.append(frozenset({_GOAL}))
             costs.append(0)
             owner.append(-1)
+        self.goal_ops = range(first_goal, len(pres))
+        self.negs = tuple(negated)
         self.owner = owner
         self.pres, self.adds, self.costs = pres, adds, costs
         self.by_atom: dict[Any, list[int]] = {}
@@ -112,16 +194,23 @@ class _Relaxed:
         self.empty = [i for i, p in enumerate(pres) if not p]
         self.unsat0 = [len(p) for p in pres]
 
+    def holding(self, state: frozenset) -> set[Any]:
+        """``state`` with the relaxation's "does not hold" atoms of negated atoms that are true in it."""
+        out = set(state)
+        out.update(_not(x) for x in self.negs if x not in state)
+        return out
+
     def h(self, state: frozenset) -> tuple[float, set[int]]:
         """The FF heuristic and its helpful actions: a relaxed plan extracted from the layered relaxed
         planning graph (an atom's supporter is the first operator that reaches it; actions cost 1, the
         world's rules 0)."""
-        reached = set(state)
+        reached = self.holding(state)
         sup: dict[Any, int] = {}
         unsat = list(self.unsat0)
         get, adds, costs = self.by_atom.get, self.adds, self.costs
-        layer = list(state)
+        layer = list(reached)
         ready = list(self.empty)
+        now: set[Any] | None = None  # what holds in the state itself, derived atoms included (the first layer)
         while layer or ready:
             nxt: list[Any] = []
             k = 0
@@ -143,24 +232,30 @@ class _Relaxed:
                             sup[y] = i
                             into.append(y)
                 ready = []
+            if now is None:  # the first layer: the state and what free rules derive from it
+                now = set(layer)
             if _GOAL in reached:
-                return self._relaxed_plan(state, sup)
+                # of the ways of the goal reached in this layer, the one with the cheapest relaxed plan (the first
+                # reached can take another object the long way: a second plate, where the one at hand is heated)
+                ways = [i for i in self.goal_ops if not unsat[i]]
+                return min((self._relaxed_plan(now, sup, i) for i in ways), key=lambda r: r[0])
             layer = nxt
         return float("inf"), set()
 
-    def _relaxed_plan(self, state: frozenset, sup: dict[Any, int]) -> tuple[float, set[int]]:
-        ops: set[int] = set()
-        stack = [_GOAL]
+    def _relaxed_plan(self, now: set[Any], sup: dict[Any, int], way: int) -> tuple[float, set[int]]:
+        """The relaxed plan reaching the goal's ``way`` (an operator of :attr:`goal_ops`): its cost and helpful actions."""
+        ops: set[int] = {way}
+        stack = list(self.pres[way])
         while stack:
             x = stack.pop()
-            if x in state or x not in sup:
+            if x not in sup:  # true in the state (a "does not hold" atom too), or never reached
                 continue
             i = sup[x]
             if i in ops:
                 continue
             ops.add(i)
             stack.extend(self.pres[i])
-        helpful = {self.owner[i] for i in ops if self.owner[i] >= 0 and self.pres[i] <= state}
+        helpful = {self.owner[i] for i in ops if self.owner[i] >= 0 and self.pres[i] <= now}
         return float(sum(self.costs[i] for i in ops)), helpful
 
 
@@ -229,7 +324,7 @@ def _say(task: Task, a: Any) -> str:
 
 
 def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0) -> SearchResult:
-    """A plan from ``task.init`` to ``task.goal`` (greedy best-first, additive heuristic, duplicate detection)."""
+    """A plan from ``task.init`` to ``task.goal`` (greedy best-first, FF heuristic with helpful actions, duplicate detection)."""
     t0 = time.perf_counter()
     if holds(task.goal, task.init):
         return SearchResult([], 0, 0, time.perf_counter() - t0, states=[task.init])
