@@ -229,7 +229,7 @@ def test_the_heuristic_takes_the_goal_way_with_the_cheapest_relaxed_plan_among_t
     from planner.model.sparql import CondEffect
 
     a_ready, a_done = ("a", "ready", "true"), ("a", "done", "true")
-    b_done, b_step = ("b", "done", "true"), ("b", "step", "true")
+    b_step = ("b", "step", "true")
     # two ways to the goal, both one layer away: "a" takes one action; "b" takes two actions in parallel
     acts = [GroundAction("FinishA", ("a",), atom(a_ready), (CondEffect(True, frozenset({a_done}), frozenset()),)),
             GroundAction("StepB", ("b",), True, (CondEffect(True, frozenset({b_step}), frozenset()),)),

@@ -68,12 +68,14 @@ def complements(task: Task) -> dict[Any, Any]:
     return out
 
 
-_OPS_CACHE: dict[Any, tuple[list, frozenset]] = {}  # the relaxed actions of the last task's actions, see _Relaxed
+def _not(i: Any) -> Any:
+    """The relaxation's atom for "atom ``i`` does not hold": for an interned task's atom id, a negative int (an
+    int, not a tuple: the relaxation's sets must iterate in the same order in every process, whatever its
+    string hash seed); for a task of plain atoms, a tagged tuple."""
+    return -1 - i if type(i) is int else ("¬", i)
 
 
-def _not(g: Any) -> tuple[str, Any]:
-    """The relaxation's atom for "``g`` does not hold" (a tuple: never an atom id of the task)."""
-    return ("¬", g)
+_DERIVED = -(1 << 40)  # the relaxation's derived atoms count down from here, below every ``_not(i)``
 
 
 class _Negations:
@@ -92,13 +94,14 @@ class _Negations:
         self.atoms: set[Any] = set()  # negated atoms without a complement
         self.rules: list[tuple[frozenset, Any]] = []  # (needed atoms, derived atom): free rules
         self._done: dict[Any, Any] = {}
+        self._next = _DERIVED
 
     def __call__(self, g: Any) -> Any:
         hit = self._done.get(g)
         if hit is not None or g in self._done:
             return hit
         if g is True:
-            out = _not(True)  # "not true": an atom no rule derives, never reached
+            out = self._fresh()  # "not true": an atom no rule derives, never reached
         elif g is False:
             out = None  # "not false" always holds: the condition is dropped
         elif g[0] == "atom":
@@ -107,7 +110,7 @@ class _Negations:
                 self.atoms.add(g[1])
                 out = _not(g[1])
         else:
-            out = _not(g)
+            out = self._fresh()
             self._done[g] = out  # before the parts: a formula never contains itself, but keep the walk finite
             if g[0] == "not":  # not (not h) is h: derived from each relaxed way of h
                 for d in relaxed_dnf(g[1], self):
@@ -122,6 +125,10 @@ class _Negations:
         self._done[g] = out
         return out
 
+    def _fresh(self) -> int:
+        self._next -= 1
+        return self._next
+
 
 _OPS_CACHE: dict[Any, tuple[list, _Negations]] = {}  # the relaxed actions of the last task's actions, see _Relaxed
 
@@ -130,19 +137,23 @@ class _Relaxed:
     """Relaxed operators (precondition set → add set) for the FF heuristic, negative conditions compiled in."""
 
     def __init__(self, task: Task) -> None:
-        hit = _OPS_CACHE.get(task.action_key) if task.action_key is not None else None
+        comp = complements(task)
+        # the relaxation reads the complements too, and they depend on the initial state as well as the actions:
+        # a remembered one serves only an equal pairing (else what one episode planned would depend on the last)
+        key = (task.action_key, frozenset(comp.items())) if task.action_key is not None else None
+        hit = _OPS_CACHE.get(key) if key is not None else None
         if hit is None:
-            negs = _Negations(complements(task))
+            negs = _Negations(comp)
             # per action: (its index, its precondition's ways, per effect: (its condition's ways, add, delete))
             shapes = [(k, relaxed_dnf(a.pre, negs), [(relaxed_dnf(ce.cond, negs), ce.add, ce.delete) for ce in a.effects])
                       for k, a in enumerate(task.actions)]
             hit = (shapes, negs)
-            if task.action_key is not None:
+            if key is not None:
                 _OPS_CACHE.clear()
-                _OPS_CACHE[task.action_key] = hit
+                _OPS_CACHE[key] = hit
         shapes, cached = hit
         negs = _Negations(cached.complement)  # the goal and the rules add their own: the cached ones stay as they were
-        negs.atoms, negs.rules, negs._done = set(cached.atoms), list(cached.rules), dict(cached._done)
+        negs.atoms, negs.rules, negs._done, negs._next = set(cached.atoms), list(cached.rules), dict(cached._done), cached._next
         rules = [(relaxed_dnf(r.cond, negs), r.add, r.delete) for r in task.rules]
         goals = relaxed_dnf(task.goal, negs)
         pres: list[frozenset] = []
