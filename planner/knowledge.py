@@ -22,6 +22,7 @@ import operator
 import re
 import weakref
 from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any, Iterable, Protocol, Sequence
 
 from sdt_kg.namespaces import object_id_of, scene_graph
@@ -555,12 +556,13 @@ class SceneState:
 
     @classmethod
     def _from_abox(cls, box: Any) -> "SceneState":
-        objs: dict[str, ObjState] = {}
         parts_of = getattr(box, "parts", None)
-        for oid, triples in box.object_triples.items():
-            otype = box.types.get(oid, oid.split("|", 1)[0])
-            parts = parts_of(oid) if parts_of is not None else None
-            objs[oid] = _obj_state(oid, otype, triples) if parts is None else _obj_state_view(box, oid, otype, parts, triples)
+        objs: Mapping[str, ObjState]
+        if parts_of is not None and hasattr(box, "types"):
+            objs = _Snapshot(box)  # each object's view is built when first asked for (a step asks for a few)
+        else:
+            objs = {oid: _obj_state(oid, box.types.get(oid, oid.split("|", 1)[0]) if hasattr(box, "types") else oid.split("|", 1)[0],
+                                    triples) for oid, triples in box.object_triples.items()}
         agent = AgentState()
         pos: dict[str, float] = {}
         for _, p, v in box.agent:
@@ -579,10 +581,16 @@ class SceneState:
 
     def of_type(self, cls: str) -> list[ObjState]:
         """Instances whose asserted type is ``cls``, in objectId order."""
-        return sorted((o for o in self.objects.values() if o.object_type == cls), key=lambda o: o.object_id)
+        objs = self.objects
+        if isinstance(objs, _Snapshot):  # by the types it was read with, building only those views
+            return [objs[oid] for oid in sorted(oid for oid, t in objs.types.items() if t == cls)]
+        return sorted((o for o in objs.values() if o.object_type == cls), key=lambda o: o.object_id)
 
     def types(self) -> set[str]:
-        return {o.object_type for o in self.objects.values()}
+        objs = self.objects
+        if isinstance(objs, _Snapshot):
+            return set(objs.types.values())
+        return {o.object_type for o in objs.values()}
 
     def goal_scene(self) -> "SceneTypes":
         """The scene as a goal reader may know it: its types, the receptacle types each stands in, and where."""
@@ -608,6 +616,46 @@ class SceneState:
         if pa is None or pb is None or pa.pos is None or pb.pos is None:
             return math.inf
         return math.dist(pa.pos, pb.pos)
+
+
+class _Snapshot(Mapping[str, ObjState]):
+    """The objects of a scene ABox as they stood when read, each :class:`ObjState` built on first access.
+
+    A step asks for a handful of objects (the ones it acts on, the goal's, their receptacles), while a walk
+    changes every object's distance: building all ninety views after every step was a tenth of an episode.
+    What each object's field groups were at the read is kept (the ABox replaces a group, never edits it), so
+    a view built later still shows the scene as it was read.
+    """
+
+    __slots__ = ("_box", "types", "_parts", "_built")
+
+    def __init__(self, box: Any) -> None:
+        self._box = box
+        self.types: dict[str, str] = {oid: box.types.get(oid, oid.split("|", 1)[0]) for oid in box.object_triples}
+        parts_of = box.parts
+        self._parts: dict[str, tuple[frozenset, ...] | None] = {oid: parts_of(oid) for oid in self.types}
+        self._built: dict[str, ObjState] = {}
+
+    def __getitem__(self, oid: str) -> ObjState:
+        o = self._built.get(oid)
+        if o is None:
+            parts = self._parts[oid]  # KeyError for an object the scene did not have
+            otype = self.types[oid]
+            if parts is None:  # an object built without field groups: its triples now are its triples then
+                o = _obj_state(oid, otype, self._box.object_triples.get(oid, ()))
+            else:
+                o = _obj_state_view(self._box, oid, otype, parts, None)
+            self._built[oid] = o
+        return o
+
+    def __contains__(self, oid: object) -> bool:
+        return oid in self._parts
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._parts)
+
+    def __len__(self) -> int:
+        return len(self._parts)
 
 
 def _obj_state(oid: str, otype: str, triples: Iterable[Any]) -> ObjState:
@@ -657,15 +705,16 @@ _VIEWS: dict[str, tuple[tuple[frozenset, ...], ObjState]] = {}  # objectId → (
 _VIEWS_OF: list[Any] = [None]  # the box _VIEWS describes (one scene at a time: another box starts afresh)
 
 
-def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...], triples: Iterable[Any]) -> ObjState:
-    """:func:`_obj_state`, rebuilt only in the field groups a step replaced (each property comes from one group)."""
+def _obj_state_view(box: Any, oid: str, otype: str, parts: tuple[frozenset, ...], triples: Iterable[Any] | None) -> ObjState:
+    """:func:`_obj_state`, rebuilt only in the field groups a step replaced (each property comes from one group);
+    ``triples`` None: the union of ``parts``."""
     if _VIEWS_OF[0] is not box:  # a new scene: what was remembered of the last one goes
         _VIEWS.clear()
         _PART_FACTS.clear()
         _VIEWS_OF[0] = box
     hit = _VIEWS.get(oid)
     if hit is None or len(hit[0]) != len(parts) or hit[1].object_type != otype:
-        o = _obj_state(oid, otype, triples)
+        o = _obj_state(oid, otype, triples if triples is not None else itertools.chain.from_iterable(parts))
         _VIEWS[oid] = (parts, o)
     elif all(map(operator.is_, hit[0], parts)):  # most objects at most steps: every group the same object
         o = hit[1]
