@@ -79,3 +79,19 @@ def test_a_dropped_scene_keeps_no_template_of_its_last_load(sdt: SDT) -> None:
     assert "private-1" in sdt._box_templates
     sdt.drop_scene("private-1")
     assert "private-1" not in sdt._box_templates and "private-1" not in sdt.scenes()
+
+
+def test_an_object_first_looked_at_after_the_world_moved_on_is_shown_as_it_was_read(sdt: SDT) -> None:
+    md = load_scene_metadata("FloorPlan1")
+    sdt.load_scene(md, graph="snap")
+    fridge, apple = find(md, "Fridge")["objectId"], find(md, "Apple")["objectId"]
+    was_open = bool(find(md, "Fridge").get("isOpen"))
+    read = SceneState.read(sdt)  # nothing of the fridge or the apple is looked at yet
+    expected = _rebuilt(sdt)
+    moved = set_state(set_state(md, fridge, isOpen=not was_open), apple, parentReceptacles=[fridge], isPickedUp=False)
+    sdt.sync(moved, graph="snap")
+    assert read.objects[fridge].get("isOpen") is was_open and read.objects[fridge] == expected[fridge]
+    assert read.objects[apple] == expected[apple] and fridge not in read.objects[apple].parents
+    assert SceneState.read(sdt).objects[apple].parents == [fridge]  # a new read sees the step
+    assert len(read.objects) == len(expected) and set(read.types()) == {o.object_type for o in expected.values()}
+    assert [o.object_id for o in read.of_type("Apple")] == sorted(k for k, o in expected.items() if o.object_type == "Apple")
