@@ -237,3 +237,43 @@ def test_the_heuristic_takes_the_goal_way_with_the_cheapest_relaxed_plan_among_t
     goal = disj([conj([atom(b_step), atom(("b", "step2", "true"))]), atom(a_done)])
     task = _toy(acts, {a_ready}, goal)
     assert _Relaxed(task).h(task.init)[0] == 1  # the way through "a", though the goal lists "b" first
+
+
+def _needed_everywhere(task, plan) -> list[int]:  # type: ignore[no-untyped-def]
+    """Indexes of actions the goal does not need: dropping one (and whatever then cannot apply) still reaches it."""
+    at_goal, idle = task.tests(task.goal), []
+    for i in range(len(plan)):
+        state = task.init
+        for k, a in enumerate(plan):
+            if k != i and task.tests(a.pre)(state):
+                state = task.apply(a, state)
+        if at_goal(state):
+            idle.append(i)
+    return idle
+
+
+def test_a_searched_plan_has_no_action_the_goal_does_not_need(monkeypatch):
+    import planner.model.engines as engines
+    import planner.model.search as search_mod
+    from planner.solver import solve
+    from sim.alfred.tasks import iter_paper_tasks
+
+    searched = []
+    original = search_mod.search
+
+    def recording(task, **kw):  # type: ignore[no-untyped-def]
+        r = original(task, **kw)
+        searched.append((task, r.plan))
+        return r
+
+    engines.engine_names()  # the built-in engines registered
+    monkeypatch.setitem(engines._ENGINES, "gbfs", recording)
+    import planner.model.planner as planner_mod
+
+    monkeypatch.setattr(planner_mod, "_SEARCHES", {})  # searched here, not served from an earlier test's search
+    # paper task 4, a heated apple slice: greedy search had carried the apple out of the fridge to cut it
+    task = next(t for t in iter_paper_tasks() if t.paper_task_id == 4)
+    ep = solve(task, faults="paper", goal="oracle")
+    assert ep.success and searched
+    for t, plan in searched:
+        assert _needed_everywhere(t, plan) == [], [a.name for a in plan]

@@ -28,6 +28,7 @@ from planner.model.compile import GroundAction, Task, always_true
 from planner.model.formula import holds, positive_dnf, relaxed_dnf
 
 _GOAL = ("__goal__", "", "")
+ELIMINATE_UP_TO = 60  # plan length up to which redundant actions are looked for (quadratic in the length)
 WEIGHT = 5.0  # of the heuristic in f = g + WEIGHT·h (measured on valid_seen: 2 stalls on plateaus, 5 does not)
 
 
@@ -334,6 +335,40 @@ def _say(task: Task, a: Any) -> str:
     return f"{task.name(p)}({task.name(s)}, {task.name(o)})"
 
 
+def eliminate_actions(task: Task, plan: list[GroundAction], goal_test: Any, max_len: int = ELIMINATE_UP_TO) -> list[GroundAction]:
+    """``plan`` without the actions the goal does not need (greedy action elimination, Nakhost and Müller 2010).
+
+    Greedy search finds a plan, not a short one: it may, say, take an apple out of the fridge to slice it on
+    the counter when the open fridge would do. Each action in turn is dropped, with every later one that
+    can then no longer apply; the shorter plan is kept when it still reaches the goal in the task's model.
+
+    >>> from planner.model.compile import GroundAction, Task
+    >>> from planner.model.formula import atom
+    >>> from planner.model.sparql import CondEffect
+    >>> at = lambda p: ("x", "at", p)
+    >>> go = lambda a, b: GroundAction("Go", (b,), atom(at(a)), (CondEffect(True, frozenset({at(b)}), frozenset({at(a)})),))
+    >>> t = Task(frozenset({at("a")}), atom(at("c")), [go("a", "b"), go("b", "c"), go("a", "c")], [], {}, {}, "agent")
+    >>> [a.args for a in eliminate_actions(t, [go("a", "b"), go("b", "a"), go("a", "c")], t.tests(t.goal))]
+    [('c',)]
+    """
+    if len(plan) > max_len:
+        return plan
+    i = 0
+    while i < len(plan):
+        state, kept = task.init, []
+        for k, a in enumerate(plan):
+            if k == i:
+                continue
+            if task.tests(a.pre)(state):
+                state = task.apply(a, state)
+                kept.append(a)
+        if goal_test(state):
+            plan = kept  # the same index now holds the next action
+        else:
+            i += 1
+    return plan
+
+
 def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0) -> SearchResult:
     """A plan from ``task.init`` to ``task.goal`` (greedy best-first, FF heuristic with helpful actions, duplicate detection)."""
     t0 = time.perf_counter()
@@ -398,14 +433,16 @@ def search(task: Task, *, max_expansions: int = 20000, max_seconds: float = 20.0
             generated += 1
             if at_goal(s2):
                 plan: list[GroundAction] = []
-                states = [s2]
                 cur = s2
                 while parent[cur][0] is not None:
                     prev, act = parent[cur]
                     plan.append(act)  # type: ignore[arg-type]
-                    states.append(prev)  # type: ignore[arg-type]
                     cur = prev  # type: ignore[assignment]
-                return SearchResult(plan[::-1], expanded, generated, time.perf_counter() - t0, states=states[::-1])
+                plan = eliminate_actions(task, plan[::-1], at_goal)
+                states = [task.init]
+                for act in plan:
+                    states.append(task.apply(act, states[-1]))
+                return SearchResult(plan, expanded, generated, time.perf_counter() - t0, states=states)
             pref = 0 if k in helpful else 1
             # weighted A* order (g + WEIGHT·h) on the parent's h; a helpful action's successor is taken before the others
             heapq.heappush(heap, (WEIGHT * (h - (1 if pref == 0 else 0)) + (g + 1) + pref, pref, g + 1, next(tie), s2, None, None))
