@@ -21,7 +21,7 @@ from planner.knowledge import Knowledge, SceneState
 from planner.proposers.base import Proposer, ProposerError
 from planner.replanner import GoalStatus, check_goal, goal_candidates, states_holding
 from planner.resolver import FailureRecord, FailureResolver, classify
-from planner.types import ActionPair, Goal, PlanningContext, Triplet, Usage
+from planner.types import ActionPair, Goal, PlanningContext, PlanProposal, Triplet, Usage
 
 SETUPS = ("planner", "resolver", "replanner")  # the paper's ablation: triplets only; + resolver; + replanner
 
@@ -265,7 +265,7 @@ class EpisodeRunner:
             ep.wall_time = time.perf_counter() - t0
         return ep
 
-    def _propose(self) -> Any:
+    def _propose(self) -> PlanProposal:
         """Read the goal (unless an oracle goal is given), and ask the proposer for the first plan."""
         ep = self.ep
         self._parse_notes = []

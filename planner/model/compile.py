@@ -418,8 +418,8 @@ def with_pieces_made(task: Task, box: Any, new: Iterable[str], involving: Iterab
 
 def renamed_atoms(atoms: Iterable[Atom], before: Task, after: Task) -> set[Atom]:
     """``atoms`` of ``before`` named as in ``after`` (see :func:`with_pieces_made`; other atoms stay)."""
-    table, get = after.atoms, before.atom_ids.get
-    return {table[i] if (i := get(a)) is not None and i < len(table) else a for a in atoms}
+    table, get = after.atoms, before.atom_ids.get  # one atom id for an atom and its renamed form
+    return {a if (i := get(a)) is None else table[i] for a in atoms}
 
 
 def _natural(oid: str) -> tuple:

@@ -285,33 +285,12 @@ def positive_dnf(f: Formula, complement: Mapping[Any, Any] | None = None) -> lis
     "not open"), so the relaxation still sees that a Microwave must be closed before it is switched
     on; other negations are dropped.
     """
-    if f is True:
-        return [frozenset()]
-    if f is False:
-        return []
-    k = f[0]
-    if k == "atom":
-        return [frozenset({f[1]})]
-    if k == "not":
-        inner = f[1]
-        if complement and inner is not True and inner is not False and inner[0] == "atom" and inner[1] in complement:
-            return [frozenset({complement[inner[1]]})]
-        return [frozenset()]
-    if k == "or":
-        out: list[frozenset] = []
-        for x in f[1]:
-            for d in positive_dnf(x, complement):
-                if d not in out:
-                    out.append(d)
-        return out[:_MAX_DNF]
-    acc = [frozenset()]
-    for x in f[1]:
-        ds = positive_dnf(x, complement)
-        acc = list({a | d for a in acc for d in ds})[:_MAX_DNF]
-        if not acc:
-            return []
-    return acc
+    comp = complement or {}
 
+    def negated(g: Formula) -> Any:
+        return comp.get(g[1]) if g is not True and g is not False and g[0] == "atom" else None
+
+    return relaxed_dnf(f, negated)
 
 
 def relaxed_dnf(f: Formula, negated: Callable[[Formula], Any]) -> list[frozenset]:
