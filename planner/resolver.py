@@ -153,7 +153,7 @@ def candidate_pairs(sdt: Any, failed: ActionPair, scene: SceneState, knowledge: 
     """
     objects = [o for o in (failed.object_id, failed.target_id, scene.agent.holds) if o]
     # refused steps are decided by their single ASK; a refusal is explained only where read below
-    graph = sdt.action_search_graph(list(dict.fromkeys(objects)), include_invalid=True, explain="lazy")
+    graph = sdt.action_search_graph(list(dict.fromkeys(objects)), include_invalid=True, explain="lazy", invalid_pairs=False)
     ftype = scene.objects[failed.target_id].object_type if failed.target_id in scene.objects else None
     out: list[list[ActionPair]] = []
     seen: set[tuple] = set()

@@ -59,12 +59,15 @@ def action_search_graph(
     include_related: bool = True,
     include_invalid: bool = False,
     explain: str = "all",
+    invalid_pairs: bool = True,
 ) -> nx.MultiDiGraph:
     """Build the ActionSearch Graph for ``objects`` (objectIds or type names) in a scene.
 
     ``actions`` defaults to every action of the ontology. Two-argument actions are
     grounded with every object of the graph as target. ``include_invalid`` also adds
-    the failing steps (``valid=False``, with their explanation) for inspection.
+    the failing steps (``valid=False``, with their explanation) for inspection; with
+    ``invalid_pairs=False`` only the failing steps of one object (a pair's refusals are most of a
+    graph: 811 of 991 steps around a held knife and a drawer, and the failure resolver reads none).
 
     ``explain="lazy"`` decides every step by the action's single compiled ASK first
     (:meth:`SDT.holds`; steps with arguments in bulk by :meth:`SDT.holds_pairs`) and runs C_a's
@@ -105,11 +108,11 @@ def action_search_graph(
             if lazy:
                 holds = (oid, tid) in ok if spec.arity >= 1 else sdt.holds(spec.name, oid, tid, graph=name)
                 if not holds:
-                    if include_invalid:
+                    if include_invalid and (invalid_pairs or tid is None):
                         _add_unexplained(g, spec, LazyCheck(sdt, spec.name, oid, tid, name), oid, tid)
                     continue
             r = sdt.check(spec.name, oid, tid, graph=name) if spec.arity else sdt.check(spec.name, graph=name)
-            _add_step(g, spec, r, oid, tid, include_invalid)
+            _add_step(g, spec, r, oid, tid, include_invalid and (invalid_pairs or tid is None))
     return g
 
 

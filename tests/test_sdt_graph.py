@@ -67,6 +67,20 @@ def test_recovery_actions_hang_off_the_agent(sdt: SDT) -> None:
     assert ("step", "Crouch", None, None) in g and g.has_edge(("agent",), ("step", "Crouch", None, None))
 
 
+def test_a_graph_without_refused_pairs_keeps_every_valid_step_and_the_refused_steps_of_one_object(sdt: SDT) -> None:
+    md = hold(load_scene_metadata("FloorPlan1"), find(load_scene_metadata("FloorPlan1"), "Apple")["objectId"])
+    sdt.load_scene(md, graph="held-apple")
+    seeds = [find(md, "Apple")["objectId"], find(md, "Fridge")["objectId"], find(md, "Drawer")["objectId"]]
+    for explain in ("lazy", "all"):
+        full = sdt.action_search_graph(seeds, graph="held-apple", include_invalid=True, explain=explain)
+        lean = sdt.action_search_graph(seeds, graph="held-apple", include_invalid=True, explain=explain, invalid_pairs=False)
+        steps = {n: d for n, d in full.nodes(data=True) if d["kind"] == "step"}
+        dropped = {n for n, d in steps.items() if not d["valid"] and d["target"] is not None}
+        assert dropped and set(lean.nodes) == set(full.nodes) - dropped  # the refused pairs, and nothing else
+        assert valid_steps(full) == valid_steps(lean)
+        assert any(not d["valid"] and d["target"] is None for n, d in lean.nodes(data=True) if d["kind"] == "step")
+
+
 def test_lazy_explanations_give_the_same_graph_and_explain_a_refusal_when_read(sdt: SDT) -> None:
     md = hold(load_scene_metadata("FloorPlan1"), find(load_scene_metadata("FloorPlan1"), "Apple")["objectId"])
     sdt.load_scene(md, graph="held-apple")
