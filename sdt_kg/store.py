@@ -440,7 +440,35 @@ class RdflibStore(Store):
 BULK_ADD_MIN = 256  # triples in one add from which the in-memory store is written as N-Triples text (a scene load)
 _NT_ESCAPES = str.maketrans({"\\": "\\\\", '"': '\\"', "\n": "\\n", "\r": "\\r"})
 _NT_UNSAFE_IRI = re.compile(r'[\x00-\x20<>"{}|^`\\]')  # what an N-Triples IRI may not hold unescaped
+_XSD_STRING = str(XSD.string)
 REBUILD_AFTER_WRITES = 50_000  # about 25 episodes' scene loads and syncs: clearing a scene then stays about a millisecond
+
+
+def _by_id(cache: dict[int, tuple[Any, Any]], t: Any, build: Callable[[Any], Any]) -> Any:
+    """``build(t)``, remembered by ``id(t)`` (rdflib's Literal.__hash__ is slow); the entry keeps ``t`` alive,
+    so its id stays its own, and the memory is emptied when it grows past 200,000 terms."""
+    hit = cache.get(id(t))
+    if hit is not None and hit[0] is t:
+        return hit[1]
+    if len(cache) > 200_000:
+        cache.clear()
+    out = build(t)
+    cache[id(t)] = (t, out)
+    return out
+
+
+def _nt_form(t: Any) -> str | None:
+    """``t`` in N-Triples, or None where it must go through pyoxigraph's own terms (a blank node, an odd IRI)."""
+    if isinstance(t, URIRef):
+        return None if _NT_UNSAFE_IRI.search(t) else f"<{t}>"
+    if not isinstance(t, Literal):
+        return None
+    lex = '"' + str(t).translate(_NT_ESCAPES) + '"'
+    if t.language:
+        return f"{lex}@{t.language}"
+    if t.datatype is not None and str(t.datatype) != _XSD_STRING:
+        return None if _NT_UNSAFE_IRI.search(t.datatype) else f"{lex}^^<{t.datatype}>"
+    return lex
 
 
 class OxigraphStore(Store):
@@ -502,39 +530,12 @@ class OxigraphStore(Store):
         return [Q(conv(s), conv(p), conv(o), g) for s, p, o in triples]
 
     def _to_ox_cached(self, t: Node):  # type: ignore[no-untyped-def]
-        # sync writes the same term objects again and again (the ABox caches its IRIs and literals);
-        # keyed by id (rdflib's Literal.__hash__ is slow), the entry keeps the term alive so ids stay unique
-        hit = self._term_cache.get(id(t))
-        if hit is not None and hit[0] is t:
-            return hit[1]
-        if len(self._term_cache) > 200_000:
-            self._term_cache.clear()
-        node = self._to_ox(t)
-        self._term_cache[id(t)] = (t, node)
-        return node
+        # sync writes the same term objects again and again (the ABox caches its IRIs and literals)
+        return _by_id(self._term_cache, t, self._to_ox)
 
     def _nt(self, t: Node) -> str | None:
         """A term in N-Triples, or None for one that must go through pyoxigraph's own terms (a blank node, an odd IRI)."""
-        hit = self._nt_cache.get(id(t))
-        if hit is not None and hit[0] is t:
-            return hit[1]
-        out: str | None
-        if type(t) is URIRef or isinstance(t, URIRef):
-            out = None if _NT_UNSAFE_IRI.search(t) else f"<{t}>"
-        elif isinstance(t, Literal):
-            lex = '"' + str(t).translate(_NT_ESCAPES) + '"'
-            if t.language:
-                out = f"{lex}@{t.language}"
-            elif t.datatype is not None and str(t.datatype) != self._xsd_string:
-                out = None if _NT_UNSAFE_IRI.search(t.datatype) else f"{lex}^^<{t.datatype}>"
-            else:
-                out = lex
-        else:
-            out = None
-        if len(self._nt_cache) > 200_000:
-            self._nt_cache.clear()
-        self._nt_cache[id(t)] = (t, out)  # the entry keeps the term alive, so its id stays its own
-        return out
+        return _by_id(self._nt_cache, t, _nt_form)
 
     def _bulk_add(self, graph: URIRef, triples: Iterable[Triple]) -> bool:
         """Write many triples as N-Triples text that pyoxigraph parses and indexes in Rust (a scene load: some

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -422,11 +423,12 @@ def renamed_atoms(atoms: Iterable[Atom], before: Task, after: Task) -> set[Atom]
     return {a if (i := get(a)) is None else table[i] for a in atoms}
 
 
+_DIGITS = re.compile(r"(\d+)")
+
+
 def _natural(oid: str) -> tuple:
     """objectId order with numbers compared as numbers (``AppleSliced_2`` before ``AppleSliced_10``)."""
-    import re
-
-    return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", oid))
+    return tuple(int(t) if t.isdigit() else t for t in _DIGITS.split(oid))
 
 
 def _oid(box: Any, iri: Any) -> str | None:

@@ -56,7 +56,6 @@ class SearchPlanner:
         self.goal: Goal | None = None
         self.timings: dict[str, float] = {"compile": 0.0, "search": 0.0}
         self.calls = 0
-        self._stale = False  # the last step used an object the task left out (see observe_step)
         self._atom_memo: tuple | None = None  # ((atom table, its size, dynamic), objectId → (its groups, ids per group, all its ids))
 
     def compile(self, goal: Goal, involving: Iterable[str] = ()) -> Task:
@@ -127,11 +126,7 @@ class SearchPlanner:
         if task is None or before is None:
             return
         a = ground_action_of(task, pair)
-        if a is None:
-            known = set(task.ids.values())
-            # the world acted on an object the task left out (a piece interchangeable with the one it kept):
-            # the next reading compiles again, so that the model sees the object it now holds
-            self._stale = any(x and x not in known for x in (pair.object_id, pair.target_id))
+        if a is None:  # not a ground action of the task (relaxed reachability dropped it): nothing to predict
             return
         after = task.apply(a, before) if holds(a.pre, before) else before
         # what the world does not report (rules' history, where the agent stands) is kept as the model predicts it
@@ -153,9 +148,9 @@ class SearchPlanner:
         missing = tuple(x for x in involving if x and x in objects and x not in known)
         seen = getattr(task, "_scene_objects", None)  # the scene's objects when this task was last read
         grew = seen is not None and len(objects) != len(seen)
-        if self.goal is not None and (self._stale or missing or grew):
+        if self.goal is not None and (missing or grew):
             cut = None
-            if grew and not self._stale:
+            if grew:
                 cut = with_pieces_made(task, box, [o for o in objects if o not in seen], involving=missing)
                 if cut is not None and not set(missing) <= set(cut.ids.values()):
                     cut = None  # the step uses an object the task never had: compile
@@ -164,7 +159,6 @@ class SearchPlanner:
                 self.task = task = cut
             else:
                 task = self.compile(self.goal, involving=missing)  # the model must see the objects it acts on
-            self._stale = False
             seen = None
         if seen is None:
             task._scene_objects = frozenset(objects)  # type: ignore[attr-defined]

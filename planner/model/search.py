@@ -130,6 +130,12 @@ class _Negations:
         self._next -= 1
         return self._next
 
+    def copy(self) -> "_Negations":
+        """An independent copy: what a task's goal and rules add to it leaves the remembered one as it was."""
+        out = _Negations(self.complement)
+        out.atoms, out.rules, out._done, out._next = set(self.atoms), list(self.rules), dict(self._done), self._next
+        return out
+
 
 _OPS_CACHE: dict[Any, tuple[list, _Negations]] = {}  # the relaxed actions of the last task's actions, see _Relaxed
 
@@ -153,8 +159,7 @@ class _Relaxed:
                 _OPS_CACHE.clear()
                 _OPS_CACHE[key] = hit
         shapes, cached = hit
-        negs = _Negations(cached.complement)  # the goal and the rules add their own: the cached ones stay as they were
-        negs.atoms, negs.rules, negs._done, negs._next = set(cached.atoms), list(cached.rules), dict(cached._done), cached._next
+        negs = cached.copy()  # the goal and the rules add their own negations
         rules = [(relaxed_dnf(r.cond, negs), r.add, r.delete) for r in task.rules]
         goals = relaxed_dnf(task.goal, negs)
         pres: list[frozenset] = []
@@ -249,13 +254,13 @@ class _Relaxed:
             if _GOAL in reached:
                 # of the ways of the goal reached in this layer, the one with the cheapest relaxed plan (the first
                 # reached can take another object the long way: a second plate, where the one at hand is heated)
-                ways = [i for i in self.goal_ops if not unsat[i]]
-                return min((self._relaxed_plan(now, sup, i) for i in ways), key=lambda r: r[0])
+                cost, ops = min((self._relaxed_plan(sup, i) for i in self.goal_ops if not unsat[i]), key=lambda r: r[0])
+                return cost, {self.owner[i] for i in ops if self.owner[i] >= 0 and self.pres[i] <= now}
             layer = nxt
         return float("inf"), set()
 
-    def _relaxed_plan(self, now: set[Any], sup: dict[Any, int], way: int) -> tuple[float, set[int]]:
-        """The relaxed plan reaching the goal's ``way`` (an operator of :attr:`goal_ops`): its cost and helpful actions."""
+    def _relaxed_plan(self, sup: dict[Any, int], way: int) -> tuple[float, set[int]]:
+        """The relaxed plan reaching the goal's ``way`` (an operator of :attr:`goal_ops`): its cost and its operators."""
         ops: set[int] = {way}
         stack = list(self.pres[way])
         while stack:
@@ -267,8 +272,7 @@ class _Relaxed:
                 continue
             ops.add(i)
             stack.extend(self.pres[i])
-        helpful = {self.owner[i] for i in ops if self.owner[i] >= 0 and self.pres[i] <= now}
-        return float(sum(self.costs[i] for i in ops)), helpful
+        return float(sum(self.costs[i] for i in ops)), ops
 
 
 def exclusive_goal_atoms(task: Task) -> tuple[Any, Any] | None:
