@@ -323,3 +323,26 @@ def test_goto_object_reaches_an_interaction_pose(emu):
 def test_pass_noop_done_succeed(emu):
     for a in ("Pass", "NoOp", "Done"):
         assert emu.step(a)
+
+
+
+def test_a_cabinet_whose_metadata_box_is_its_door_alone_still_holds_a_bottle():
+    """FloorPlan407's sink cabinets report a 4 cm deep box (the door); ALFRED's expert puts spray bottles in them."""
+    from sim.emulator import Emulator
+
+    e = Emulator()
+    e.reset("FloorPlan407")
+    cab, spray = "Cabinet|-00.07|+00.34|-01.33", "SprayBottle|-01.35|+00.01|-01.47"
+    w = e._w()
+    assert w.size(cab)["z"] < 0.05 and w.interior(cab)["z"] == w.size(cab)["x"]
+    assert e.step("OpenObject", objectId=cab, forceAction=True)
+    assert e.step("PickupObject", objectId=spray, forceAction=True)
+    ev = e.step("PutObject", objectId=cab, forceAction=True)
+    assert ev.metadata["lastActionSuccess"], ev.metadata["errorMessage"]
+    assert spray in next(o for o in ev.metadata["objects"] if o["objectId"] == cab)["receptacleObjectIds"]
+
+
+def test_a_receptacle_box_of_its_own_depth_is_used_as_reported(emu):
+    w = emu._w()
+    assert w.interior(DRAWER) == w.size(DRAWER)
+    assert w.interior(COUNTER) == w.size(COUNTER)

@@ -42,6 +42,7 @@ _DEFAULTS: dict[str, Any] = {
 FLOOR_BOX_HEIGHT = 0.5  # m above the floor top within which a resting object also reports the Floor (§2.9 obs)
 AGENT_Y_DEFAULT = 0.9009992  # agent capsule centre above a floor at y=0 (§4.3 obs, ALFRED init_action)
 CAMERA_STANDING_OFFSET = 0.675  # camera above the agent centre when standing; Crouch lowers it by this (§3.9)
+DOOR_ONLY_M = 0.08  # a closed InReceptacle box thinner than this (and a tenth of its width) is its door alone (World.interior)
 HAND_FORWARD, HAND_DOWN = 0.38, 0.16  # held-object offset from the camera (example event heldObjectPose)
 
 
@@ -174,6 +175,19 @@ class World:
     def size(self, oid: str) -> dict[str, float]:
         return self.objects[oid]["axisAlignedBoundingBox"]["size"]
 
+    def interior(self, recep: str) -> dict[str, float]:
+        """The box a receptacle holds things in: its AABB, except where the metadata box is a closed door alone.
+
+        Five cabinets of the 120 iTHOR scenes (FloorPlan407's four under the sinks, one in FloorPlan318) report a box
+        under :data:`DOOR_ONLY_M` deep behind a door ten times as wide; Unity places into a trigger box
+        the metadata does not give, and ALFRED's expert puts spray bottles there. Such a box is taken as deep as wide.
+        """
+        r = self.size(recep)
+        thin, wide = sorted((r["x"], r["z"]))
+        if self.objects[recep]["objectType"] not in self.facts.in_receptacles or thin >= DOOR_ONLY_M or wide < 10 * thin:
+            return r
+        return {"x": wide, "y": r["y"], "z": wide}
+
     def camera_position(self) -> dict[str, float]:
         p = self.agent_position
         return vec(p["x"], p["y"] + (CAMERA_STANDING_OFFSET if self.standing else 0.0), p["z"])
@@ -291,7 +305,7 @@ class World:
         Orientations: yaw swaps of x/z; types not in AlwaysPlaceUpright (§1.3) may also be
         stood on end, which keeps ALFRED's pencil-in-mug style placements feasible.
         """
-        s, r = self.size(oid), self.size(recep)
+        s, r = self.size(oid), self.interior(recep)
         rt = self.objects[recep]["objectType"]
         if rt not in self.facts.in_receptacles:
             # Surfaces and open containers: Unity needs only a free spawn point on the surface and
@@ -315,7 +329,7 @@ class World:
 
     def free_area(self, recep: str) -> float:
         """Usable floor area of a receptacle minus what its current direct contents occupy."""
-        r = self.size(recep)
+        r = self.interior(recep)
         area = min(r["x"] * r["z"] * self.capacity_scale.get(recep, 1.0), self.area_limit.get(recep, math.inf))
         used = 0.0
         for c in self.children.get(recep, ()):
