@@ -217,3 +217,37 @@ def test_a_scene_fold_is_called_unseen_only_when_the_products_were_mined_without
         assert "never mined" in scene_note(2) and "IN-SAMPLE" in scene_note(0)
     finally:
         use_models(None)
+
+
+@pytest.mark.parametrize("text,types,goal", [
+    ("Put a heated tray in the cabinet.", {"Plate", "Apple", "Mug", "Microwave", "Cabinet"}, ("Plate", ["Hot"], "Cabinet")),
+    ("look at the disk under the lamp", {"CD", "Pen", "Book", "DeskLamp", "Desk"}, ("CD", [], None)),
+    ("Slice a green vegetable and put it in the fridge.", {"Lettuce", "Apple", "Tomato", "Knife", "Fridge"},
+     ("Lettuce", ["Sliced"], "Fridge")),
+])
+def test_a_word_no_label_covers_reads_the_object_it_stood_for_in_train(knowledge, text, types, goal):
+    p = parse_goal(text, knowledge, types)
+    assert (p.goal.object_type, p.goal.states, p.goal.destination_type) == goal
+    assert any("read from the word" in n for n in p.notes)
+
+
+def test_an_object_word_reads_only_a_class_the_scene_has_and_the_states_allow(knowledge):
+    # "tray" stood for a Plate most often; with no Plate here the word gives nothing, and the goal is refused
+    p = parse_goal("Put a heated tray in the cabinet.", knowledge, {"Apple", "Microwave", "Cabinet", "Book"})
+    assert p.goal is None or p.goal.object_type != "Plate"
+    # a navigation word stands for no object: the refusal still names what the scene offers
+    p = parse_goal("Walk to the counter and turn around.", knowledge, {"Apple", "Mug", "CounterTop"})
+    assert p.goal is None and "pickupable types in this scene" in p.notes[-1]
+
+
+def test_object_words_are_mined_from_texts_that_name_no_pickupable_class(knowledge):
+    from planner.goal.mine import mine_object_words
+
+    def item(text, obj):
+        return {"task_desc": text, "high_descs": [], "pddl_params": {"object_target": obj}}
+
+    items = [item("heat the zorp", "Plate")] * 6 + [item("heat the plate", "Apple")] * 20 + [item("walk away", "Mug")] * 6
+    got = mine_object_words(items, knowledge, min_support=5, min_lift=2.0)
+    assert got["words"]["zorp"] == {"Plate": 6}
+    assert "plate" not in got["words"]  # a text naming a pickupable class is not counted
+    assert got["prior"] == {"Plate": 6, "Mug": 12}  # "heat" is a state label, so only "zorp"; "walk" and "away"

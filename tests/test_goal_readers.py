@@ -312,9 +312,9 @@ def test_readers_are_registered_by_name(k):
     # the container is not mentioned
     ("Put a spoon on the counter.", "pick_and_place_with_movable_recep",
      {"object_target": "Spoon", "mrecep_target": "Cup", "parent_target": "CounterTop"}, "FloorPlan1", "container"),
-    # no object at all
-    ("Look at an object by the light of a lamp.", "look_at_obj_in_light",
-     {"object_target": "Vase", "toggle_target": "DeskLamp"}, "FloorPlan301", "no goal"),
+    # no object at all: "game" is no label, and no train text without a class label used it for one
+    ("Move a game from the bed to the bedside table", "pick_and_place_simple",
+     {"object_target": "Book", "parent_target": "SideTable"}, "FloorPlan329", "no goal"),
 ])
 def test_each_miss_class_on_an_example(k, text, task_type, params, scene, cls):
     oracle = goal_from_pddl(params, task_type, k)

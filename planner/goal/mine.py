@@ -7,12 +7,14 @@ task share a fold); fold :data:`HELD_OUT` is never mined, so accuracy on it is o
 Four products:
 
 * candidate ``skos:altLabel`` phrases (:func:`mine_labels`): word sequences the ontology's labels do
-  not cover that name one class of the task's ``pddl_params`` almost every time they occur. They are
-  written into ``ontology/sdt-objects.ttl`` with a provenance note (:func:`apply_labels`), so they are
-  ontology content like every other label.
+  not cover that name one class of the task's ``pddl_params`` almost every time they occur. A person
+  reviews them and writes the ones kept into ``ontology/sdt-objects.ttl`` as ``skos:altLabel`` with a
+  ``skos:editorialNote`` giving their provenance, so they are ontology content like every other label.
 * ambiguity statistics (:func:`mine_statistics`): for a phrase that names several classes, how often
   ALFRED meant each when both were in the scene ("knife" → Knife or ButterKnife). Vendored as
-  ``planner/data/alfred_train_goal_stats.json`` and read by the offline goal reader.
+  ``planner/data/alfred_train_goal_stats.json`` and read by the offline goal reader. The same file
+  holds the object words (:func:`mine_object_words`): which object a word that is no label stood for
+  ("tray", "fruit", "disk") in texts naming no pickupable class.
 
 * goal-shape models (:func:`mine_shapes`, ``alfred_train_goal_shapes.json``): a goal's states,
   count, container and light predicted from the words (:mod:`planner.goal.shape`).
@@ -224,6 +226,47 @@ def mine_statistics(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
             "fold_rule": "zlib.crc32(task name) % folds; the held-out fold is never mined",
             "ambiguous_phrases": out,
             "when_rivals_present": {p: dict(sorted(c.items())) for p, c in sorted(both.items()) if sum(c.values()) >= 3}}
+
+
+def mine_object_words(items: Iterable[Mapping[str, Any]], knowledge: Any, *, min_support: int = 5,
+                      min_lift: float = 2.0) -> dict[str, Any]:
+    """Which object class a word no label covers stood for, in texts that name no pickupable class.
+
+    "Heat a tray", "slice the fruit", "look at the disk under the lamp": the words are no class's
+    label (a tray is a Plate only sometimes, fruit is several classes), so they are no synonyms for
+    the ontology. Counted over every text (summary or step) whose labels name no pickupable class:
+    per stemmed word of three letters or more that is no grammar word, how often the task's object
+    was each class (a piece counts as its source). ``prior`` counts every such word's class once,
+    the base rate a word has to beat. A word is kept when seen ``min_support`` times and its commonest
+    class is ``min_lift`` times its base rate.
+    """
+    from planner.goal.reader import Lexicon, stem, words
+    from planner.goal.readers.offline import GRAMMAR
+
+    lex = Lexicon.of(knowledge)
+    table: dict[str, Counter[str]] = defaultdict(Counter)
+    prior: Counter[str] = Counter()
+    for it in items:
+        obj = str(it["pddl_params"]["object_target"])
+        obj = knowledge.piece_source(obj) or obj
+        for text in [it["task_desc"], *it["high_descs"]]:
+            ms = lex.mentions(text)
+            if any(m.kind == "class" and "Pickupable" in knowledge.affords(m.names[0]) for m in ms):
+                continue
+            covered = {i for m in ms for i in range(m.start, m.end)}
+            for i, tok in enumerate(words(text)):
+                if i in covered or len(tok) < 3 or tok in GRAMMAR:
+                    continue
+                table[stem(tok)][obj] += 1
+                prior[obj] += 1
+    total = sum(prior.values()) or 1
+    kept = {}
+    for w, c in sorted(table.items()):
+        n = sum(c.values())
+        cls, k = max(c.items(), key=lambda kv: (kv[1], kv[0]))
+        if n >= min_support and (k / n) / (prior[cls] / total) >= min_lift:
+            kept[w] = dict(sorted(c.items()))
+    return {"words": kept, "prior": dict(sorted(prior.items())), "min_support": min_support, "min_lift": min_lift}
 
 
 SLOTS = ("object", "container", "destination", "light")  # the slots of a reading whose class can be re-read
@@ -470,7 +513,7 @@ def _clear_reader_caches() -> None:
     from planner.goal.readers import offline
     from planner.goal.shape import load_shape_model
 
-    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline.load_plurals,
+    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline._object_words, offline.load_plurals,
               offline._light_prior, load_rankers, load_shape_model):
         f.cache_clear()
 
@@ -537,7 +580,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.write_stats:
         stats_file = out_dir / STATS_FILE.name
         scenes = scene_types_of(i["floor_plan"] for i in items)
-        stats = {**mine_statistics(items, k, scenes), **excluded}
+        stats = {**mine_statistics(items, k, scenes), "object_words": mine_object_words(items, k), **excluded}
         _write_json(stats_file, stats)
         _clear_reader_caches()
         stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written

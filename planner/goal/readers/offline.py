@@ -286,6 +286,11 @@ class OfflineReader:
                                         and c.cls not in tools], types)
             if obj_cands:
                 notes.append(f"object {obj_cands[0].cls} read from the step instructions")
+        if not obj_cands and self.use_statistics:  # "heat a tray", "slice the fruit": a word no label covers
+            found = _object_from_words([main, *st], states, tools, knowledge, types)
+            if found is not None:
+                obj_cands = [found[0]]
+                notes.append(found[1])
         if not obj_cands:
             return self._toggle_only(main, classes, states, knowledge, lex, instruction, types, notes)
         obj = obj_cands[0]
@@ -1320,6 +1325,66 @@ def _log_score(row: dict[str, int], model: dict[str, Any], cls: str, doc: frozen
     ws = model["words"]
     lp = math.log((row.get(cls, 0) + 0.5) / (row["n"] + 1))
     return lp + sum(math.log((ws.get(w, 0) + 1) / (docs + 2)) for w in doc if w in vocab)
+
+
+@functools.lru_cache(maxsize=8)
+def _object_words() -> dict[str, Any]:
+    """Which object class a word no label covers stood for in train texts naming no pickupable class
+    (:func:`planner.goal.mine.mine_object_words`)."""
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("object_words", {})
+
+
+OBJECT_WORD_SHARE = 0.5  # of a word's train texts, among the classes it can mean here, the share one class must have
+OBJECT_WORD_LIFT = 3.0  # and how many times that class's base rate: a navigation word ("walk") meets neither
+
+
+def _object_from_words(texts: Sequence[_Text], states: Sequence[str], tools: set[str], knowledge: Any,
+                       types: set[str] | None) -> tuple[_Cls, str] | None:
+    """The object class a word of the texts stands for when no label names one ("a heated tray": Plate), with a note.
+
+    The classes it may be are the scene's pickupable ones (every pickupable class without a scene) that are no
+    tool of the read states and can be put in them. A word counts when the train texts in which it named no
+    class had one of those classes as their object in at least :data:`OBJECT_WORD_SHARE` of the cases among
+    them and :data:`OBJECT_WORD_LIFT` times as often as its base rate there. The summary's words come first;
+    a step is read only when the summary has no such word. None when no word qualifies.
+    """
+    table = _object_words()
+    words_, prior = table.get("words", {}), table.get("prior", {})
+    if not words_:
+        return None
+    pool = types if types is not None else set(knowledge.classes())
+    cands = sorted(c for c in pool if "Pickupable" in knowledge.affords(c) and c not in tools
+                   and knowledge.piece_source(c) is None and all(OfflineReader._producible(s, c, knowledge) for s in states))
+    base = sum(prior.get(c, 0) for c in cands)
+    if not cands or not base:
+        return None
+    min_support = int(table.get("min_support", 5))
+    for t in texts:
+        covered = {i for m in t.mentions for i in range(m.start, m.end)}
+        best: tuple[float, str, str, int] | None = None
+        for i, tok in enumerate(t.toks):
+            if i in covered or len(tok) < 3 or tok in GRAMMAR:
+                continue
+            row = words_.get(stem(tok))
+            if not row:
+                continue
+            counts = {c: row.get(c, 0) for c in cands}
+            n = sum(counts.values())
+            if n < min_support:
+                continue
+            cls, k = max(counts.items(), key=lambda kv: (kv[1], kv[0]))
+            share = k / n
+            if share >= OBJECT_WORD_SHARE and share / (prior.get(cls, 0) / base or 1.0) >= OBJECT_WORD_LIFT \
+                    and (best is None or share > best[0]):
+                best = (share, cls, tok, i)
+        if best is not None:
+            share, cls, tok, i = best
+            m = Mention(i, i + 1, tok, "class", (cls,))
+            return _Cls(m, cls, None), (f"object {cls} read from the word {tok!r} (no label names a pickupable class; "
+                                        f"in ALFRED train texts like it, {share:.0%} of those meaning a class of this scene meant {cls})")
+    return None
 
 
 def _state_fits(state: str, cls: str, knowledge: Any) -> bool:
