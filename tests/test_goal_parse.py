@@ -251,3 +251,21 @@ def test_object_words_are_mined_from_texts_that_name_no_pickupable_class(knowled
     assert got["words"]["zorp"] == {"Plate": 6}
     assert "plate" not in got["words"]  # a text naming a pickupable class is not counted
     assert got["prior"] == {"Plate": 6, "Mug": 12}  # "heat" is a state label, so only "zorp"; "walk" and "away"
+
+
+def test_a_place_word_no_label_covers_reads_the_destination_it_stood_for_in_train(knowledge):
+    bathroom = {"SprayBottle", "SoapBar", "Toilet", "CounterTop", "SinkBasin", "GarbageCan", "Cabinet"}
+    p = parse_goal("put a spray bottle on top of the water tank", knowledge, bathroom)
+    assert (p.goal.object_type, p.goal.destination_type) == ("SprayBottle", "Toilet")
+    assert any("read from the word 'tank'" in n for n in p.notes)
+    # a receptacle the scene lacks is no reading: without a Toilet, "tank" gives nothing and the goal is refused
+    p = parse_goal("put a spray bottle on top of the water tank", knowledge, bathroom - {"Toilet"})
+    assert p.goal is None or p.goal.destination_type != "Toilet"
+
+
+def test_a_place_phrase_that_names_a_receptacle_is_no_place_word(knowledge):
+    from planner.goal.reader import Lexicon
+    from planner.goal.readers.offline import _text, place_phrases
+
+    t = _text(Lexicon.of(knowledge), "Put the spray bottle on the counter of the water tank, then on the flusher", knowledge)
+    assert place_phrases(t, knowledge) == [["flusher"]]

@@ -467,7 +467,12 @@ def test_a_put_whose_place_no_label_names_goes_where_the_agent_went_for_it(k):
     steps = ["Go to the sink.", "Pick up the soap in the sink.", "Turn around and go to the toilet.", "Put the soap on the flusher."]
     p = parse_goal("Put the soap on the flusher.", k, types("FloorPlan417"), steps=steps)
     assert p.goal is not None and p.goal.destination_type == "Toilet"
-    assert parse_goal("Put the soap on the flusher.", k, types("FloorPlan417")).goal is None  # the summary alone names no place
+    # the summary alone names no place by a label: without the train statistics nothing is read, with them the word
+    from planner.goal.readers.offline import OfflineReader
+
+    assert parse_goal("Put the soap on the flusher.", k, types("FloorPlan417"), reader=OfflineReader(use_statistics=False)).goal is None
+    alone = parse_goal("Put the soap on the flusher.", k, types("FloorPlan417"))
+    assert alone.goal.destination_type == "Toilet" and any("from the word 'flusher'" in n for n in alone.notes)
     # a pronoun for a receptacle of the same step: "open the cupboard and place the plate in it"
     steps = ["Walk to the table.", "Pick up the plate.", "Walk to the other side of the room.", "Open the cupboard and place the plate in it."]
     assert parse_goal("Put away the plate.", k, types("FloorPlan27"), steps=steps).goal.destination_type == "Cabinet"

@@ -269,6 +269,41 @@ def mine_object_words(items: Iterable[Mapping[str, Any]], knowledge: Any, *, min
     return {"words": kept, "prior": dict(sorted(prior.items())), "min_support": min_support, "min_lift": min_lift}
 
 
+def mine_place_words(items: Iterable[Mapping[str, Any]], knowledge: Any, *, min_support: int = 5,
+                     min_lift: float = 2.0) -> dict[str, Any]:
+    """Which destination a word no label covers stood for, in a place phrase that names no receptacle.
+
+    "Put the soap on the flusher", "place the CD inside the vault": a place phrase is what follows a
+    placing preposition (:func:`planner.goal.readers.offline.place_phrases`). Per stemmed word of such a
+    phrase that no label covers, how often the task's ``parent_target`` was each class; ``prior`` counts
+    every such word's class once. Kept as :func:`mine_object_words` keeps its words.
+    """
+    from planner.goal.reader import Lexicon, stem
+    from planner.goal.readers.offline import _text, place_phrases
+
+    lex = Lexicon.of(knowledge)
+    table: dict[str, Counter[str]] = defaultdict(Counter)
+    prior: Counter[str] = Counter()
+    for it in items:
+        dest = it["pddl_params"].get("parent_target")
+        if not dest:
+            continue
+        for text in [it["task_desc"], *it["high_descs"]]:
+            t = _text(lex, text, knowledge)
+            for phrase in place_phrases(t, knowledge):
+                for tok in phrase:
+                    table[stem(tok)][str(dest)] += 1
+                    prior[str(dest)] += 1
+    total = sum(prior.values()) or 1
+    kept = {}
+    for w, c in sorted(table.items()):
+        n = sum(c.values())
+        cls, k = max(c.items(), key=lambda kv: (kv[1], kv[0]))
+        if n >= min_support and (k / n) / (prior[cls] / total) >= min_lift:
+            kept[w] = dict(sorted(c.items()))
+    return {"words": kept, "prior": dict(sorted(prior.items())), "min_support": min_support, "min_lift": min_lift}
+
+
 SLOTS = ("object", "container", "destination", "light")  # the slots of a reading whose class can be re-read
 
 
@@ -513,7 +548,8 @@ def _clear_reader_caches() -> None:
     from planner.goal.readers import offline
     from planner.goal.shape import load_shape_model
 
-    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline._object_words, offline.load_plurals,
+    for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline._object_words, offline._place_words,
+              offline.load_plurals,
               offline._light_prior, load_rankers, load_shape_model):
         f.cache_clear()
 
@@ -580,7 +616,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.write_stats:
         stats_file = out_dir / STATS_FILE.name
         scenes = scene_types_of(i["floor_plan"] for i in items)
-        stats = {**mine_statistics(items, k, scenes), "object_words": mine_object_words(items, k), **excluded}
+        stats = {**mine_statistics(items, k, scenes), "object_words": mine_object_words(items, k),
+                 "place_words": mine_place_words(items, k), **excluded}
         _write_json(stats_file, stats)
         _clear_reader_caches()
         stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written

@@ -378,6 +378,11 @@ class OfflineReader:
             dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places)
             if dest is not None:
                 notes.append(f"destination {dest.cls} read from the step instructions")
+        if dest is None and light is None and self.use_statistics:  # "on the flusher", "inside the vault": no label
+            found = _place_from_words([main, *st], obj, mrecep, tools, knowledge, types)
+            if found is not None:
+                dest = found[0]
+                notes.append(found[1])
         count = self._count(main, st, obj, knowledge, self.use_statistics, resolve)
         if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
             count = self._placements(st, obj, dest, resolve)
@@ -1384,6 +1389,98 @@ def _object_from_words(texts: Sequence[_Text], states: Sequence[str], tools: set
             m = Mention(i, i + 1, tok, "class", (cls,))
             return _Cls(m, cls, None), (f"object {cls} read from the word {tok!r} (no label names a pickupable class; "
                                         f"in ALFRED train texts like it, {share:.0%} of those meaning a class of this scene meant {cls})")
+    return None
+
+
+@functools.lru_cache(maxsize=8)
+def _place_words() -> dict[str, Any]:
+    """Which destination a word no label covers stood for in train place phrases (:func:`planner.goal.mine.mine_place_words`)."""
+    from planner.goal.mine import load_statistics
+
+    return load_statistics().get("place_words", {})
+
+
+PLACE_PHRASE_WORDS = 5  # the words after a placing preposition read as the place it names
+
+
+def place_phrases(t: _Text, knowledge: Any) -> list[list[str]]:
+    """The words no label covers of each place phrase that names no receptacle ("on top of the water tank": top, water, tank).
+
+    A place phrase follows a placing preposition (:data:`PLACING`), through "of", up to the next other
+    preposition or joining word, at most :data:`PLACE_PHRASE_WORDS` words.
+
+    >>> from planner.goal.reader import Lexicon
+    >>> from planner.knowledge import Knowledge
+    >>> from planner.solver import default_sdt
+    >>> k = Knowledge.of(default_sdt())
+    >>> place_phrases(_text(Lexicon.of(k), "Put two soaps on the flusher and then in the tub", k), k)
+    [['flusher']]
+    """
+    at = {i: m for m in t.mentions for i in range(m.start, m.end)}
+    out = []
+    for i, tok in enumerate(t.toks):
+        if tok not in PLACING:
+            continue
+        words_, names_receptacle = [], False
+        for j in range(i + 1, min(len(t.toks), i + 1 + PLACE_PHRASE_WORDS)):
+            w = t.toks[j]
+            m = at.get(j)
+            if m is None and (w in PREPOSITIONS and w != "of" or w in JOINING or w in _GRAMMAR_WORDS or w in PUT_MARKERS):
+                break
+            if m is not None:
+                if m.kind == "class" and any("Receptacle" in knowledge.affords(n) for n in m.names):
+                    names_receptacle = True
+                    break
+                continue
+            if w not in GRAMMAR and len(w) > 2:
+                words_.append(w)
+        if words_ and not names_receptacle:
+            out.append(words_)
+    return out
+
+
+def _place_from_words(texts: Sequence[_Text], obj: _Cls, mrecep: _Cls | None, tools: set[str], knowledge: Any,
+                      types: set[str] | None) -> tuple[_Cls, str] | None:
+    """The destination a word of a place phrase stands for when no label names one ("on the flusher": Toilet), with a note.
+
+    The classes it may be are the scene's receptacles (every class without a scene) that accept what is
+    carried (the container, else the object) and are no tool of the read states; the word must qualify as
+    in :func:`_object_from_words`. The summary's phrases come first.
+    """
+    table = _place_words()
+    words_, prior = table.get("words", {}), table.get("prior", {})
+    if not words_:
+        return None
+    carried = mrecep.cls if mrecep is not None else obj.cls
+    pool = types if types is not None else set(knowledge.classes())
+    cands = sorted(c for c in pool if "Receptacle" in knowledge.affords(c) and c not in tools and c != carried
+                   and c != obj.cls and knowledge.accepts(c, carried))
+    base = sum(prior.get(c, 0) for c in cands)
+    if not cands or not base:
+        return None
+    min_support = int(table.get("min_support", 5))
+    for t in texts:
+        best: tuple[float, str, str] | None = None
+        for phrase in place_phrases(t, knowledge):
+            for tok in phrase:
+                row = words_.get(stem(tok))
+                if not row:
+                    continue
+                counts = {c: row.get(c, 0) for c in cands}
+                n = sum(counts.values())
+                if n < min_support:
+                    continue
+                cls, k = max(counts.items(), key=lambda kv: (kv[1], kv[0]))
+                share = k / n
+                if share >= OBJECT_WORD_SHARE and share / (prior.get(cls, 0) / base or 1.0) >= OBJECT_WORD_LIFT \
+                        and (best is None or share > best[0]):
+                    best = (share, cls, tok)
+        if best is not None:
+            share, cls, tok = best
+            i = t.toks.index(tok)
+            return _Cls(Mention(i, i + 1, tok, "class", (cls,)), cls, None), (
+                f"destination {cls} read from the word {tok!r} (no label names the place; in ALFRED train place "
+                f"phrases, {share:.0%} of those meaning a receptacle of this scene that takes the {carried} meant {cls})")
     return None
 
 
