@@ -269,3 +269,18 @@ def test_a_place_phrase_that_names_a_receptacle_is_no_place_word(knowledge):
 
     t = _text(Lexicon.of(knowledge), "Put the spray bottle on the counter of the water tank, then on the flusher", knowledge)
     assert place_phrases(t, knowledge) == [["flusher"]]
+
+
+def test_the_summary_word_for_the_object_comes_before_a_class_a_step_names_by_the_way(knowledge):
+    scene = {"Book", "TissueBox", "Bed", "Desk", "Pen"}
+    steps = ["Turn around and move to the long edge of the bed.", "Pick up the first textbook nearest to you.",
+             "Turn around and move to the desk.", "Place the first textbook down on the desk to the left of the tissue box."]
+    g = parse_goal("Move the two textbooks from the bed to the desk.", knowledge, scene, steps=steps).goal
+    assert (g.object_type, g.destination_type) == ("Book", "Desk")
+
+
+def test_a_class_a_step_picks_up_is_the_object_rather_than_one_it_walks_to(knowledge):
+    scene = {"Book", "Pen", "Desk", "DeskLamp"}
+    steps = ["Go to the desk with the book.", "Pick up the pen.", "Turn on the lamp."]
+    p = parse_goal("Turn on the desk lamp while looking at something.", knowledge, scene, steps=steps)
+    assert p.goal.object_type == "Pen" and any("a step picks it up" in n for n in p.notes)

@@ -281,16 +281,23 @@ class OfflineReader:
         obj_cands = [c for c in pick if c.cls not in tools] or pick
         obj_cands = _present_first(obj_cands, types)
         if not obj_cands and st:  # "turn on the desk lamp": the steps say what was picked up
-            step_classes = [resolve(m) for t in st for m in t.mentions if m.kind == "class"]
-            obj_cands = _present_first([c for c in step_classes if "Pickupable" in knowledge.affords(c.cls)
-                                        and c.cls not in tools], types)
-            if obj_cands:
-                notes.append(f"object {obj_cands[0].cls} read from the step instructions")
-        if not obj_cands and self.use_statistics:  # "heat a tray", "slice the fruit": a word no label covers
-            found = _object_from_words([main, *st], states, tools, knowledge, types)
-            if found is not None:
-                obj_cands = [found[0]]
-                notes.append(found[1])
+            picked = _picked_in_steps(st, resolve, knowledge, tools)
+            if picked is not None:
+                obj_cands = [picked]
+                notes.append(f"object {picked.cls} read from the step instructions (a step picks it up)")
+        # "heat a tray", "slice the fruit": a word no label covers, in the summary before any class a step names by the way
+        for texts in ([main], st):
+            if not obj_cands and self.use_statistics and texts:
+                found = _object_from_words(texts, states, tools, knowledge, types)
+                if found is not None:
+                    obj_cands = [found[0]]
+                    notes.append(found[1])
+            if not obj_cands and st and texts is not st:
+                step_classes = [resolve(m) for t in st for m in t.mentions if m.kind == "class"]
+                obj_cands = _present_first([c for c in step_classes if "Pickupable" in knowledge.affords(c.cls)
+                                            and c.cls not in tools], types)
+                if obj_cands:
+                    notes.append(f"object {obj_cands[0].cls} read from the step instructions")
         if not obj_cands:
             return self._toggle_only(main, classes, states, knowledge, lex, instruction, types, notes)
         obj = obj_cands[0]
@@ -1332,6 +1339,24 @@ def _log_score(row: dict[str, int], model: dict[str, Any], cls: str, doc: frozen
     return lp + sum(math.log((ws.get(w, 0) + 1) / (docs + 2)) for w in doc if w in vocab)
 
 
+PICKED_WITHIN = 4  # words after a pick verb where the class it picks up is named ("pick up the yellow knife")
+
+
+def _picked_in_steps(st: Sequence[_Text], resolve: Any, knowledge: Any, tools: set[str]) -> _Cls | None:
+    """The first pickupable class a step picks up: named within :data:`PICKED_WITHIN` words after a pick verb, no tool
+    of the read states ("pick up the pen" rather than the book the step before walks to)."""
+    for t in st:
+        for i, tok in enumerate(t.toks):
+            if tok not in PICK_VERBS:
+                continue
+            for m in t.mentions:
+                if m.kind == "class" and i < m.start <= i + PICKED_WITHIN:
+                    c = resolve(m)
+                    if "Pickupable" in knowledge.affords(c.cls) and c.cls not in tools:
+                        return c
+    return None
+
+
 @functools.lru_cache(maxsize=8)
 def _object_words() -> dict[str, Any]:
     """Which object class a word no label covers stood for in train texts naming no pickupable class
@@ -1342,7 +1367,13 @@ def _object_words() -> dict[str, Any]:
 
 
 OBJECT_WORD_SHARE = 0.5  # of a word's train texts, among the classes it can mean here, the share one class must have
-OBJECT_WORD_LIFT = 3.0  # and how many times that class's base rate: a navigation word ("walk") meets neither
+OBJECT_WORD_LIFT = 3.0  # and how many times that class's base rate its share of all the word's texts is: "walk" has none
+
+
+def _lift(row: Mapping[str, int], prior: Mapping[str, int], cls: str) -> float:
+    """How many times more often a word's texts meant ``cls`` than all such words' texts did (0 without a base rate)."""
+    base = prior.get(cls, 0) / (sum(prior.values()) or 1)
+    return (row.get(cls, 0) / (sum(row.values()) or 1)) / base if base else 0.0
 
 
 def _object_from_words(texts: Sequence[_Text], states: Sequence[str], tools: set[str], knowledge: Any,
@@ -1352,8 +1383,8 @@ def _object_from_words(texts: Sequence[_Text], states: Sequence[str], tools: set
     The classes it may be are the scene's pickupable ones (every pickupable class without a scene) that are no
     tool of the read states and can be put in them. A word counts when the train texts in which it named no
     class had one of those classes as their object in at least :data:`OBJECT_WORD_SHARE` of the cases among
-    them and :data:`OBJECT_WORD_LIFT` times as often as its base rate there. The summary's words come first;
-    a step is read only when the summary has no such word. None when no word qualifies.
+    them, and when that class's share of all the word's texts is :data:`OBJECT_WORD_LIFT` times its base rate
+    (:func:`_lift`). The first text with such a word gives the reading. None when no word qualifies.
     """
     table = _object_words()
     words_, prior = table.get("words", {}), table.get("prior", {})
@@ -1362,8 +1393,7 @@ def _object_from_words(texts: Sequence[_Text], states: Sequence[str], tools: set
     pool = types if types is not None else set(knowledge.classes())
     cands = sorted(c for c in pool if "Pickupable" in knowledge.affords(c) and c not in tools
                    and knowledge.piece_source(c) is None and all(OfflineReader._producible(s, c, knowledge) for s in states))
-    base = sum(prior.get(c, 0) for c in cands)
-    if not cands or not base:
+    if not cands:
         return None
     min_support = int(table.get("min_support", 5))
     for t in texts:
@@ -1381,8 +1411,7 @@ def _object_from_words(texts: Sequence[_Text], states: Sequence[str], tools: set
                 continue
             cls, k = max(counts.items(), key=lambda kv: (kv[1], kv[0]))
             share = k / n
-            if share >= OBJECT_WORD_SHARE and share / (prior.get(cls, 0) / base or 1.0) >= OBJECT_WORD_LIFT \
-                    and (best is None or share > best[0]):
+            if share >= OBJECT_WORD_SHARE and _lift(row, prior, cls) >= OBJECT_WORD_LIFT and (best is None or share > best[0]):
                 best = (share, cls, tok, i)
         if best is not None:
             share, cls, tok, i = best
@@ -1455,8 +1484,7 @@ def _place_from_words(texts: Sequence[_Text], obj: _Cls, mrecep: _Cls | None, to
     pool = types if types is not None else set(knowledge.classes())
     cands = sorted(c for c in pool if "Receptacle" in knowledge.affords(c) and c not in tools and c != carried
                    and c != obj.cls and knowledge.accepts(c, carried))
-    base = sum(prior.get(c, 0) for c in cands)
-    if not cands or not base:
+    if not cands:
         return None
     min_support = int(table.get("min_support", 5))
     for t in texts:
@@ -1472,8 +1500,7 @@ def _place_from_words(texts: Sequence[_Text], obj: _Cls, mrecep: _Cls | None, to
                     continue
                 cls, k = max(counts.items(), key=lambda kv: (kv[1], kv[0]))
                 share = k / n
-                if share >= OBJECT_WORD_SHARE and share / (prior.get(cls, 0) / base or 1.0) >= OBJECT_WORD_LIFT \
-                        and (best is None or share > best[0]):
+                if share >= OBJECT_WORD_SHARE and _lift(row, prior, cls) >= OBJECT_WORD_LIFT and (best is None or share > best[0]):
                     best = (share, cls, tok)
         if best is not None:
             share, cls, tok = best
