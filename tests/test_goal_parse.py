@@ -284,3 +284,33 @@ def test_a_class_a_step_picks_up_is_the_object_rather_than_one_it_walks_to(knowl
     steps = ["Go to the desk with the book.", "Pick up the pen.", "Turn on the lamp."]
     p = parse_goal("Turn on the desk lamp while looking at something.", knowledge, scene, steps=steps)
     assert p.goal.object_type == "Pen" and any("a step picks it up" in n for n in p.notes)
+
+
+def test_a_landmark_below_a_place_is_its_own_statistics_key():
+    from planner.goal.reader import Mention
+    from planner.goal.readers.offline import slot_keys
+
+    sink = Mention(4, 5, "sink", "class", ("SinkBasin",))
+    assert slot_keys(sink, None, "under") == ["@under sink", "sink"]
+    assert slot_keys(sink, None, "beneath") == ["@under sink", "sink"]
+    assert slot_keys(sink, None, "next") == ["@near sink", "sink"]
+    assert slot_keys(sink, None, False) == ["sink"]
+
+
+def test_a_landmark_key_that_always_meant_one_class_is_kept_when_mined(knowledge):
+    """"@under sink" meant the Cabinet every time: unlike a phrase whose own class is always meant, it says something."""
+    from planner.goal.mine import mine_slot_rates
+
+    scene = {"FloorPlan401": {"Plunger", "Cabinet", "SinkBasin", "CounterTop", "Toilet"}}
+    items = [{"task_desc": "Put the plunger under the sink.", "high_descs": [], "task_type": "pick_and_place_simple",
+              "floor_plan": "FloorPlan401", "pddl_params": {"object_target": "Plunger", "parent_target": "Cabinet"}}] * 6
+    rates = mine_slot_rates(items, knowledge, scene)
+    assert rates["phrases"]["destination"]["@under sink"]["classes"] == {"Cabinet": [12, 12]}
+
+
+def test_under_the_sink_reads_the_cabinet_there_and_next_to_it_the_counter(knowledge):
+    from planner.goal.mine import scene_types_of
+
+    bathroom = scene_types_of(["FloorPlan414"])["FloorPlan414"]
+    assert parse_goal("Put the plunger under the sink.", knowledge, bathroom).goal.destination_type == "Cabinet"
+    assert parse_goal("Put the soap next to the sink.", knowledge, bathroom).goal.destination_type == "CounterTop"

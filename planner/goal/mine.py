@@ -374,7 +374,9 @@ def mine_slot_rates(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_ty
     out: dict[str, Any] = {s: {} for s in SLOTS}
     for (slot, key), m in sorted(meant.items()):
         classes = {c: [m[c], present[slot, key][c]] for c in sorted(cands[slot, key]) if present[slot, key][c] >= min_support}
-        if not (len(classes) > 1 or any(k < n for k, n in classes.values())):
+        # a key that always meant one class is left out (the phrase's reading stands), unless it is a landmark's
+        # ("@under sink" always meant the Cabinet, which the reading "sink" does not name)
+        if not (len(classes) > 1 or any(k < n for k, n in classes.values()) or key.startswith("@") and classes):
             continue
         contexts = {c: dict(sorted(row.items())) for c, row in sorted(ctx[slot, key].items()) if row["n"] >= min_support}
         out[slot][key] = {"n": sum(m.values()), "classes": classes, **({"contexts": contexts} if contexts else {})}

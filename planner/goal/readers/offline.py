@@ -222,13 +222,19 @@ SHAPE_THRESHOLD = 0.5  # the confidence a shape model without a vendored thresho
 SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
 
 
-def slot_keys(m: Mention, mods: dict[int, str] | None, landmark: bool = False) -> list[str]:
+BELOW_MARKERS = frozenset("under underneath beneath below".split())  # "under the sink" is a cabinet more often than the basin
+
+
+def slot_keys(m: Mention, mods: dict[int, str] | None, landmark: bool | str = False) -> list[str]:
     """The keys a slot's phrase is looked up by: stemmed, with its modifier first ("black tabl", "tabl"),
-    and, for a place named as a landmark ("next to the sink"), that first ("@near sink")."""
+    and, for a place named as a landmark, that first: "@under sink" below it (``landmark`` is the marker word,
+    one of :data:`BELOW_MARKERS`), else "@near sink"."""
     base = " ".join(stem(w) for w in words(m.phrase))
     mod = (mods or {}).get(id(m))
     keys = [f"{stem(mod)} {base}", base] if mod else [base]
-    return [f"@near {base}", *keys] if landmark else keys
+    if not landmark:
+        return keys
+    return [f"@{'under' if landmark in BELOW_MARKERS else 'near'} {base}", *keys]
 
 
 class OfflineReader:
@@ -395,7 +401,7 @@ class OfflineReader:
             count = self._placements(st, obj, dest, resolve)
         # each slot's class as the train annotations meant its phrase, among the classes of this scene
         slots = {name: slot_keys(c.mention, mods, name == "destination" and c.mention in main.mentions
-                                 and _landmark(main.toks, c.mention)) for name, c in
+                                 and (_landmark_marker(main.toks, c.mention) or False)) for name, c in
                  (("object", obj), ("container", mrecep), ("destination", dest), ("light", light)) if c is not None}
         # the reading itself, as features of the word model: its states, container, destination, light and count
         slots["object_word"] = [obj.mention.phrase.split()[-1]] if obj.mention in main.mentions else []
@@ -1536,12 +1542,17 @@ def _is_light(cls: str, knowledge: Any, activators: set[str]) -> bool:
 
 def _landmark(toks: list[str], m: Mention) -> bool:
     """Whether the mention only locates the place: "next to the sink", "under the sink", "in front of the toaster"."""
+    return _landmark_marker(toks, m) is not None
+
+
+def _landmark_marker(toks: list[str], m: Mention) -> str | None:
+    """The word of :data:`LANDMARK_MARKERS` that makes the mention a landmark ("under" in "under the sink"), or None."""
     i = m.start - 1
     while i >= 0 and toks[i] in DETERMINERS:
         i -= 1
     if i >= 0 and toks[i] in ("to", "of"):
         i -= 1
-    return i >= 0 and toks[i] in LANDMARK_MARKERS
+    return toks[i] if i >= 0 and toks[i] in LANDMARK_MARKERS else None
 
 
 def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_Cls, _Cls] | None:
