@@ -314,3 +314,14 @@ def test_under_the_sink_reads_the_cabinet_there_and_next_to_it_the_counter(knowl
     bathroom = scene_types_of(["FloorPlan414"])["FloorPlan414"]
     assert parse_goal("Put the plunger under the sink.", knowledge, bathroom).goal.destination_type == "Cabinet"
     assert parse_goal("Put the soap next to the sink.", knowledge, bathroom).goal.destination_type == "CounterTop"
+
+
+def test_word_slots_are_chosen_on_a_mined_fold_and_leave_the_vendored_products_alone(knowledge):
+    from planner.goal.mine import iter_annotations, load_statistics, load_train, models_dir, scene_types_of, select_word_slots
+
+    before, where = load_statistics(), models_dir()
+    items = [i for i in iter_annotations(load_train(), folds=[1, 2]) if i["floor_plan"] in ("FloorPlan1", "FloorPlan401")]
+    scores = select_word_slots(items, knowledge, scene_types_of(["FloorPlan1", "FloorPlan401"]), tune_folds=[1],
+                               choices=[(), ("destination",)])
+    assert set(scores) == {(), ("destination",)} and all(0.0 < a <= 1.0 for a in scores.values())
+    assert models_dir() == where and load_statistics() == before

@@ -451,6 +451,59 @@ def select_shape_threshold(items: Sequence[Mapping[str, Any]], knowledge: Any, s
     return conservative_threshold(scores), scores
 
 
+WORD_SLOT_CHOICES = (("light",), ("object", "light"), ("light", "destination"), ("object", "light", "destination"))
+
+
+def select_word_slots(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                      tune_folds: Sequence[int], choices: Sequence[tuple[str, ...]] = WORD_SLOT_CHOICES) -> dict[tuple[str, ...], float]:
+    """The slots whose rivals the word model weighs (the reader's ``word_slots``), cross-validated inside the mined folds.
+
+    For each of ``tune_folds`` the statistics are mined from the items of the other folds (into a temporary
+    models directory, so the vendored ones stay) and that fold is read with each choice, without the shape
+    models and rankers fitted after this layer. Returns each choice's exact-goal accuracy over the tune
+    folds' annotations, the mean of summary alone and with steps. One fold alone misleads: with statistics
+    from folds 2-4 the object's word model lost 1.5 points on fold 1 and gained 1.3 on fold 0.
+    """
+    hits: dict[tuple[str, ...], float] = {tuple(ws): 0.0 for ws in choices}
+    n = 0
+    for fold in tune_folds:
+        scores = _word_slot_scores([i for i in items if i["fold"] != fold], [i for i in items if i["fold"] == fold],
+                                   knowledge, scene_types, choices)
+        size = sum(1 for i in items if i["fold"] == fold)
+        n += size
+        for ws, a in scores.items():
+            hits[ws] += a * size
+    return {ws: h / n for ws, h in hits.items()} if n else hits
+
+
+def _word_slot_scores(mined: Sequence[Mapping[str, Any]], tune: Sequence[Mapping[str, Any]], knowledge: Any,
+                      scene_types: Mapping[str, set[str]], choices: Sequence[tuple[str, ...]]) -> dict[tuple[str, ...], float]:
+    import tempfile
+
+    from planner.goal.reader import accuracy_report
+    from planner.goal.readers.offline import OfflineReader
+
+    before = os.environ.get(MODELS_ENV)
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            use_models(tmp)
+            stats = {**mine_statistics(mined, knowledge, scene_types), "object_words": mine_object_words(mined, knowledge),
+                     "place_words": mine_place_words(mined, knowledge)}
+            _write_json(Path(tmp) / STATS_FILE.name, stats)
+            _clear_reader_caches()
+            stats["slot_rates"] = mine_slot_rates(mined, knowledge, scene_types)
+            _write_json(Path(tmp) / STATS_FILE.name, stats)
+            _clear_reader_caches()
+            scores = {}
+            for ws in choices:
+                reader = OfflineReader(word_slots=ws, use_shape=False, rankers={})
+                scores[tuple(ws)] = sum(accuracy_report(tune, knowledge, scene_types, steps=st, reader=reader)["accuracy"]
+                                        for st in (False, True)) / 2
+        finally:
+            use_models(before)
+    return scores
+
+
 def conservative_threshold(scores: Mapping[float, float], tolerance: float = 0.001) -> float:
     """The highest threshold within ``tolerance`` of the best accuracy: a reading is re-shaped only when needed.
 
@@ -588,6 +641,8 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m planner.goal.mine", description=__doc__.split("\n")[0])
     ap.add_argument("--labels", action="store_true", help="print the label candidates as JSON")
+    ap.add_argument("--select-word-slots", action="store_true",
+                    help="cross-validate the word model's slot choices over the mined folds (about 8 min)")
     ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
     ap.add_argument("--write-rankers", action="store_true", help="fit the destination rankers and write them (last)")
     ap.add_argument("--write-shapes", action="store_true", help="fit the goal-shape models and write them "
@@ -614,6 +669,11 @@ def main(argv: list[str] | None = None) -> int:
         excluded = {"excluded_scene_fold": args.exclude_scene_fold}
     if args.labels:
         print(json.dumps(mine_labels(items, k), indent=1))
+    if args.select_word_slots:
+        folds = [f for f in range(FOLDS) if f != HELD_OUT]
+        scores = select_word_slots(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
+        for ws, a in sorted(scores.items(), key=lambda kv: -kv[1]):
+            print(f"word slots {'+'.join(ws) or '(none)'}, each of folds {folds} read with statistics from the others: {a:.2%}")
     out_dir = models_dir()
     if args.write_stats:
         stats_file = out_dir / STATS_FILE.name

@@ -214,10 +214,13 @@ def _vocab(slot: str) -> frozenset[str]:
     return frozenset(w for c in _slot_words().get(slot, {}).values() for w in c["words"])
 
 
-# measured on train fold 0: the container slot loses by being re-read; the destination's rival
-# rates gain and its word model loses a little, so the destination is re-read by the rates alone
+# re-read by the train rates: the container slot loses by being re-read (fold 1, statistics from folds 2-4:
+# 2815 / 3042 of 4132 with it against 2816 / 3044 without, summary / with steps)
 LEARNED_SLOTS = ("object", "destination", "light")
-WORD_SLOTS = ("object", "light")
+# weighed by the word model as well: `python -m planner.goal.mine --select-word-slots` (each of folds 1-4 read
+# with statistics mined from the other three): object+light+destination 73.47 %, object+light 73.20 %,
+# light+destination 73.08 %, light 72.81 % (a landmark's key is read by its rates alone: 73.53 % with its words)
+WORD_SLOTS = ("object", "light", "destination")
 SHAPE_THRESHOLD = 0.5  # the confidence a shape model without a vendored threshold needs to re-shape a reading
 SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
 
@@ -524,7 +527,7 @@ class OfflineReader:
 
         The rate of a class is (times it was meant + 0.5) / (times it was present + 1); where several
         candidates are there together, their rates in that company (times the likelihood of the
-        text's words for a word slot). The reading changes only to a present class with a higher
+        text's words for a word slot, unless the phrase is a landmark's: "@near sink"). The reading changes only to a present class with a higher
         rate than the read class (0 when that is absent) that ``fits`` the rest of the reading (the
         SDT produces its states: "a clean glass" is no Bottle, which nothing cleans), and never when
         a text names the read class more precisely than the slot's phrase ("the butter knife" beside
@@ -548,7 +551,10 @@ class OfflineReader:
 
         there = sorted(n for n in rates if here(n))
         row = entry.get("contexts", {}).get("+".join(there))
-        wm = _slot_words().get(slot, {}) if slot in self.word_slots else {}
+        # a landmark's key ("@near sink") says how the place relates to the named one; the text's words name the
+        # landmark too, and would count for it
+        landmark = next((k for k in keys if k in table), "").startswith("@")
+        wm = _slot_words().get(slot, {}) if slot in self.word_slots and not landmark else {}
         wm = wm if row and all(n in wm for n in there) else {}
         if wm:  # these rivals were there together: the phrase's rates, then the words
             def rate(n: str) -> float:
