@@ -259,6 +259,11 @@ def mine_object_words(items: Iterable[Mapping[str, Any]], knowledge: Any, *, min
                     continue
                 table[stem(tok)][obj] += 1
                 prior[obj] += 1
+    return _word_table(table, prior, min_support=min_support, min_lift=min_lift)
+
+
+def _word_table(table: Mapping[str, Counter[str]], prior: Counter[str], *, min_support: int, min_lift: float) -> dict[str, Any]:
+    """The words seen ``min_support`` times whose commonest class has ``min_lift`` times its base rate, with the base rates."""
     total = sum(prior.values()) or 1
     kept = {}
     for w, c in sorted(table.items()):
@@ -294,14 +299,7 @@ def mine_place_words(items: Iterable[Mapping[str, Any]], knowledge: Any, *, min_
                 for tok in phrase:
                     table[stem(tok)][str(dest)] += 1
                     prior[str(dest)] += 1
-    total = sum(prior.values()) or 1
-    kept = {}
-    for w, c in sorted(table.items()):
-        n = sum(c.values())
-        cls, k = max(c.items(), key=lambda kv: (kv[1], kv[0]))
-        if n >= min_support and (k / n) / (prior[cls] / total) >= min_lift:
-            kept[w] = dict(sorted(c.items()))
-    return {"words": kept, "prior": dict(sorted(prior.items())), "min_support": min_support, "min_lift": min_lift}
+    return _word_table(table, prior, min_support=min_support, min_lift=min_lift)
 
 
 SLOTS = ("object", "container", "destination", "light")  # the slots of a reading whose class can be re-read

@@ -294,19 +294,16 @@ class OfflineReader:
             if picked is not None:
                 obj_cands = [picked]
                 notes.append(f"object {picked.cls} read from the step instructions (a step picks it up)")
-        # "heat a tray", "slice the fruit": a word no label covers, in the summary before any class a step names by the way
-        for texts in ([main], st):
-            if not obj_cands and self.use_statistics and texts:
-                found = _object_from_words(texts, states, tools, knowledge, types)
-                if found is not None:
-                    obj_cands = [found[0]]
-                    notes.append(found[1])
-            if not obj_cands and st and texts is not st:
-                step_classes = [resolve(m) for t in st for m in t.mentions if m.kind == "class"]
-                obj_cands = _present_first([c for c in step_classes if "Pickupable" in knowledge.affords(c.cls)
-                                            and c.cls not in tools], types)
-                if obj_cands:
-                    notes.append(f"object {obj_cands[0].cls} read from the step instructions")
+        if not obj_cands and self.use_statistics:  # "heat a tray", "slice the fruit": a summary word no label covers
+            obj_cands = self._from_words([main], states, tools, knowledge, types, notes)
+        if not obj_cands and st:  # a class a step names by the way ("walk to the desk with the book")
+            step_classes = [resolve(m) for t in st for m in t.mentions if m.kind == "class"]
+            obj_cands = _present_first([c for c in step_classes if "Pickupable" in knowledge.affords(c.cls)
+                                        and c.cls not in tools], types)
+            if obj_cands:
+                notes.append(f"object {obj_cands[0].cls} read from the step instructions")
+        if not obj_cands and st and self.use_statistics:  # a step's word: "pick up the tray"
+            obj_cands = self._from_words(st, states, tools, knowledge, types, notes)
         if not obj_cands:
             return self._toggle_only(main, classes, states, knowledge, lex, instruction, types, notes)
         obj = obj_cands[0]
@@ -519,6 +516,16 @@ class OfflineReader:
         if dest is None and light is None:
             notes.append("no destination receptacle named")
         return GoalParse(goal, main.mentions, notes, slots=slots, candidates=candidates)
+
+    @staticmethod
+    def _from_words(texts: Sequence[_Text], states: Sequence[str], tools: set[str], knowledge: Any, types: set[str] | None,
+                    notes: list[str]) -> list[_Cls]:
+        """:func:`_object_from_words` as a candidate list, its note added."""
+        found = _object_from_words(texts, states, tools, knowledge, types)
+        if found is None:
+            return []
+        notes.append(found[1])
+        return [found[0]]
 
     def _learned(self, slot: str, c: _Cls, keys: list[str], types: set[str] | None, knowledge: Any,
                  notes: list[str], doc: frozenset[str] = frozenset(), texts: Sequence[_Text] = (),
@@ -1382,6 +1389,21 @@ OBJECT_WORD_SHARE = 0.5  # of a word's train texts, among the classes it can mea
 OBJECT_WORD_LIFT = 3.0  # and how many times that class's base rate its share of all the word's texts is: "walk" has none
 
 
+def _word_class(row: Mapping[str, int] | None, cands: Sequence[str], prior: Mapping[str, int],
+                min_support: int) -> tuple[float, str] | None:
+    """(share, class) a word's train counts give among ``cands``, when the word qualifies (:data:`OBJECT_WORD_SHARE`,
+    :data:`OBJECT_WORD_LIFT`, ``min_support`` texts among them), else None."""
+    if not row:
+        return None
+    counts = {c: row.get(c, 0) for c in cands}
+    n = sum(counts.values())
+    if n < min_support:
+        return None
+    cls, k = max(counts.items(), key=lambda kv: (kv[1], kv[0]))
+    share = k / n
+    return (share, cls) if share >= OBJECT_WORD_SHARE and _lift(row, prior, cls) >= OBJECT_WORD_LIFT else None
+
+
 def _lift(row: Mapping[str, int], prior: Mapping[str, int], cls: str) -> float:
     """How many times more often a word's texts meant ``cls`` than all such words' texts did (0 without a base rate)."""
     base = prior.get(cls, 0) / (sum(prior.values()) or 1)
@@ -1414,17 +1436,9 @@ def _object_from_words(texts: Sequence[_Text], states: Sequence[str], tools: set
         for i, tok in enumerate(t.toks):
             if i in covered or len(tok) < 3 or tok in GRAMMAR:
                 continue
-            row = words_.get(stem(tok))
-            if not row:
-                continue
-            counts = {c: row.get(c, 0) for c in cands}
-            n = sum(counts.values())
-            if n < min_support:
-                continue
-            cls, k = max(counts.items(), key=lambda kv: (kv[1], kv[0]))
-            share = k / n
-            if share >= OBJECT_WORD_SHARE and _lift(row, prior, cls) >= OBJECT_WORD_LIFT and (best is None or share > best[0]):
-                best = (share, cls, tok, i)
+            hit = _word_class(words_.get(stem(tok)), cands, prior, min_support)
+            if hit is not None and (best is None or hit[0] > best[0]):
+                best = (*hit, tok, i)
         if best is not None:
             share, cls, tok, i = best
             m = Mention(i, i + 1, tok, "class", (cls,))
@@ -1503,17 +1517,9 @@ def _place_from_words(texts: Sequence[_Text], obj: _Cls, mrecep: _Cls | None, to
         best: tuple[float, str, str] | None = None
         for phrase in place_phrases(t, knowledge):
             for tok in phrase:
-                row = words_.get(stem(tok))
-                if not row:
-                    continue
-                counts = {c: row.get(c, 0) for c in cands}
-                n = sum(counts.values())
-                if n < min_support:
-                    continue
-                cls, k = max(counts.items(), key=lambda kv: (kv[1], kv[0]))
-                share = k / n
-                if share >= OBJECT_WORD_SHARE and _lift(row, prior, cls) >= OBJECT_WORD_LIFT and (best is None or share > best[0]):
-                    best = (share, cls, tok)
+                hit = _word_class(words_.get(stem(tok)), cands, prior, min_support)
+                if hit is not None and (best is None or hit[0] > best[0]):
+                    best = (*hit, tok)
         if best is not None:
             share, cls, tok = best
             i = t.toks.index(tok)
