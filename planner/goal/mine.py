@@ -640,7 +640,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m planner.goal.mine", description=__doc__.split("\n")[0])
     ap.add_argument("--labels", action="store_true", help="print the label candidates as JSON")
     ap.add_argument("--select-word-slots", action="store_true",
-                    help="cross-validate the word model's slot choices over the mined folds (about 8 min)")
+                    help="cross-validate the word model's slot choices over the mined folds (about 6 min)")
     ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
     ap.add_argument("--write-rankers", action="store_true", help="fit the destination rankers and write them (last)")
     ap.add_argument("--write-shapes", action="store_true", help="fit the goal-shape models and write them "
