@@ -449,6 +449,19 @@ def select_shape_threshold(items: Sequence[Mapping[str, Any]], knowledge: Any, s
     return conservative_threshold(scores), scores
 
 
+def write_statistics(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], path: Path,
+                     extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Mine the statistics file from ``items`` and write it to ``path`` (which the reader must be reading: the
+    slot rates are mined by a reader that reads the statistics written first); returns what was written."""
+    stats = {**mine_statistics(items, knowledge, scene_types), "object_words": mine_object_words(items, knowledge),
+             "place_words": mine_place_words(items, knowledge), **(extra or {})}
+    _write_json(path, stats)
+    _clear_reader_caches()
+    stats["slot_rates"] = mine_slot_rates(items, knowledge, scene_types)  # read with the statistics just written
+    _write_json(path, stats)
+    return stats
+
+
 WORD_SLOT_CHOICES = (("light",), ("object", "light"), ("light", "destination"), ("object", "light", "destination"))
 
 
@@ -485,12 +498,7 @@ def _word_slot_scores(mined: Sequence[Mapping[str, Any]], tune: Sequence[Mapping
     with tempfile.TemporaryDirectory() as tmp:
         try:
             use_models(tmp)
-            stats = {**mine_statistics(mined, knowledge, scene_types), "object_words": mine_object_words(mined, knowledge),
-                     "place_words": mine_place_words(mined, knowledge)}
-            _write_json(Path(tmp) / STATS_FILE.name, stats)
-            _clear_reader_caches()
-            stats["slot_rates"] = mine_slot_rates(mined, knowledge, scene_types)
-            _write_json(Path(tmp) / STATS_FILE.name, stats)
+            write_statistics(mined, knowledge, scene_types, Path(tmp) / STATS_FILE.name)
             _clear_reader_caches()
             scores = {}
             for ws in choices:
@@ -675,13 +683,7 @@ def main(argv: list[str] | None = None) -> int:
     out_dir = models_dir()
     if args.write_stats:
         stats_file = out_dir / STATS_FILE.name
-        scenes = scene_types_of(i["floor_plan"] for i in items)
-        stats = {**mine_statistics(items, k, scenes), "object_words": mine_object_words(items, k),
-                 "place_words": mine_place_words(items, k), **excluded}
-        _write_json(stats_file, stats)
-        _clear_reader_caches()
-        stats["slot_rates"] = mine_slot_rates(items, k, scenes)  # read with the statistics just written
-        _write_json(stats_file, stats)
+        stats = write_statistics(items, k, scene_types_of(i["floor_plan"] for i in items), stats_file, excluded)
         print(f"wrote {stats_file} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
               f"{sum(len(v) for v in stats['slot_rates']['phrases'].values())} slot phrases) from {len(items)} annotations")
     if args.write_shapes:

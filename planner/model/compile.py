@@ -413,8 +413,7 @@ def with_pieces_made(task: Task, box: Any, new: Iterable[str], involving: Iterab
     # the actions keep their arguments (the placeholder IRIs): their objectIds are now the pieces'
     ids = {**task.ids, **mapping}
     placeholders = {p_iri: src for p_iri, src in task.placeholders.items() if p_iri not in mapping}
-    return dataclasses.replace(task, atoms=table, atom_ids=atom_ids, ids=ids, placeholders=placeholders, action_key=None,
-                               tests=task.tests, _effects=task._effects, _rules=task._rules)
+    return dataclasses.replace(task, atoms=table, atom_ids=atom_ids, ids=ids, placeholders=placeholders, action_key=None)
 
 
 def renamed_atoms(atoms: Iterable[Atom], before: Task, after: Task) -> set[Atom]:
