@@ -325,3 +325,56 @@ def test_word_slots_are_chosen_on_a_mined_fold_and_leave_the_vendored_products_a
                                choices=[(), ("destination",)])
     assert set(scores) == {(), ("destination",)} and all(0.0 < a <= 1.0 for a in scores.values())
     assert models_dir() == where and load_statistics() == before
+
+
+def test_the_word_weight_is_cross_validated_per_mode_on_mined_folds_only(knowledge):
+    from planner.goal.mine import iter_annotations, load_statistics, load_train, models_dir, scene_types_of, select_word_weight
+
+    before, where = load_statistics(), models_dir()
+    items = [i for i in iter_annotations(load_train(), folds=[1, 2]) if i["floor_plan"] in ("FloorPlan1", "FloorPlan401")]
+    scores = select_word_weight(items, knowledge, scene_types_of(["FloorPlan1", "FloorPlan401"]), tune_folds=[2],
+                                choices=[1.0, 0.0])
+    assert set(scores) == {1.0, 0.0} and all(0.0 < a <= 1.0 and 0.0 < b <= 1.0 for a, b in scores.values())
+    assert models_dir() == where and load_statistics() == before
+
+
+def test_a_carried_box_the_text_puts_the_object_in_is_the_container_where_train_put_the_goal_elsewhere(knowledge):
+    from planner.goal.mine import scene_types_of
+    from planner.goal.reader import goal_frame
+
+    living_room = scene_types_of(["FloorPlan214"])["FloorPlan214"]
+    p = parse_goal("Put the cell phone in the box.", knowledge, living_room)
+    frame = goal_frame(p.goal)
+    # the box holds the phone; the goal's place is the fixed receptacle train readings of "box" meant
+    assert (frame["object"], frame["container"]) == ("CellPhone", "Box")
+    assert frame["destination"] in living_room and "Pickupable" not in knowledge.affords(frame["destination"])
+    assert any(n.startswith("container Box on the") for n in p.notes)
+
+
+def test_only_a_carried_receptacle_that_takes_the_object_becomes_the_container(knowledge):
+    from planner.goal.reader import Mention
+    from planner.goal.readers.offline import _Cls, _container_left_in_place
+
+    def cls(name):
+        return _Cls(Mention(0, 1, name.lower(), "class", (name,)), name, None)
+
+    assert _container_left_in_place(cls("Box"), cls("Sofa"), cls("CellPhone"), knowledge).cls == "Box"
+    assert _container_left_in_place(cls("Pot"), cls("CounterTop"), cls("AppleSliced"), knowledge).cls == "Pot"
+    assert _container_left_in_place(cls("Sofa"), cls("ArmChair"), cls("CellPhone"), knowledge) is None  # fixed: a destination
+    assert _container_left_in_place(cls("Box"), cls("Box"), cls("CellPhone"), knowledge) is None  # the rates kept it
+    assert _container_left_in_place(cls("Mug"), cls("CounterTop"), cls("Laptop"), knowledge) is None  # a mug takes no laptop
+
+
+def test_each_word_counts_in_the_word_model_by_its_weight():
+    from planner.goal.readers.offline import _log_score
+
+    row = {"n": 10, "SprayBottle": 5, "SoapBottle": 5}
+    spray, soap = {"docs": 10, "words": {"spray": 9}}, {"docs": 10, "words": {}}
+    vocab = frozenset({"spray"})
+
+    def lead(weight):
+        doc = frozenset({"spray"})
+        return _log_score(row, spray, "SprayBottle", doc, vocab, weight) - _log_score(row, soap, "SoapBottle", doc, vocab, weight)
+
+    assert lead(0.0) == 0.0 < lead(0.15) < lead(1.0)
+    assert abs(lead(1.0) - 0.15 ** -1 * lead(0.15)) < 1e-9  # the log likelihood scales with the weight

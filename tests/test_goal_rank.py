@@ -31,6 +31,22 @@ def test_fit_learns_that_a_landmark_is_not_where_the_object_goes():
     assert p["Shelf"] > p["Toilet"]  # a class pair train never saw
 
 
+def test_crossed_features_learn_evidence_that_counts_only_together():
+    """Named in the summary and put on in the last step: either alone points away, both together at the class."""
+    both = ({"A": {"named": 1.0, "put": 1.0}, "B": {"named": 1.0}, "C": {"put": 1.0}}, "A")
+    named = ({"A": {"named": 1.0}, "B": {}}, "B")
+    put = ({"A": {"put": 1.0}, "B": {}}, "B")
+    examples = [both, named, put] * 20
+
+    def right(r):
+        return sum(max(p := r.probabilities(c), key=p.get) == gold for c, gold in (both, named, put))
+
+    assert right(fit_ranker(examples, crosses=True)) == 3
+    assert right(fit_ranker(examples)) < 3  # no one weight per feature ranks all three
+    r = Ranker(**fit_ranker(examples, crosses=True).to_dict())
+    assert r.crosses and right(r) == 3  # the choice travels with the vendored weights
+
+
 def test_examples_without_their_gold_class_are_refused():
     with pytest.raises(ValueError, match="no example has its gold class"):
         fit_ranker([({"Sink": {"named": 1.0}, "Cabinet": {}}, "Fridge")])

@@ -475,20 +475,40 @@ def select_word_slots(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_
     folds' annotations, the mean of summary alone and with steps. One fold alone misleads: with statistics
     from folds 2-4 the object's word model lost 1.5 points on fold 1 and gained 1.3 on fold 0.
     """
-    hits: dict[tuple[str, ...], float] = {tuple(ws): 0.0 for ws in choices}
+    scores = cross_validate_reader(items, knowledge, scene_types, tune_folds=tune_folds,
+                                   readers={tuple(ws): {"word_slots": tuple(ws)} for ws in choices})
+    return {ws: (a + b) / 2 for ws, (a, b) in scores.items()}
+
+
+WORD_WEIGHT_CHOICES = (1.0, 0.5, 0.3, 0.15, 0.1, 0.05, 0.0)
+
+
+def select_word_weight(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                       tune_folds: Sequence[int], choices: Sequence[float] = WORD_WEIGHT_CHOICES) -> dict[float, tuple[float, float]]:
+    """How much the word model's words count against the phrase's rates (the reader's ``word_weight``),
+    cross-validated as :func:`select_word_slots` is: per choice, (summary alone, with steps) accuracy."""
+    return cross_validate_reader(items, knowledge, scene_types, tune_folds=tune_folds,
+                                 readers={w: {"word_weight": w} for w in choices})
+
+
+def cross_validate_reader(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                          tune_folds: Sequence[int], readers: Mapping[Any, Mapping[str, Any]]) -> dict[Any, tuple[float, float]]:
+    """Per reader setting (``OfflineReader`` keywords), the exact-goal accuracy (summary alone, with steps) over the
+    tune folds, each read with statistics mined from the other folds, without the shape models and rankers."""
+    hits = {key: [0.0, 0.0] for key in readers}
     n = 0
     for fold in tune_folds:
-        scores = _word_slot_scores([i for i in items if i["fold"] != fold], [i for i in items if i["fold"] == fold],
-                                   knowledge, scene_types, choices)
-        size = sum(1 for i in items if i["fold"] == fold)
-        n += size
-        for ws, a in scores.items():
-            hits[ws] += a * size
-    return {ws: h / n for ws, h in hits.items()} if n else hits
+        tune = [i for i in items if i["fold"] == fold]
+        scores = _reader_scores([i for i in items if i["fold"] != fold], tune, knowledge, scene_types, readers)
+        n += len(tune)
+        for key, (a, b) in scores.items():
+            hits[key][0] += a * len(tune)
+            hits[key][1] += b * len(tune)
+    return {key: (a / n, b / n) if n else (a, b) for key, (a, b) in hits.items()}
 
 
-def _word_slot_scores(mined: Sequence[Mapping[str, Any]], tune: Sequence[Mapping[str, Any]], knowledge: Any,
-                      scene_types: Mapping[str, set[str]], choices: Sequence[tuple[str, ...]]) -> dict[tuple[str, ...], float]:
+def _reader_scores(mined: Sequence[Mapping[str, Any]], tune: Sequence[Mapping[str, Any]], knowledge: Any,
+                   scene_types: Mapping[str, set[str]], readers: Mapping[Any, Mapping[str, Any]]) -> dict[Any, tuple[float, float]]:
     import tempfile
 
     from planner.goal.reader import accuracy_report
@@ -501,10 +521,10 @@ def _word_slot_scores(mined: Sequence[Mapping[str, Any]], tune: Sequence[Mapping
             write_statistics(mined, knowledge, scene_types, Path(tmp) / STATS_FILE.name)
             _clear_reader_caches()
             scores = {}
-            for ws in choices:
-                reader = OfflineReader(word_slots=ws, use_shape=False, rankers={})
-                scores[tuple(ws)] = sum(accuracy_report(tune, knowledge, scene_types, steps=st, reader=reader)["accuracy"]
-                                        for st in (False, True)) / 2
+            for key, kwargs in readers.items():
+                reader = OfflineReader(**{**kwargs, "use_shape": False, "rankers": {}})
+                scores[key] = tuple(accuracy_report(tune, knowledge, scene_types, steps=st, reader=reader)["accuracy"]
+                                    for st in (False, True))
         finally:
             use_models(before)
     return scores
@@ -538,6 +558,12 @@ def destination_prior(items: Iterable[Mapping[str, Any]], knowledge: Any, scene_
     return {c: round((meant[c] + 1) / (n + 2), 5) for c, n in sorted(present.items())}
 
 
+# the rankers weigh each pair of evidence features together too: over folds 1-4, each read with rankers fitted
+# to the other three, 13,050 / 13,713 destinations right against 13,023 / 13,622 with the features alone
+# (summary / with steps; 4 of 4 folds gain in both)
+RANKER_CROSSES = True
+
+
 def mine_rankers(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]],
                  margins: Mapping[str, float] | None = None) -> dict[str, Any]:
     """Fit the destination rankers (:mod:`planner.goal.rank`), one for summaries alone, one with the steps.
@@ -558,7 +584,7 @@ def mine_rankers(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types
             examples[mode].append((cands, gold["destination"]))
     rankers = {}
     for mode, ex in examples.items():
-        r = fit_ranker(ex)
+        r = fit_ranker(ex, crosses=RANKER_CROSSES)
         r.margin = (margins or {}).get(mode, 0.5)
         rankers[f"destination:{mode}"] = {**r.to_dict(), "examples": len(ex)}
     return {"source": SOURCE, "folds": sorted({int(i["fold"]) for i in items if "fold" in i}), "prior": prior, "rankers": rankers}
@@ -580,7 +606,7 @@ def select_ranker_margin(items: Sequence[Mapping[str, Any]], knowledge: Any, sce
     tune = [i for i in items if i["fold"] == tune_fold]
     scores: dict[str, dict[float, float]] = {"summary": {}, "steps": {}}
     for mg in margins:
-        rankers: dict[str, Any] = {k: Ranker(v["weights"], mg) for k, v in fitted["rankers"].items()}
+        rankers: dict[str, Any] = {k: Ranker(v["weights"], mg, v.get("crosses", False)) for k, v in fitted["rankers"].items()}
         rankers["prior"] = fitted["prior"]
         reader = OfflineReader(rankers=rankers)
         for mode in scores:
@@ -649,6 +675,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--labels", action="store_true", help="print the label candidates as JSON")
     ap.add_argument("--select-word-slots", action="store_true",
                     help="cross-validate the word model's slot choices over the mined folds (about 6 min)")
+    ap.add_argument("--select-word-weight", action="store_true",
+                    help="cross-validate how much the word model's words count against the phrase's rates (about 20 min)")
     ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
     ap.add_argument("--write-rankers", action="store_true", help="fit the destination rankers and write them (last)")
     ap.add_argument("--write-shapes", action="store_true", help="fit the goal-shape models and write them "
@@ -680,6 +708,12 @@ def main(argv: list[str] | None = None) -> int:
         scores = select_word_slots(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
         for ws, a in sorted(scores.items(), key=lambda kv: -kv[1]):
             print(f"word slots {'+'.join(ws) or '(none)'}, each of folds {folds} read with statistics from the others: {a:.2%}")
+    if args.select_word_weight:
+        folds = [f for f in range(FOLDS) if f != HELD_OUT]
+        weights = select_word_weight(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
+        for w, (a, b) in sorted(weights.items(), key=lambda kv: -sum(kv[1])):
+            print(f"word weight {w}, each of folds {folds} read with statistics from the others: "
+                  f"{a:.2%} summary alone, {b:.2%} with steps, mean {(a + b) / 2:.2%}")
     out_dir = models_dir()
     if args.write_stats:
         stats_file = out_dir / STATS_FILE.name

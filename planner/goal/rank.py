@@ -4,8 +4,10 @@ The offline reader gathers, for a slot such as the destination, the classes of t
 the texts point at (its own reading, the class re-read from train rates, the last receptacle a
 step puts something on, every receptacle named) and describes each by a few features of the
 evidence: named in the summary, after its put word, as a landmark or as a source; how often the
-steps name it; the train rate of the phrase for it. The ranker weighs that evidence, one weight
-per feature for all classes, so it generalises to classes and wordings train never paired.
+steps name it; named after the put of the last step that puts something down, first there, or only
+as a landmark there ("to the right of the microwave"); the train rate of the phrase for it. The
+ranker weighs that evidence, one weight per feature (and, with ``crosses``, per pair of features)
+for all classes, so it generalises to classes and wordings train never paired.
 
 >>> r = Ranker({"named": 2.0, "landmark": -3.0})
 >>> p = r.probabilities({"Sink": {"named": 1.0, "landmark": 1.0}, "Cabinet": {"named": 1.0}})
@@ -26,17 +28,34 @@ from typing import Any, Mapping, Sequence
 RANKERS_FILE = Path(__file__).resolve().parent.parent / "data" / "alfred_train_goal_rankers.json"
 
 
-class Ranker:
-    """Feature weights shared by every candidate: score(c) = Σ w_f · x_f(c)."""
+def crossed(features: Mapping[str, float]) -> dict[str, float]:
+    """The features and the product of each pair of them ("reading*phrase_rate"): evidence that counts with other evidence.
 
-    def __init__(self, weights: Mapping[str, float], margin: float = 0.5) -> None:
+    >>> crossed({"named": 1.0, "rate": -0.5})
+    {'named': 1.0, 'rate': -0.5, 'named*rate': -0.5}
+    """
+    items = sorted(features.items())
+    out = dict(features)
+    for i, (a, x) in enumerate(items):
+        for b, y in items[i + 1:]:
+            out[f"{a}*{b}"] = x * y
+    return out
+
+
+class Ranker:
+    """Feature weights shared by every candidate: score(c) = Σ w_f · x_f(c), over the pairwise products too with ``crosses``."""
+
+    def __init__(self, weights: Mapping[str, float], margin: float = 0.5, crosses: bool = False) -> None:
         self.weights = dict(weights)
         self.margin = margin  # the probability another class needs before it replaces the reader's
+        self.crosses = crosses
 
     def probabilities(self, candidates: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
         """P(class | candidates): a softmax of the candidates' scores."""
         if not candidates:
             return {}
+        if self.crosses:
+            candidates = {c: crossed(fs) for c, fs in candidates.items()}
         s = {c: sum(self.weights.get(f, 0.0) * x for f, x in fs.items()) for c, fs in candidates.items()}
         top = max(s.values())
         e = {c: math.exp(v - top) for c, v in s.items()}
@@ -52,17 +71,20 @@ class Ranker:
         return (best, p[best]) if best != current and p[best] >= self.margin else (current, p.get(current, 0.0))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"weights": self.weights, "margin": self.margin}
+        return {"weights": self.weights, "margin": self.margin, "crosses": self.crosses}
 
 
 def fit_ranker(examples: Sequence[tuple[Mapping[str, Mapping[str, float]], str]], *, l2: float = 1e-3,
-               iters: int = 400) -> Ranker:
+               iters: int = 400, crosses: bool = False) -> Ranker:
     """Fit the shared weights to (candidates' features, gold class) pairs by L2-regularised conditional logit.
 
-    Examples whose gold class is no candidate carry no signal and are skipped.
+    Examples whose gold class is no candidate carry no signal and are skipped. With ``crosses`` the
+    features are :func:`crossed` first, at fitting and at reading alike.
     """
     import numpy as np
 
+    if crosses:
+        examples = [({c: crossed(fs) for c, fs in cands.items()}, g) for cands, g in examples]
     usable = [(c, g) for c, g in examples if g in c and len(c) > 1]
     if not usable:
         raise ValueError("ranker: no example has its gold class among two or more candidates")
@@ -93,7 +115,7 @@ def fit_ranker(examples: Sequence[tuple[Mapping[str, Mapping[str, float]], str]]
         m1 = 0.9 * m1 + 0.1 * g
         m2 = 0.999 * m2 + 0.001 * g * g
         w -= 0.05 * (m1 / (1 - 0.9 ** t)) / (np.sqrt(m2 / (1 - 0.999 ** t)) + 1e-8)
-    return Ranker({f: round(float(v), 4) for f, v in zip(names, w)})
+    return Ranker({f: round(float(v), 4) for f, v in zip(names, w) if round(float(v), 4)}, crosses=crosses)
 
 
 @functools.lru_cache(maxsize=4)
@@ -106,6 +128,7 @@ def load_rankers() -> dict[str, Any]:
     if not path.exists():
         return {}
     data = json.loads(path.read_text(encoding="utf-8"))
-    out: dict[str, Any] = {k: Ranker(v["weights"], v.get("margin", 0.5)) for k, v in data.get("rankers", {}).items()}
+    out: dict[str, Any] = {k: Ranker(v["weights"], v.get("margin", 0.5), v.get("crosses", False))
+                           for k, v in data.get("rankers", {}).items()}
     out["prior"] = data.get("prior", {})
     return out

@@ -221,6 +221,12 @@ LEARNED_SLOTS = ("object", "destination", "light")
 # with statistics mined from the other three): object+light+destination 73.47 %, object+light 73.20 %,
 # light+destination 73.08 %, light 72.81 % (a landmark's key is read by its rates alone: 73.53 % with its words)
 WORD_SLOTS = ("object", "light", "destination")
+# how much the words count against the phrase's rates: `python -m planner.goal.mine --select-word-weight` (folds 1-4,
+# each read with statistics from the other three; summary / with steps): 0.15 71.43 / 76.37 %, 0.5 71.21 / 76.17 %,
+# 1.0 71.29 / 75.95 %; earlier runs: 0.1 71.34 / 76.24 %, 0.3 71.23 / 76.28 %, 0.05 70.96 / 75.82 %, 0 70.49 / 75.26 %.
+# A weight of its own for the words only the steps have gains nothing (1.0 and 0.15: 76.06 %; 0.15 and 0.05: 76.32 %).
+# Naive Bayes over every word of a text is overconfident: its ranking helps, its certainty does not
+WORD_WEIGHT = 0.15
 SHAPE_THRESHOLD = 0.5  # the confidence a shape model without a vendored threshold needs to re-shape a reading
 SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
 
@@ -254,7 +260,7 @@ class OfflineReader:
     def __init__(self, use_statistics: bool = True, learned_slots: Sequence[str] = LEARNED_SLOTS,
                  word_slots: Sequence[str] = WORD_SLOTS, use_shape: bool = True,
                  shape_models: Mapping[bool, ShapeModel] | None = None, shape_threshold: float | None = None,
-                 rankers: Mapping[str, Any] | None = None) -> None:
+                 rankers: Mapping[str, Any] | None = None, word_weight: float | None = None) -> None:
         self.rankers = rankers  # {"destination:steps": Ranker, ..., "prior": {...}}; None reads the vendored ones
         self.use_statistics = use_statistics
         self.use_shape = use_shape
@@ -262,6 +268,7 @@ class OfflineReader:
         self.shape_threshold = shape_threshold  # None: the threshold vendored with the model
         self.learned_slots = tuple(learned_slots)
         self.word_slots = tuple(word_slots)
+        self.word_weight = WORD_WEIGHT if word_weight is None else float(word_weight)  # the words against the phrase's rates
 
     # -- public -----------------------------------------------------------------------------
     def read(self, instruction: str, knowledge: Any, scene_types: Iterable[str] | None = None,
@@ -425,6 +432,13 @@ class OfflineReader:
                 dest = self._learned("destination", dest, slots["destination"], types, knowledge, notes, doc, [main, *st])
             if light is not None and "light" in self.learned_slots:
                 light = self._learned("light", light, slots["light"], types, knowledge, notes, doc, [main, *st])
+            if dest is not None and dest_read is not None and mrecep is None and light is None:
+                # "put the phone in the box": train said the goal's place was the sofa, so the box holds it there
+                held = _container_left_in_place(dest_read, dest, obj, knowledge)
+                if held is not None:
+                    mrecep = held
+                    notes.append(f"container {held.cls} on the {dest.cls}: the {held.cls} the text puts the {obj.cls} in "
+                                 f"can be carried, and train readings of the phrase put the goal on the {dest.cls}")
 
         # a class the phrase may name that stands where the texts say the thing was ("the knife from the counter")
         if placed is not None and types is not None:
@@ -565,7 +579,7 @@ class OfflineReader:
         wm = wm if row and all(n in wm for n in there) else {}
         if wm:  # these rivals were there together: the phrase's rates, then the words
             def rate(n: str) -> float:
-                return math.exp(_log_score(row, wm[n], n, doc, _vocab(slot))) if n in there else 0.0
+                return math.exp(_log_score(row, wm[n], n, doc, _vocab(slot), self.word_weight)) if n in there else 0.0
         elif row:
             def rate(n: str) -> float:
                 return (row.get(n, 0) + 0.5) / (row["n"] + 1) if n in there else 0.0
@@ -651,6 +665,17 @@ class OfflineReader:
         steps_dest = self._destination_from_steps(st, obj, mrecep, resolve, knowledge, tools, places) if st else None
         puts = self._put_targets(st, resolve) if st else []
         last_put = max((i for i, w in enumerate(main.toks) if w in PUT_MARKERS), default=-1)
+        # the last step that puts something down: which receptacles it names after the put, in order, and which only locate
+        k_put = max((i for i, t in enumerate(st) if any(w in PLACE_VERBS for w in t.toks)), default=None)
+        final: list[tuple[str, bool]] = []
+        went: str | None = None
+        if k_put is not None:
+            t_put = st[k_put]
+            at = max(i for i, w in enumerate(t_put.toks) if w in PLACE_VERBS)
+            final = [(resolve(m).cls, _landmark(t_put.toks, m)) for m in t_put.mentions if m.kind == "class" and m.start > at]
+            before = [st[k_put - 1]] if k_put > 0 else []
+            gone = [resolve(m).cls for t in before for m in t.mentions if m.kind == "class" and _goes_to(t.toks, m)]
+            went = gone[-1] if gone else None
         table = _slot_rates().get("destination", {})
         entry = next((table[k] for k in keys if k in table), None) or {}
         rates = entry.get("classes", {})
@@ -672,6 +697,10 @@ class OfflineReader:
                 "steps_named": math.log1p(sum(1 for x in in_steps if x.cls == c)),
                 "steps_put": float(any(x.cls == c for _, x in puts)),
                 "steps_last_put": float(bool(puts) and puts[-1][1].cls == c),
+                "final_put_first": float(bool(final) and final[0][0] == c),
+                "final_put_placed": float(any(n == c and not lm for n, lm in final)),
+                "final_put_landmark": float(any(n == c and lm for n, lm in final) and not any(n == c and not lm for n, lm in final)),
+                "went_before_final_put": float(went == c),
                 "same_head": float(c in lex_heads),
                 "rule_place": float(c in places), "pickupable": float("Pickupable" in knowledge.affords(c)),
                 "prior": math.log(prior.get(c, 0.01)),
@@ -1092,6 +1121,8 @@ class OfflineReader:
                 if toks[i] in NUMBERS:
                     return NUMBERS[toks[i]]
             raw = toks[m.end - 1]
+            if m.end - m.start > 2 and toks[m.start + 1] == "of":
+                raw = toks[m.start]  # "bars of soap", "heads of lettuce": the head before "of" carries the number
             after = toks[m.end + 1] if m.end + 1 < len(toks) else None
             if m.end < len(toks) and toks[m.end] == "s" and (after is None or after in PREPOSITIONS | PUT_MARKERS
                                                              or after in _GRAMMAR_WORDS):
@@ -1282,6 +1313,23 @@ def _headed(m: Mention, head: str) -> bool:
     return bool(h) and h == head
 
 
+def _container_left_in_place(read: _Cls, learned: _Cls, obj: _Cls, knowledge: Any) -> _Cls | None:
+    """The carried receptacle a text put the object in, where the train rates moved the destination off it.
+
+    A phrase read as the destination that names a pickupable receptacle taking the object ("in the
+    box", "into a pan"), re-read by the train rates as a fixed receptacle (the sofa the box stands on),
+    is the goal's container: the object goes in it, and it stands on the re-read class.
+    """
+    if learned.cls == read.cls or obj.cls == read.cls:
+        return None
+    if "Pickupable" not in knowledge.affords(read.cls) or "Pickupable" in knowledge.affords(learned.cls):
+        return None
+    placed = knowledge.piece_source(obj.cls) or obj.cls
+    if not (knowledge.accepts(read.cls, obj.cls) or knowledge.accepts(read.cls, placed)):
+        return None
+    return read
+
+
 def _only_place(obj: _Cls, placed: Mapping[str, frozenset[str]] | None, knowledge: Any) -> _Cls | None:
     """The one receptacle class the scene's instances of the object stand in (the floor aside), else None."""
     if not placed:
@@ -1350,12 +1398,13 @@ def load_plurals() -> dict[str, list[int]]:
     return load_statistics().get("slot_rates", {}).get("plurals", {})
 
 
-def _log_score(row: dict[str, int], model: dict[str, Any], cls: str, doc: frozenset[str], vocab: frozenset[str]) -> float:
-    """Naive Bayes: log P(cls | rivals present) + the log likelihoods of the text's words given cls (add-one)."""
+def _log_score(row: dict[str, int], model: dict[str, Any], cls: str, doc: frozenset[str], vocab: frozenset[str],
+               weight: float = 1.0) -> float:
+    """Naive Bayes: log P(cls | rivals present) + ``weight`` × the log likelihoods of the text's words given cls (add-one)."""
     docs = model["docs"]
     ws = model["words"]
     lp = math.log((row.get(cls, 0) + 0.5) / (row["n"] + 1))
-    return lp + sum(math.log((ws.get(w, 0) + 1) / (docs + 2)) for w in doc if w in vocab)
+    return lp + weight * sum(math.log((ws.get(w, 0) + 1) / (docs + 2)) for w in doc if w in vocab)
 
 
 PICKED_WITHIN = 4  # words after a pick verb where the class it picks up is named ("pick up the yellow knife")
