@@ -331,6 +331,21 @@ def test_each_miss_class_on_an_example(k, text, task_type, params, scene, cls):
     assert cls in {miss_class(d) for d in diffs}, diffs
 
 
+def test_a_miss_whose_alfred_class_no_text_names_is_counted_apart(k):
+    """"the shelf" names no Cart: the reading can only guess it; "the cart" names it, so missing it is a misreading."""
+    from planner.goal.reader import _gold_unnamed
+
+    oracle = goal_from_pddl({"object_target": "Candle", "parent_target": "Cart"}, "pick_and_place_simple", k)
+    read = goal_from_pddl({"object_target": "Candle", "parent_target": "Shelf"}, "pick_and_place_simple", k)
+    lex = Lexicon.of(k)
+    assert _gold_unnamed(read, oracle, ["Put a candle on the shelf."], lex, k)
+    assert not _gold_unnamed(read, oracle, ["Put a candle on the shelf.", "Place the candle on the cart."], lex, k)
+    assert not _gold_unnamed(oracle, oracle, ["Put a candle on the shelf."], lex, k)  # no class is wrong
+    items = [{"task_desc": "Put a candle on the shelf.", "pddl_params": {"object_target": "Candle", "parent_target": "Cart"},
+              "task_type": "pick_and_place_simple", "floor_plan": "FloorPlan401"}]
+    assert accuracy_report(items, k, {"FloorPlan401": types("FloorPlan401")})["gold_unnamed"] == 1
+
+
 def test_a_final_e_does_not_make_a_word_another_label(k):
     """"tube" is no "tub": only the stemmer's dropped "e" made them one."""
     g = parse_goal("Put a toilet paper tube on the toilet.", k, types("FloorPlan401")).goal

@@ -11,7 +11,7 @@ Scenes never seen: ``--scene-fold K`` keeps the floor plans of one scene fold
 (:func:`planner.goal.mine.scene_fold_of`), and ``--models DIR`` reads products mined without them
 (``python -m planner.goal.mine --exclude-scene-fold K --out DIR``)::
 
-    python -m planner.goal.mine --exclude-scene-fold 0 --out out/goal-models   # about 6 min
+    python -m planner.goal.mine --exclude-scene-fold 0 --out out/goal-models   # about 9 min
     python -m planner.goal.accuracy --split train --scene-fold 0 --models out/goal-models
 """
 from __future__ import annotations
@@ -63,6 +63,9 @@ def render(label: str, r: Mapping[str, Any], top: int = 8) -> str:
         lines.append(f"  {t:36s} {v['exact']:5d}/{v['n']:<5d} = {v['exact'] / v['n']:.1%}")
     if r["by_field"]:
         lines.append("  misses by class: " + ", ".join(f"{k} {n}" for k, n in sorted(r["by_field"].items(), key=lambda kv: -kv[1])))
+    if r.get("gold_unnamed"):
+        lines.append(f"  misses whose wrong class is one no label in the texts names: {r['gold_unnamed']} "
+                     "(the words name no class there; a reader can only guess it)")
     for kind, n in r["miss_kinds"][:top]:
         lines.append(f"    {n:4d}  {kind}   e.g. {r['examples'][kind][0]!r}")
     return "\n".join(lines)

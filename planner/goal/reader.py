@@ -304,6 +304,8 @@ def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, sc
     examples: dict[str, list[str]] = {}
     fields: Counter[str] = Counter()
     per_type: dict[str, list[int]] = {}
+    unnamed = 0  # misses whose wrong classes are ALFRED's, named by no label in any of the texts read
+    lex = Lexicon.of(knowledge)
     for it in items:
         oracle = goal_from_pddl(it["pddl_params"], it["task_type"], knowledge)
         types = it["scene"] if it.get("scene") is not None else \
@@ -315,6 +317,9 @@ def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, sc
         if not diff:
             ok += 1
             row[0] += 1
+        elif parsed is not None and _gold_unnamed(parsed, oracle, [it["task_desc"], *(it.get("high_descs", ()) if steps else ())],
+                                                  lex, knowledge):
+            unnamed += 1
         for d in diff:
             fields[miss_class(d)] += 1
             kinds[d] += 1
@@ -323,7 +328,19 @@ def accuracy_report(items: Sequence[Mapping[str, Any]], knowledge: Knowledge, sc
                 examples[d].append(it["task_desc"])
     n = len(items)
     out = {"n": n, "exact": ok, "accuracy": ok / n if n else 0.0, "by_field": dict(fields),
-           "miss_kinds": kinds.most_common(), "examples": examples}
+           "miss_kinds": kinds.most_common(), "examples": examples, "gold_unnamed": unnamed}
     if by_type:
         out["by_type"] = {t: {"exact": r[0], "n": r[1]} for t, r in sorted(per_type.items())}
     return out
+
+
+def _gold_unnamed(parsed: Goal, oracle: Goal, texts: Sequence[str], lex: Lexicon, knowledge: Knowledge) -> bool:
+    """Whether every class slot the reading got wrong holds a class of the oracle's that no label in ``texts`` names
+    (a piece counts as its source): the words give no reader that class, only a guess at it."""
+    got, want = goal_frame(parsed), goal_frame(oracle)
+    wrong = [want[f] for f in ("object", "container", "destination") if got[f] != want[f] and want[f] is not None]
+    if not wrong:
+        return False
+    names = {n for t in texts for m in lex.mentions(t) for n in m.names}
+    names |= {src for n in names if (src := knowledge.piece_source(n))}
+    return all(w not in names and knowledge.piece_source(w) not in names for w in wrong)
