@@ -378,3 +378,15 @@ def test_each_word_counts_in_the_word_model_by_its_weight():
 
     assert lead(0.0) == 0.0 < lead(0.15) < lead(1.0)
     assert abs(lead(1.0) - 0.15 ** -1 * lead(0.15)) < 1e-9  # the log likelihood scales with the weight
+
+
+def test_the_whole_reader_is_cross_validated_on_folds_whose_products_never_saw_them(knowledge):
+    from planner.goal.mine import cross_validate_products, iter_annotations, load_statistics, load_train, models_dir, scene_types_of
+
+    before, where = load_statistics(), models_dir()
+    plans = ("FloorPlan1", "FloorPlan401")
+    items = [i for i in iter_annotations(load_train(), folds=[1, 2, 3]) if i["floor_plan"] in plans]
+    got = cross_validate_products(items, knowledge, scene_types_of(plans), tune_folds=[3])
+    assert list(got) == [3] and got[3]["n"] == sum(1 for i in items if i["fold"] == 3)
+    assert 0 < got[3]["summary"] <= got[3]["n"] and 0 < got[3]["steps"] <= got[3]["n"]
+    assert models_dir() == where and load_statistics() == before  # the vendored products were read again after

@@ -24,7 +24,8 @@ Four products:
 ``python -m planner.goal.mine --labels`` prints the label candidates; ``--write-stats
 --write-shapes --write-rankers`` regenerates the three files in that order (each is read by the
 reader the next one is fitted with). The shape threshold and the rankers' margins are chosen on
-fold 1 with models fitted to folds 2-4, never on fold 0.
+fold 1 with models fitted to folds 2-4, never on fold 0. ``--cross-validate`` reads each of folds 1-4
+with all three products mined from the other three, the reader's accuracy on text its products never saw.
 """
 from __future__ import annotations
 
@@ -659,6 +660,60 @@ def scene_types_of(floor_plans: Iterable[str]) -> dict[str, Any]:
     return out
 
 
+def write_shapes(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], path: Path,
+                 tune_fold: int, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Fit the shape models with their threshold chosen on ``tune_fold`` (:func:`select_shape_threshold`) and write them."""
+    threshold, scores = select_shape_threshold(items, knowledge, scene_types, tune_fold=tune_fold)
+    shapes = {**mine_shapes(items, knowledge, scene_types), "threshold": threshold, "tuned_on_fold": tune_fold,
+              "threshold_scores": {str(th): round(a, 4) for th, a in scores.items()}, **(extra or {})}
+    _write_json(path, shapes, compact=True)
+    _clear_reader_caches()
+    return shapes
+
+
+def write_rankers(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], path: Path,
+                  tune_fold: int, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Fit the destination rankers with their margins chosen on ``tune_fold`` (:func:`select_ranker_margin`) and write them."""
+    margins, scores = select_ranker_margin(items, knowledge, scene_types, tune_fold=tune_fold)
+    rankers = {**mine_rankers(items, knowledge, scene_types, margins=margins), "tuned_on_fold": tune_fold,
+               "margin_scores": {mode: {str(mg): round(a, 4) for mg, a in sc.items()} for mode, sc in scores.items()},
+               **(extra or {})}
+    _write_json(path, rankers)
+    _clear_reader_caches()
+    return rankers
+
+
+def cross_validate_products(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_types: Mapping[str, set[str]], *,
+                            tune_folds: Sequence[int]) -> dict[int, dict[str, int]]:
+    """The whole offline reader, as :func:`main` mines it, read on folds it never saw: for each of ``tune_folds``, the
+    statistics, shape models and rankers are mined from the other folds' items (in a temporary models directory; the
+    vendored products stay), their thresholds tuned on the lowest of those folds, and the fold is read. Per fold, the
+    exact goals with the summary alone and with steps, of ``n`` annotations."""
+    import tempfile
+
+    from planner.goal.rank import RANKERS_FILE
+    from planner.goal.reader import accuracy_report
+    from planner.goal.shape import SHAPES_FILE
+
+    out: dict[int, dict[str, int]] = {}
+    before = os.environ.get(MODELS_ENV)
+    for fold in tune_folds:
+        mined = [i for i in items if i["fold"] != fold]
+        tune = [i for i in items if i["fold"] == fold]
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                use_models(tmp)
+                write_statistics(mined, knowledge, scene_types, Path(tmp) / STATS_FILE.name)
+                tuned_on = min(int(i["fold"]) for i in mined)
+                write_shapes(mined, knowledge, scene_types, Path(tmp) / SHAPES_FILE.name, tuned_on)
+                write_rankers(mined, knowledge, scene_types, Path(tmp) / RANKERS_FILE.name, tuned_on)
+                out[fold] = {"summary": accuracy_report(tune, knowledge, scene_types, steps=False)["exact"],
+                             "steps": accuracy_report(tune, knowledge, scene_types, steps=True)["exact"], "n": len(tune)}
+            finally:
+                use_models(before)
+    return out
+
+
 def _write_json(path: Path, data: Any, compact: bool = False) -> None:
     """Write a mined product atomically (a reader never sees half a file), keys sorted."""
     text = json.dumps(data, sort_keys=True, **({"separators": (",", ":")} if compact else {"indent": 1}))
@@ -675,6 +730,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--labels", action="store_true", help="print the label candidates as JSON")
     ap.add_argument("--select-word-slots", action="store_true",
                     help="cross-validate the word model's slot choices over the mined folds (about 6 min)")
+    ap.add_argument("--cross-validate", action="store_true",
+                    help="read each of folds 1-4 with every product mined from the other three (about 35 min)")
     ap.add_argument("--select-word-weight", action="store_true",
                     help="cross-validate how much the word model's words count against the phrase's rates (about 20 min)")
     ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
@@ -708,6 +765,15 @@ def main(argv: list[str] | None = None) -> int:
         scores = select_word_slots(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
         for ws, a in sorted(scores.items(), key=lambda kv: -kv[1]):
             print(f"word slots {'+'.join(ws) or '(none)'}, each of folds {folds} read with statistics from the others: {a:.2%}")
+    if args.cross_validate:
+        folds = [f for f in range(FOLDS) if f != HELD_OUT]
+        per_fold = cross_validate_products(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
+        n = sum(r["n"] for r in per_fold.values())
+        for fold, r in per_fold.items():
+            print(f"fold {fold}, read with every product mined from the other folds: summary {r['summary']}/{r['n']}, "
+                  f"with steps {r['steps']}/{r['n']}")
+        print(f"folds {folds}: {sum(r['summary'] for r in per_fold.values()) / n:.2%} summary alone, "
+              f"{sum(r['steps'] for r in per_fold.values()) / n:.2%} with steps, of {n} annotations")
     if args.select_word_weight:
         folds = [f for f in range(FOLDS) if f != HELD_OUT]
         weights = select_word_weight(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
@@ -726,14 +792,10 @@ def main(argv: list[str] | None = None) -> int:
         _clear_reader_caches()
         scenes = scene_types_of(i["floor_plan"] for i in items)
         tune_fold = min(f for f in range(FOLDS) if f != HELD_OUT)
-        threshold, scores = select_shape_threshold(items, k, scenes, tune_fold=tune_fold)
-        print(f"shape threshold on fold {tune_fold} (models fitted without it): "
-              + ", ".join(f"{th:.1f}: {a:.2%}" for th, a in scores.items()) + f" -> {threshold}")
-        shapes = {**mine_shapes(items, k, scenes), "threshold": threshold, "tuned_on_fold": tune_fold,
-                  "threshold_scores": {str(th): round(a, 4) for th, a in scores.items()}, **excluded}
         path = out_dir / SHAPES_FILE.name
-        _write_json(path, shapes, compact=True)
-        _clear_reader_caches()
+        shapes = write_shapes(items, k, scenes, path, tune_fold, excluded)
+        print(f"shape threshold on fold {tune_fold} (models fitted without it): "
+              + ", ".join(f"{th}: {a:.2%}" for th, a in shapes["threshold_scores"].items()) + f" -> {shapes['threshold']}")
         sizes = ", ".join(f"{m}: {len(v['weights'])} features, {v['examples']} examples" for m, v in shapes["models"].items())
         print(f"wrote {path} ({sizes})")
     if args.write_rankers:
@@ -742,15 +804,11 @@ def main(argv: list[str] | None = None) -> int:
         _clear_reader_caches()
         scenes = scene_types_of(i["floor_plan"] for i in items)
         tune_fold = min(f for f in range(FOLDS) if f != HELD_OUT)
-        margins, scores = select_ranker_margin(items, k, scenes, tune_fold=tune_fold)
-        for mode, sc in scores.items():
-            print(f"ranker margin, {mode}, on fold {tune_fold} (rankers fitted without it): "
-                  + ", ".join(f"{mg:.2f}: {a:.2%}" for mg, a in sc.items()) + f" -> {margins[mode]}")
-        rankers = {**mine_rankers(items, k, scenes, margins=margins), "tuned_on_fold": tune_fold,
-                   "margin_scores": {mode: {str(mg): round(a, 4) for mg, a in sc.items()} for mode, sc in scores.items()}, **excluded}
         path = out_dir / RANKERS_FILE.name
-        _write_json(path, rankers)
-        _clear_reader_caches()
+        rankers = write_rankers(items, k, scenes, path, tune_fold, excluded)
+        for mode, sc in rankers["margin_scores"].items():
+            print(f"ranker margin, {mode}, on fold {tune_fold} (rankers fitted without it): "
+                  + ", ".join(f"{float(mg):.2f}: {a:.2%}" for mg, a in sc.items()) + f" -> {rankers['rankers'][f'destination:{mode}']['margin']}")
         sizes = ", ".join(f"{n}: {v['examples']} examples" for n, v in rankers["rankers"].items())
         print(f"wrote {path} ({sizes})")
     return 0
