@@ -30,6 +30,7 @@ with all three products mined from the other three, the reader's accuracy on tex
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gzip
 import json
 import os
@@ -460,6 +461,7 @@ def write_statistics(items: Sequence[Mapping[str, Any]], knowledge: Any, scene_t
     _clear_reader_caches()
     stats["slot_rates"] = mine_slot_rates(items, knowledge, scene_types)  # read with the statistics just written
     _write_json(path, stats)
+    _clear_reader_caches()  # what reads next reads the slot rates too
     return stats
 
 
@@ -508,26 +510,32 @@ def cross_validate_reader(items: Sequence[Mapping[str, Any]], knowledge: Any, sc
     return {key: (a / n, b / n) if n else (a, b) for key, (a, b) in hits.items()}
 
 
-def _reader_scores(mined: Sequence[Mapping[str, Any]], tune: Sequence[Mapping[str, Any]], knowledge: Any,
-                   scene_types: Mapping[str, set[str]], readers: Mapping[Any, Mapping[str, Any]]) -> dict[Any, tuple[float, float]]:
+@contextlib.contextmanager
+def _temporary_models() -> Iterator[Path]:
+    """A fresh models directory the reader reads while the block runs; the products read before are read again after."""
     import tempfile
-
-    from planner.goal.reader import accuracy_report
-    from planner.goal.readers.offline import OfflineReader
 
     before = os.environ.get(MODELS_ENV)
     with tempfile.TemporaryDirectory() as tmp:
         try:
             use_models(tmp)
-            write_statistics(mined, knowledge, scene_types, Path(tmp) / STATS_FILE.name)
-            _clear_reader_caches()
-            scores = {}
-            for key, kwargs in readers.items():
-                reader = OfflineReader(**{**kwargs, "use_shape": False, "rankers": {}})
-                scores[key] = tuple(accuracy_report(tune, knowledge, scene_types, steps=st, reader=reader)["accuracy"]
-                                    for st in (False, True))
+            yield Path(tmp)
         finally:
             use_models(before)
+
+
+def _reader_scores(mined: Sequence[Mapping[str, Any]], tune: Sequence[Mapping[str, Any]], knowledge: Any,
+                   scene_types: Mapping[str, set[str]], readers: Mapping[Any, Mapping[str, Any]]) -> dict[Any, tuple[float, float]]:
+    from planner.goal.reader import accuracy_report
+    from planner.goal.readers.offline import OfflineReader
+
+    with _temporary_models() as tmp:
+        write_statistics(mined, knowledge, scene_types, tmp / STATS_FILE.name)
+        scores = {}
+        for key, kwargs in readers.items():
+            reader = OfflineReader(**{**kwargs, "use_shape": False, "rankers": {}})
+            scores[key] = tuple(accuracy_report(tune, knowledge, scene_types, steps=st, reader=reader)["accuracy"]
+                                for st in (False, True))
     return scores
 
 
@@ -689,28 +697,21 @@ def cross_validate_products(items: Sequence[Mapping[str, Any]], knowledge: Any, 
     statistics, shape models and rankers are mined from the other folds' items (in a temporary models directory; the
     vendored products stay), their thresholds tuned on the lowest of those folds, and the fold is read. Per fold, the
     exact goals with the summary alone and with steps, of ``n`` annotations."""
-    import tempfile
-
     from planner.goal.rank import RANKERS_FILE
     from planner.goal.reader import accuracy_report
     from planner.goal.shape import SHAPES_FILE
 
     out: dict[int, dict[str, int]] = {}
-    before = os.environ.get(MODELS_ENV)
     for fold in tune_folds:
         mined = [i for i in items if i["fold"] != fold]
         tune = [i for i in items if i["fold"] == fold]
-        with tempfile.TemporaryDirectory() as tmp:
-            try:
-                use_models(tmp)
-                write_statistics(mined, knowledge, scene_types, Path(tmp) / STATS_FILE.name)
-                tuned_on = min(int(i["fold"]) for i in mined)
-                write_shapes(mined, knowledge, scene_types, Path(tmp) / SHAPES_FILE.name, tuned_on)
-                write_rankers(mined, knowledge, scene_types, Path(tmp) / RANKERS_FILE.name, tuned_on)
-                out[fold] = {"summary": accuracy_report(tune, knowledge, scene_types, steps=False)["exact"],
-                             "steps": accuracy_report(tune, knowledge, scene_types, steps=True)["exact"], "n": len(tune)}
-            finally:
-                use_models(before)
+        with _temporary_models() as tmp:
+            write_statistics(mined, knowledge, scene_types, tmp / STATS_FILE.name)
+            tuned_on = min(int(i["fold"]) for i in mined)
+            write_shapes(mined, knowledge, scene_types, tmp / SHAPES_FILE.name, tuned_on)
+            write_rankers(mined, knowledge, scene_types, tmp / RANKERS_FILE.name, tuned_on)
+            out[fold] = {"summary": accuracy_report(tune, knowledge, scene_types, steps=False)["exact"],
+                         "steps": accuracy_report(tune, knowledge, scene_types, steps=True)["exact"], "n": len(tune)}
     return out
 
 
@@ -758,16 +759,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.exclude_scene_fold is not None:
         items = [i for i in items if scene_fold_of(i["floor_plan"]) != args.exclude_scene_fold]
         excluded = {"excluded_scene_fold": args.exclude_scene_fold}
+    folds = [f for f in range(FOLDS) if f != HELD_OUT]
+    scenes = scene_types_of(i["floor_plan"] for i in items)
+    tune_fold = min(folds)  # the shape threshold and ranker margins are chosen on it
     if args.labels:
         print(json.dumps(mine_labels(items, k), indent=1))
     if args.select_word_slots:
-        folds = [f for f in range(FOLDS) if f != HELD_OUT]
-        scores = select_word_slots(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
+        scores = select_word_slots(items, k, scenes, tune_folds=folds)
         for ws, a in sorted(scores.items(), key=lambda kv: -kv[1]):
             print(f"word slots {'+'.join(ws) or '(none)'}, each of folds {folds} read with statistics from the others: {a:.2%}")
     if args.cross_validate:
-        folds = [f for f in range(FOLDS) if f != HELD_OUT]
-        per_fold = cross_validate_products(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
+        per_fold = cross_validate_products(items, k, scenes, tune_folds=folds)
         n = sum(r["n"] for r in per_fold.values())
         for fold, r in per_fold.items():
             print(f"fold {fold}, read with every product mined from the other folds: summary {r['summary']}/{r['n']}, "
@@ -775,23 +777,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"folds {folds}: {sum(r['summary'] for r in per_fold.values()) / n:.2%} summary alone, "
               f"{sum(r['steps'] for r in per_fold.values()) / n:.2%} with steps, of {n} annotations")
     if args.select_word_weight:
-        folds = [f for f in range(FOLDS) if f != HELD_OUT]
-        weights = select_word_weight(items, k, scene_types_of(i["floor_plan"] for i in items), tune_folds=folds)
+        weights = select_word_weight(items, k, scenes, tune_folds=folds)
         for w, (a, b) in sorted(weights.items(), key=lambda kv: -sum(kv[1])):
             print(f"word weight {w}, each of folds {folds} read with statistics from the others: "
                   f"{a:.2%} summary alone, {b:.2%} with steps, mean {(a + b) / 2:.2%}")
     out_dir = models_dir()
     if args.write_stats:
         stats_file = out_dir / STATS_FILE.name
-        stats = write_statistics(items, k, scene_types_of(i["floor_plan"] for i in items), stats_file, excluded)
+        stats = write_statistics(items, k, scenes, stats_file, excluded)
         print(f"wrote {stats_file} ({len(stats['ambiguous_phrases'])} ambiguous phrases, "
               f"{sum(len(v) for v in stats['slot_rates']['phrases'].values())} slot phrases) from {len(items)} annotations")
     if args.write_shapes:
         from planner.goal.shape import SHAPES_FILE
 
-        _clear_reader_caches()
-        scenes = scene_types_of(i["floor_plan"] for i in items)
-        tune_fold = min(f for f in range(FOLDS) if f != HELD_OUT)
         path = out_dir / SHAPES_FILE.name
         shapes = write_shapes(items, k, scenes, path, tune_fold, excluded)
         print(f"shape threshold on fold {tune_fold} (models fitted without it): "
@@ -801,9 +799,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.write_rankers:
         from planner.goal.rank import RANKERS_FILE
 
-        _clear_reader_caches()
-        scenes = scene_types_of(i["floor_plan"] for i in items)
-        tune_fold = min(f for f in range(FOLDS) if f != HELD_OUT)
         path = out_dir / RANKERS_FILE.name
         rankers = write_rankers(items, k, scenes, path, tune_fold, excluded)
         for mode, sc in rankers["margin_scores"].items():

@@ -666,12 +666,12 @@ class OfflineReader:
         puts = self._put_targets(st, resolve) if st else []
         last_put = max((i for i, w in enumerate(main.toks) if w in PUT_MARKERS), default=-1)
         # the last step that puts something down: which receptacles it names after the put, in order, and which only locate
-        k_put = max((i for i, t in enumerate(st) if any(w in PLACE_VERBS for w in t.toks)), default=None)
+        k_put = _last_placing_step(st)
         final: list[tuple[str, bool]] = []
         went: str | None = None
         if k_put is not None:
             t_put = st[k_put]
-            at = max(i for i, w in enumerate(t_put.toks) if w in PLACE_VERBS)
+            at = _last_place_verb(t_put.toks)
             final = [(resolve(m).cls, _landmark(t_put.toks, m)) for m in t_put.mentions if m.kind == "class" and m.start > at]
             before = [st[k_put - 1]] if k_put > 0 else []
             gone = [resolve(m).cls for t in before for m in t.mentions if m.kind == "class" and _goes_to(t.toks, m)]
@@ -687,6 +687,7 @@ class OfflineReader:
             if c in skip or not here(c) or "Receptacle" not in knowledge.affords(c):
                 continue
             mine = [m for m, x in summary if x.cls == c]
+            put_on = any(n == c and not lm for n, lm in final)  # named after the last put, not as a landmark
             f: dict[str, float] = {
                 "reading": float(c == dest.cls), "read_before_rates": float(dest_read is not None and c == dest_read.cls),
                 "steps_destination": float(steps_dest is not None and c == steps_dest.cls),
@@ -698,8 +699,8 @@ class OfflineReader:
                 "steps_put": float(any(x.cls == c for _, x in puts)),
                 "steps_last_put": float(bool(puts) and puts[-1][1].cls == c),
                 "final_put_first": float(bool(final) and final[0][0] == c),
-                "final_put_placed": float(any(n == c and not lm for n, lm in final)),
-                "final_put_landmark": float(any(n == c and lm for n, lm in final) and not any(n == c and not lm for n, lm in final)),
+                "final_put_placed": float(put_on),
+                "final_put_landmark": float(not put_on and any(n == c for n, _ in final)),
                 "went_before_final_put": float(went == c),
                 "same_head": float(c in lex_heads),
                 "rule_place": float(c in places), "pickupable": float("Pickupable" in knowledge.affords(c)),
@@ -1065,7 +1066,7 @@ class OfflineReader:
             return c.cls not in (obj.cls, mrecep.cls if mrecep else None) and c.cls not in tools and c.cls not in places \
                 and "Receptacle" in knowledge.affords(c.cls)
 
-        last_place = max((i for i, t in enumerate(st) if any(w in PLACE_VERBS for w in t.toks)), default=None)
+        last_place = _last_placing_step(st)
         for k in reversed(range(len(st))):
             t = st[k]
             last_put = max((i for i, w in enumerate(t.toks) if w in PUT_MARKERS), default=None)
@@ -1085,7 +1086,7 @@ class OfflineReader:
         """For the put of step ``k`` that names no receptacle: the one before the put that a pronoun after it
         stands for, or the one the agent goes to there or in the step before."""
         for n, t in enumerate([st[k], *([st[k - 1]] if k > 0 else [])]):
-            put = max(i for i, w in enumerate(t.toks) if w in PLACE_VERBS) if n == 0 else len(t.toks)
+            put = _last_place_verb(t.toks) if n == 0 else len(t.toks)
             pronoun = any(a in PLACING and b in ("it", "there") for a, b in zip(t.toks[put:], t.toks[put + 1:]))
             went = [c for c in (resolve(m) for m in t.mentions if m.kind == "class" and m.start < put
                                 and (_goes_to(t.toks, m) or pronoun and not _marked(t.toks, m, SOURCE_MARKERS)))
@@ -1311,6 +1312,16 @@ def _headed(m: Mention, head: str) -> bool:
     """Whether a mention's phrase ends with the (stemmed) head word ``head``: "the knife" and "a butter knife" for "knif"."""
     h = head_stem(m.phrase)
     return bool(h) and h == head
+
+
+def _last_placing_step(st: Sequence[_Text]) -> int | None:
+    """The index of the last step with a word that puts something down (:data:`PLACE_VERBS`), or None."""
+    return max((i for i, t in enumerate(st) if any(w in PLACE_VERBS for w in t.toks)), default=None)
+
+
+def _last_place_verb(toks: Sequence[str]) -> int:
+    """The position of the last word of ``toks`` that puts something down (the text has one)."""
+    return max(i for i, w in enumerate(toks) if w in PLACE_VERBS)
 
 
 def _container_left_in_place(read: _Cls, learned: _Cls, obj: _Cls, knowledge: Any) -> _Cls | None:
