@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import json
 import time
+import weakref
 from collections import deque
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
-from typing import Any, Collection, Iterator
+from typing import Any, Callable, Collection, Iterator
 
 from planner.context import build_context
 from planner.executor import Executor
@@ -108,6 +109,20 @@ class Episode:
         return json.dumps(self.to_dict(), default=str, **kw)
 
 
+def _weak(method: Callable[..., Any]) -> Callable[..., Any]:
+    """``method`` called through a weak reference to its object: the runner hands its own methods to its parts,
+    and strong ones would make each episode a reference cycle that only the garbage collector frees."""
+    ref, name = weakref.WeakMethod(method), method.__qualname__  # the name only: the method would hold the runner
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        bound = ref()
+        if bound is None:
+            raise RuntimeError(f"{name}: the episode runner it belongs to is gone")
+        return bound(*args, **kwargs)
+
+    return call
+
+
 class EpisodeRunner:
     """Runs the loop on an SDT already loaded with the scene and a backend in the same state."""
 
@@ -135,8 +150,8 @@ class EpisodeRunner:
         self.produced_states = produced_states  # None: the goal's own states must be brought about (see run)
         self.planner = SearchPlanner(sdt, engine=engine)
         self.executor = Executor(backend, sdt, self.knowledge)
-        self.grounder = Grounder(self.knowledge, tracked=self._tracked)
-        self.resolver = FailureResolver(sdt, proposer, self._act, self.scene, max_resolver_iterations, self.knowledge)
+        self.grounder = Grounder(self.knowledge, tracked=_weak(self._tracked))
+        self.resolver = FailureResolver(sdt, proposer, _weak(self._act), _weak(self.scene), max_resolver_iterations, self.knowledge)
         self.ep = episode or Episode("", instruction, "", proposer.name, setup)
         self.ep.setup = setup
         self.done: list[Triplet] = []

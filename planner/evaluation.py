@@ -414,20 +414,27 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
 # ---------------------------------------------------------------------------- workers
 
 _WORKER: dict[str, Any] = {}
-EVAL_GC_THRESHOLDS = (10_000, 10, 50)  # gc.set_threshold in an evaluation process (see _preload)
-EPISODE_GC_THRESHOLD = 1_000_000  # net allocations before a collection inside an episode (see collection_deferred)
+EPISODE_GC_THRESHOLD = 1_000_000  # net allocations before a young collection inside an episode (see collection_deferred)
+#: gc.set_threshold in an evaluation process (see _preload): the episode threshold between episodes too, so that the
+#: collector runs inside an episode or after one (and is counted there), never unseen between two
+EVAL_GC_THRESHOLDS = (EPISODE_GC_THRESHOLD, 10, 50)
+EPISODES_PER_COLLECTION = 8  # young generations collected after every 8th episode (see collection_deferred)
+_COLLECTION = {"episodes": 0}  # episodes run since the last collection after one, in this process
 
 
 @contextlib.contextmanager
 def collection_deferred(timing: dict[str, float] | None = None) -> Iterator[None]:
-    """Run the block with the young generations collected after it rather than during it.
+    """Run the block (an episode) with no young collection inside it, and collect after every few such blocks.
 
-    An episode's objects mostly die with it (refcounting frees them), but each collection inside it scans
-    every object it still holds: a 10,000-allocation threshold gave some 16 young and one or two older
-    collections per 14 paper episodes, about 7 % of their median and 20 % of their p95. Collecting the
-    young generations once afterwards scans what outlives the episode only. The threshold inside stays
-    finite, so a long episode still collects; a process that turned collection off keeps it off.
-    ``timing["seconds"]`` gets the time the collection afterwards took (:func:`run_job` adds it to the episode's).
+    An episode's objects die with it (refcounting frees them: the runner and the emulator hold no reference
+    cycles, so an episode leaves no cyclic garbage behind), but each collection scans every object still alive
+    that it has not scanned before: a 10,000-allocation threshold gave some 16 young and one or two older
+    collections per 14 paper episodes, about 7 % of their median and 20 % of their p95; one collection after
+    every episode still cost 2-5 ms of it, to scan the scene and caches the next episode replaces. The young
+    generations are collected after every :data:`EPISODES_PER_COLLECTION`-th block, and in a block whose
+    allocations pass :data:`EPISODE_GC_THRESHOLD`; a process that turned collection off keeps it off.
+    ``timing["seconds"]`` gets the time the collection afterwards took (:func:`run_job` adds it to the
+    episode's). Evaluation processes keep the episode threshold between episodes too (:data:`EVAL_GC_THRESHOLDS`).
     """
     old = gc.get_threshold()
     if not gc.isenabled() or old[0] == 0:
@@ -437,11 +444,14 @@ def collection_deferred(timing: dict[str, float] | None = None) -> Iterator[None
     try:
         yield
     finally:
+        _COLLECTION["episodes"] += 1
+        if _COLLECTION["episodes"] >= EPISODES_PER_COLLECTION:
+            _COLLECTION["episodes"] = 0
+            t0 = time.perf_counter()
+            gc.collect(1)
+            if timing is not None:
+                timing["seconds"] = time.perf_counter() - t0
         gc.set_threshold(*old)
-        t0 = time.perf_counter()
-        gc.collect(1)
-        if timing is not None:
-            timing["seconds"] = time.perf_counter() - t0
 
 
 def _preload() -> None:
@@ -471,6 +481,7 @@ def _preload() -> None:
     # an episode allocates a few hundred thousand short-lived objects: with the default threshold (700) the
     # collector ran some 60 times an episode, a fifth of its time; episodes keep no garbage between them
     gc.set_threshold(*EVAL_GC_THRESHOLDS)
+    _COLLECTION["episodes"] = 0
 
 
 def _worker_init(config: EvalConfig, items: Sequence[Any], solve_fn: SolveFn | None, preload: bool) -> None:

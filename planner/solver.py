@@ -66,9 +66,13 @@ _INITIAL_STATES: dict[int, tuple[Any, Any]] = {}  # id(ALFRED task) → (the tas
 INITIAL_STATE_ENTRIES = 4
 
 
-def initial_state(task: Any) -> Any:
+def initial_state(task: Any, *, copy: bool = True) -> Any:
     """``build_initial_state(task)``, rebuilt once for the episodes of one trajectory (its annotations, the dry
-    run before its episode); each call gets its own copy (a copy is about a tenth of a build)."""
+    run before its episode); each call gets its own copy (a copy is about a tenth of a build).
+
+    ``copy=False`` returns the remembered state itself, for a caller that only reads it (hands its metadata
+    to a backend's ``reset``, which copies what it keeps, as ``Controller.reset`` does).
+    """
     from sim.alfred.initial_state import build_initial_state
     from sim.scenes import json_copy
 
@@ -76,6 +80,8 @@ def initial_state(task: Any) -> Any:
     if hit is None or hit[0] is not task:  # the entry holds the task, so its id is its own
         hit = remember(_INITIAL_STATES, id(task), (task, build_initial_state(task)), INITIAL_STATE_ENTRIES)
     built = hit[1]
+    if not copy:
+        return built
     return dataclasses.replace(built, metadata=json_copy(built.metadata), agent_pose=json_copy(built.agent_pose),
                                **{f.name: list(getattr(built, f.name)) for f in dataclasses.fields(built)
                                   if isinstance(getattr(built, f.name), list)})
@@ -147,7 +153,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
         alfred = task
         instruction = task.instruction
         sdt.policies = policies_of(getattr(sdt, "actions", {}), "alfred")  # ALFRED's task layer adds its rules (the knife for SliceObject)
-        state = initial_state(task.task)
+        state = initial_state(task.task, copy=False)  # read only: reset copies the metadata it keeps
         env = ThorEnvLike(emu)
         env.reset(state.metadata)
         env.step(teleport_action(task.task.scene.init_action))

@@ -219,6 +219,13 @@ _GROUPS_OF_KEY: tuple[tuple[int, ...], ...] = tuple(
 _ABSENT = object()  # a key missing from metadata (distinct from a None value)
 
 
+@functools.lru_cache(maxsize=1024)
+def _groups_of_keys(keys: tuple[int, ...]) -> tuple[int, ...]:
+    """The indexes of the groups built from any of the key indexes ``keys`` (few combinations recur: a walk
+    changes distance and visibility)."""
+    return tuple(sorted({g for i in keys for g in _GROUPS_OF_KEY[i]}))
+
+
 def object_triples(obj: Mapping[str, Any], graph_name: str, types_of: TypesOf) -> set[Triple]:
     """The triples describing one metadata object (its subject is always its instance IRI)."""
     s = inst_iri(obj["objectId"], graph_name)
@@ -267,12 +274,20 @@ def agent_triples(metadata: Mapping[str, Any], graph_name: str) -> set[Triple]:
 _CONTAINERS = tuple(i for i, k in enumerate(OBJECT_KEYS)
                     if k in ("position", "parentReceptacles", "receptacleObjectIds", "controlledObjects"))
 _INDEXES = range(len(OBJECT_KEYS))
+#: indexes of the keys that depend on where the agent stands (ai2thor recomputes them after every move)
+_AGENT_RELATIVE = tuple(OBJECT_KEYS.index(k) for k in ("distance", "visible", "isInteractable") if k in OBJECT_KEYS)
 _MISSING = itertools.repeat(_ABSENT)
+
+
+_KEY_VALUES = operator.itemgetter(*OBJECT_KEYS)
 
 
 def _snapshot(obj: Mapping[str, Any]) -> list[Any]:
     """The values of :data:`OBJECT_KEYS`, containers copied (a caller may edit lists in place)."""
-    out = list(map(obj.get, OBJECT_KEYS, _MISSING))  # C-level: this runs for every object at every step
+    try:  # C-level, and runs for every object at every step: ai2thor metadata has every key
+        out = list(_KEY_VALUES(obj))
+    except KeyError:
+        out = list(map(obj.get, OBJECT_KEYS, _MISSING))
     for i in _CONTAINERS:
         v = out[i]
         if type(v) is list:
@@ -343,6 +358,7 @@ class SceneABox:
         removed: set[Triple] = set()
         seen: set[str] = set()
         groups = OBJECT_FIELDS
+        iri, types_of = self.iri, self.types_of
         for o in objs:
             oid = o["objectId"]
             if oid in seen:
@@ -352,10 +368,10 @@ class SceneABox:
             prev = self.snapshots.get(oid)
             if prev == snap:
                 continue  # unchanged object: nothing to touch
-            s = self.iri(oid)
+            s = iri(oid)
             parts = self._parts.get(oid)
             if prev is None or parts is None:  # a new object: every group
-                parts = self._parts[oid] = [frozenset(f.build(o, s, self.iri, self.types_of)) for f in groups]
+                parts = self._parts[oid] = [frozenset(f.build(o, s, iri, types_of)) for f in groups]
                 new = set().union(*parts)
                 old = self.object_triples.get(oid, set())
                 added |= new - old
@@ -363,11 +379,15 @@ class SceneABox:
                 self.object_triples[oid] = new
             else:
                 ts = self.object_triples[oid]
-                todo: set[int] = set()
-                for i in itertools.compress(_INDEXES, map(operator.ne, snap, prev)):
-                    todo.update(_GROUPS_OF_KEY[i])
-                for g in todo:
-                    new_part = frozenset(groups[g].build(o, s, self.iri, self.types_of))
+                probe = snap.copy()  # a walk changes the agent-relative keys alone: test that before comparing all
+                for i in _AGENT_RELATIVE:
+                    probe[i] = prev[i]
+                if probe == prev:
+                    changed = tuple(i for i in _AGENT_RELATIVE if snap[i] != prev[i])
+                else:
+                    changed = tuple(itertools.compress(_INDEXES, map(operator.ne, snap, prev)))
+                for g in _groups_of_keys(changed):
+                    new_part = frozenset(groups[g].build(o, s, iri, types_of))
                     old_part = parts[g]
                     if new_part != old_part:
                         plus, minus = new_part - old_part, old_part - new_part

@@ -300,8 +300,10 @@ def test_a_crashing_episode_is_recorded_as_failed_not_lost() -> None:
 
 
 
-def test_an_episode_is_collected_after_it_ends_not_during_it() -> None:
+def test_episodes_are_collected_after_every_few_not_during_them_and_the_collection_counts_in_the_episode(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     import gc
+    import time as time_mod
     import weakref
 
     class Node:
@@ -309,6 +311,11 @@ def test_an_episode_is_collected_after_it_ends_not_during_it() -> None:
 
     seen: list[tuple[int, ...]] = []
     refs: list[Any] = []
+    real_collect = gc.collect
+
+    def slow_collect(*args: Any) -> int:  # a collection that takes a measurable time
+        time_mod.sleep(0.05)
+        return real_collect(*args)
 
     def cyclic(item: Any, **kw: Any) -> FakeEpisode:
         seen.append(gc.get_threshold())
@@ -317,20 +324,29 @@ def test_an_episode_is_collected_after_it_ends_not_during_it() -> None:
         refs.append(weakref.ref(a))
         return fake_solve(item, **kw)
 
+    monkeypatch.setattr(ev, "EPISODES_PER_COLLECTION", 2)
+    monkeypatch.setitem(ev._COLLECTION, "episodes", 0)
     before = gc.get_threshold()
-    gc.set_threshold(700, 10, 10)
+    gc.set_threshold(ev.EPISODE_GC_THRESHOLD, 10, 10)  # an evaluation process's thresholds: nothing collects unseen
     try:
-        ev.evaluate(cfg(setups="replanner", limit=2), cyclic)
-        assert [t[0] for t in seen] == [ev.EPISODE_GC_THRESHOLD] * 2  # no young collection every 700 allocations
-        assert gc.get_threshold() == (700, 10, 10)  # the process's own thresholds between episodes
-        assert all(r() is None for r in refs)  # each episode's cyclic garbage is gone once it has ended
+        monkeypatch.setattr(gc, "collect", slow_collect)
+        res = ev.evaluate(cfg(setups="replanner", limit=3), cyclic)
+        monkeypatch.setattr(gc, "collect", real_collect)
+        assert [t[0] for t in seen] == [ev.EPISODE_GC_THRESHOLD] * 3  # no young collection every 700 allocations
+        assert gc.get_threshold() == (ev.EPISODE_GC_THRESHOLD, 10, 10)  # the process's own thresholds between episodes
+        assert refs[0]() is None and refs[1]() is None  # collected after the second episode
+        assert refs[2]() is not None  # the third waits for the fourth
+        # the collection is the second episode's time, on top of what the episode itself reported
+        extra = [t["episode"]["wall_time"] - 0.01 * (_h(t["key"], "replanner", 0, 0.0) % 11) for t in res["tasks"]]
+        assert extra[1] >= 0.05 > max(extra[0], extra[2])
         gc.disable()
         seen.clear()
         ev.evaluate(cfg(setups="replanner", limit=1), cyclic)
-        assert not gc.isenabled() and seen == [(700, 10, 10)]  # collection turned off stays off
+        assert not gc.isenabled() and seen == [(ev.EPISODE_GC_THRESHOLD, 10, 10)]  # collection turned off stays off
     finally:
         gc.enable()
         gc.set_threshold(*before)
+        real_collect()
 
 
 # ---------------------------------------------------------------------------- the figure
@@ -362,6 +378,7 @@ def test_the_collection_after_an_episode_counts_in_its_wall_time(monkeypatch) ->
     """Deferring the collector must not hide its cost: the episode's wall time includes it."""
     import time
 
+    monkeypatch.setattr(ev, "EPISODES_PER_COLLECTION", 1)  # a collection after every episode
     monkeypatch.setattr(ev.gc, "collect", lambda *a: 0)  # a collection that takes no time: the episode's own wall time
     plain = ev.evaluate(cfg(setups="replanner", limit=2), fake_solve)
 

@@ -40,3 +40,15 @@ def test_remembered_initial_states_are_bounded(monkeypatch: pytest.MonkeyPatch) 
         solver.initial_state(t)
     assert len(solver._INITIAL_STATES) == solver.INITIAL_STATE_ENTRIES
     assert all(hit[0] is not tasks[0] for hit in solver._INITIAL_STATES.values())  # the oldest went first
+
+
+def test_an_episode_leaves_the_remembered_initial_state_as_built(monkeypatch: pytest.MonkeyPatch) -> None:
+    # solve hands the remembered state to the backend's reset without copying it: reset must copy, not edit
+    from sim.alfred.tasks import AlfredInstruction
+
+    monkeypatch.setattr(solver, "_INITIAL_STATES", {})
+    task = _tasks(1)[0]
+    solver.solve(AlfredInstruction(task, 0), goal="oracle", faults="none")
+    kept = solver.initial_state(task, copy=False)
+    assert kept is solver.initial_state(task, copy=False)  # the remembered object itself
+    assert kept == initial.build_initial_state(task)

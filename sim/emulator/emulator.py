@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any, Callable
+from typing import Any
 
 from sim.emulator.dispatch import DispatchError, validate
 from sim.emulator.typefacts import TypeFacts, load_type_facts
@@ -70,6 +70,23 @@ def _complete_from_scene(md: dict[str, Any]) -> None:
                                            "size": dict(b["axisAlignedBoundingBox"]["size"])}
 
 
+# action → handler method name (names, not bound methods: a table of those would make every emulator a reference cycle)
+_HANDLERS: dict[str, str] = {
+    "PickupObject": "_pickup", "PutObject": "_put", "OpenObject": "_open",
+    "CloseObject": "_close", "ToggleObjectOn": "_toggle_on", "ToggleObjectOff": "_toggle_off",
+    "SliceObject": "_slice", "BreakObject": "_break", "DirtyObject": "_dirty",
+    "CleanObject": "_clean", "FillObjectWithLiquid": "_fill", "EmptyLiquidFromObject": "_empty",
+    "UseUpObject": "_use_up", "CookObject": "_cook", "DropHandObject": "_drop",
+    "DropHeldObject": "_drop", "Crouch": "_crouch", "Stand": "_stand", "LookUp": "_look_up",
+    "LookDown": "_look_down", "MoveAhead": "_move", "MoveBack": "_move", "MoveLeft": "_move",
+    "MoveRight": "_move", "RotateLeft": "_rotate", "RotateRight": "_rotate",
+    "Teleport": "_teleport", "TeleportFull": "_teleport",
+    "GetReachablePositions": "_reachable", "GetInteractablePoses": "_interactable_poses",
+    "GoToObject": "_goto", "Pass": "_noop", "NoOp": "_noop", "Done": "_noop",
+    "Initialize": "_initialize", "GetScenesInBuild": "_scenes_in_build",
+}
+
+
 class Emulator:
     """Embedded world implementing ``sim.protocol.SimBackend``; also exposes the world-manipulation API."""
 
@@ -84,20 +101,6 @@ class Emulator:
         self._vis: dict[str, bool] = {}
         self._dist: dict[str, float] = {}
         self._basin_of: dict[str, str] = {}
-        self._handlers: dict[str, Callable[[dict[str, Any]], Any]] = {
-            "PickupObject": self._pickup, "PutObject": self._put, "OpenObject": self._open,
-            "CloseObject": self._close, "ToggleObjectOn": self._toggle_on, "ToggleObjectOff": self._toggle_off,
-            "SliceObject": self._slice, "BreakObject": self._break, "DirtyObject": self._dirty,
-            "CleanObject": self._clean, "FillObjectWithLiquid": self._fill, "EmptyLiquidFromObject": self._empty,
-            "UseUpObject": self._use_up, "CookObject": self._cook, "DropHandObject": self._drop,
-            "DropHeldObject": self._drop, "Crouch": self._crouch, "Stand": self._stand, "LookUp": self._look_up,
-            "LookDown": self._look_down, "MoveAhead": self._move, "MoveBack": self._move, "MoveLeft": self._move,
-            "MoveRight": self._move, "RotateLeft": self._rotate, "RotateRight": self._rotate,
-            "Teleport": self._teleport, "TeleportFull": self._teleport,
-            "GetReachablePositions": self._reachable, "GetInteractablePoses": self._interactable_poses,
-            "GoToObject": self._goto, "Pass": self._noop, "NoOp": self._noop, "Done": self._noop,
-            "Initialize": self._initialize, "GetScenesInBuild": self._scenes_in_build,
-        }
         self._action = ""
 
     # ================================================================= protocol
@@ -149,7 +152,7 @@ class Emulator:
             self._last_event = self._emit(name, False, e.message, e.code, None)
             raise ValueError(e.message) from None
         try:
-            ret = self._handlers[name](args)
+            ret = getattr(self, _HANDLERS[name])(args)
         except ActionFailed as e:
             msg = f"{e.thrown}: {e.message}. trace: {TRACE.format(a=name)}" if e.thrown else e.message
             self._last_event = self._emit(name, False, msg, "UnhandledException" if e.thrown else None, None)
