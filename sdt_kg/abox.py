@@ -298,7 +298,12 @@ def _snapshot(obj: Mapping[str, Any]) -> list[Any]:
 
 
 class SceneABox:
-    """What one scene graph holds, per object, so that a step can be synced as a delta."""
+    """What one scene graph holds, per object, so that a step can be synced as a delta.
+
+    A triple :meth:`delta` or :meth:`retype` reports removed is the very object an earlier call reported added
+    (the ABox keeps those objects for the triples that stay): the store reuses a written triple's quad by it,
+    and the write-behind store cancels a removal against the addition still waiting.
+    """
 
     def __init__(self, graph_name: str, types_of: TypesOf) -> None:
         self.graph_name = graph_name
@@ -374,6 +379,10 @@ class SceneABox:
                 parts = self._parts[oid] = [frozenset(f.build(o, s, iri, types_of)) for f in groups]
                 new = set().union(*parts)
                 old = self.object_triples.get(oid, set())
+                if old:  # keep the objects reported added before for the triples that stay
+                    same = {t: t for t in old if t in new}
+                    parts = self._parts[oid] = [frozenset(same.get(t, t) for t in part) for part in parts]
+                    new = set().union(*parts)
                 added |= new - old
                 removed |= old - new
                 self.object_triples[oid] = new
@@ -395,7 +404,7 @@ class SceneABox:
                         removed |= minus
                         ts -= minus
                         ts |= plus
-                        parts[g] = new_part
+                        parts[g] = (old_part - minus) | plus  # the kept triples stay the objects reported added
             self.snapshots[oid] = snap
             self.types[oid] = o["objectType"]
         for gone in set(self.object_triples) - seen:  # e.g. a sliced source replaced by pieces
@@ -404,9 +413,10 @@ class SceneABox:
             self._parts.pop(gone, None)
             self.types.pop(gone, None)
         new_agent = agent_triples(metadata, self.graph_name)
-        added |= new_agent - self.agent
-        removed |= self.agent - new_agent
-        self.agent = new_agent
+        plus, minus = new_agent - self.agent, self.agent - new_agent
+        added |= plus
+        removed |= minus
+        self.agent = (self.agent - minus) | plus
         self.metadata = {k: v for k, v in metadata.items() if k in ("agent", "inventoryObjects", "sceneName")}
         return added, removed
 
@@ -423,7 +433,7 @@ class SceneABox:
             removed |= minus
             self.object_triples[oid] -= minus
             self.object_triples[oid] |= plus
-            parts[0] = new
+            parts[0] = (old - minus) | plus
         return added, removed
 
     def all_triples(self) -> set[Triple]:

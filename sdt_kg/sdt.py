@@ -38,8 +38,9 @@ from .conditions import ActionSpec, CheckResult, display, evaluate, load_actions
 from .errors import SDTError, UnknownNameError
 from .namespaces import INFERRED_GRAPH, SDT as SDT_NS, TBOX_GRAPH, local_name, scene_graph
 from .reasoning import Closure, cache_dir, cached_closure, compute_closure, effective_reasoner, prune_cache, tbox_hash, touch, write_atomic
-from .store import Store, open_store
+from .store import Store, Triple, open_store
 from .transaction import settle
+from .write_behind import WriteBehindStore
 
 log = logging.getLogger("sdt_kg")
 
@@ -84,7 +85,8 @@ class SDT:
         """``tbox`` may be None when ``snapshot`` (N-Quads of the TBox and closure graphs) is given."""
         if tbox is None and snapshot is None:
             raise SDTError("SDT needs the TBox graph or a TBox snapshot")
-        self.store = store
+        # an embedded in-memory store writes a sync's changes when a query can see them (see write_behind)
+        self.store: Store = WriteBehindStore(store) if store.private and store.in_memory else store
         self._tbox = tbox
         self.closure = closure
         self.ontology_dir = ontology_dir
@@ -220,13 +222,15 @@ class SDT:
         old = self._scenes.get(name)
         # what the store's graph holds, where nobody else writes to it (sync keeps the two equal)
         before = old.all_triples() if old is not None and self.store.private else None
+        g = scene_graph(name)
         if before is not None and len(before ^ now) < len(now) // 2:
             # mostly the same scene (the next annotation of a trajectory): write the difference, not every triple
-            self.store.remove(scene_graph(name), before - now)
-            self.store.add(scene_graph(name), now - before)
+            if isinstance(self.store, WriteBehindStore):  # the kept triples are other objects of equal value:
+                self.store.flush(graph=g)  # what waits for the old ones is written before they are forgotten
+            self._write_scene(g, now - before, before - now)
         else:
-            self.store.clear(scene_graph(name))
-            self.store.add(scene_graph(name), now)
+            self.store.clear(g)
+            self._write_scene(g, now, ())
         self._scenes[name] = box
         self.default_graph = name
 
@@ -277,12 +281,25 @@ class SDT:
             self.load_scene(metadata, name)
             return SyncStats(len(self._scenes[name].all_triples()), 0)
         added, removed = box.delta(metadata)
-        g = scene_graph(name)
+        self._write_scene(scene_graph(name), added, removed)
+        return SyncStats(len(added), len(removed))
+
+    def _write_scene(self, g: URIRef, added: set[Triple], removed: set[Triple]) -> None:
+        """A scene graph's change: deferred until a query can see it where the store writes behind, else now."""
+        if isinstance(self.store, WriteBehindStore):
+            self.store.defer(g, added, removed)
+            return
         if removed:
             self.store.remove(g, removed)
         if added:
             self.store.add(g, added)
-        return SyncStats(len(added), len(removed))
+
+    def write_immediately(self) -> Store:
+        """Write every scene change to the store as it happens from now on, and return the store that holds them
+        (for a caller, such as the SPARQL service, that queries the backend directly)."""
+        if isinstance(self.store, WriteBehindStore):
+            self.store = self.store.settled()
+        return self.store
 
     def drop_scene(self, graph: str) -> None:
         """Remove a scene graph."""

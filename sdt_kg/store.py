@@ -226,6 +226,8 @@ class Store(abc.ABC):
     #: whether only this process writes to the store (an embedded one): a graph then holds exactly what the
     #: SDT wrote, and reloading a scene may write just the difference (:meth:`SDT.load_scene`)
     private: bool = False
+    #: whether the store lives in this process's memory only (nothing outlives the process)
+    in_memory: bool = True
 
     @contextlib.contextmanager
     def time_limit(self, seconds: float) -> Iterator[TimeLimit]:
@@ -483,6 +485,7 @@ class OxigraphStore(Store):
         self._ox = ox
         self.store = ox.Store(path) if path else ox.Store()
         self._in_memory = not path
+        self.in_memory = not path
         self._writes = 0  # quads added or removed since the in-memory store was built (see :meth:`clear`)
         self._var_cache: dict[str, object] = {}
         self._iri_cache: dict[str, object] = {}  # URIRef → NamedNode for bindings (hot path)

@@ -313,6 +313,21 @@ def _random_walk(scene: str, seed: int, steps: int):  # type: ignore[no-untyped-
         yield ev.metadata
 
 
+@pytest.mark.parametrize("scene,seed", [("FloorPlan1", 1), ("FloorPlan30", 3)])
+def test_a_triple_the_delta_removes_is_the_object_it_reported_added(scene: str, seed: int) -> None:
+    from sdt_kg.abox import SceneABox
+
+    s = SDT.load()
+    box = SceneABox("walk", s.types_of)
+    live: dict[int, object] = {}  # id → the triple object reported added and not removed since
+    for md in _random_walk(scene, seed, 40):
+        added, removed = box.delta(md)
+        for t in removed:
+            assert live.pop(id(t), None) is t, t
+        live.update((id(t), t) for t in added)
+    assert {id(t) for t in box.all_triples()} == set(live)
+
+
 @pytest.mark.parametrize("scene,seed", [("FloorPlan1", 1), ("FloorPlan1", 2), ("FloorPlan30", 3),
                                         ("FloorPlan201", 4), ("FloorPlan301", 5), ("FloorPlan401", 6)])
 def test_field_level_delta_equals_rebuild_over_random_action_sequences(scene: str, seed: int) -> None:

@@ -7,7 +7,8 @@ import importlib
 import pytest
 
 MODULES = ["sdt_kg", "sdt_kg.namespaces", "sdt_kg.store", "sdt_kg.reasoning", "sdt_kg.abox", "sdt_kg.sdt",
-           "sdt_kg.action_graph", "sdt_kg.edits", "sdt_kg.validate"]
+           "sdt_kg.action_graph", "sdt_kg.edits", "sdt_kg.validate", "sdt_kg.query_reads",
+           "sdt_kg.write_behind"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -455,7 +455,7 @@ def create_app(
     limits = limits or Limits()
     lock = threading.RLock()  # one writer at a time: scene loads, updates; held for the instant of a fork
     allowed = _split_hosts(allow_service)
-    store = sdt.store
+    store = sdt.write_immediately()  # the routes query the backend itself: nothing may wait behind it
     store.allowed_service_hosts = allowed
     fork = forkable() and isinstance(store, (OxigraphStore, RdflibStore))
     sandbox = Sandbox(max_children=limits.max_children, memory_bytes=limits.memory_bytes, fork_lock=lock,
