@@ -399,6 +399,13 @@ class SceneABox:
                     new_part = frozenset(groups[g].build(o, s, iri, types_of))
                     old_part = parts[g]
                     if new_part != old_part:
+                        if new_part.isdisjoint(old_part):  # the usual case (a distance, a flag): all replaced
+                            added |= new_part
+                            removed |= old_part
+                            ts -= old_part
+                            ts |= new_part
+                            parts[g] = new_part
+                            continue
                         plus, minus = new_part - old_part, old_part - new_part
                         added |= plus
                         removed |= minus

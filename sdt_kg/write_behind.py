@@ -34,7 +34,7 @@ from rdflib import Graph, URIRef
 from .query_reads import predicates_read
 from .store import Bindings, Rows, Store, TimeLimit, Triple
 
-_Pending = dict[str, dict[int, Triple]]  # predicate IRI → id(triple) → triple
+_Pending = dict[Any, dict[int, Triple]]  # predicate term → id(triple) → triple
 
 
 class WriteBehindStore(Store):
@@ -49,8 +49,8 @@ class WriteBehindStore(Store):
         self.name = inner.name
         self._adds: dict[URIRef, _Pending] = {}
         self._removes: dict[URIRef, _Pending] = {}
-        self._waiting: set[str] = set()  # predicates with a write waiting in some graph
-        self._names: dict[int, tuple[Any, str]] = {}  # id(predicate term) → (term, its IRI as a plain str)
+        self._waiting: set[str] = set()  # IRIs of the predicates with a write waiting (or an emptied entry) somewhere
+        self._terms: dict[str, Any] = {}  # predicate IRI → the term its waiting writes are kept under
 
     # -- deferred writes ---------------------------------------------------------------
     def defer(self, graph: URIRef, added: Iterable[Triple], removed: Iterable[Triple]) -> None:
@@ -60,54 +60,55 @@ class WriteBehindStore(Store):
         wrote): if that addition still waits, the two cancel.
         """
         adds, removes = self._adds.setdefault(graph, {}), self._removes.setdefault(graph, {})
-        name = self._name
-        for t in removed:
-            p = name(t[1])
+        for t in removed:  # runs for every changed triple of every step: kept to plain dict operations
+            p = t[1]
             waiting = adds.get(p)
             if waiting is not None and waiting.pop(id(t), None) is not None:
                 continue  # its addition never reached the store
-            removes.setdefault(p, {})[id(t)] = t
-            self._waiting.add(p)
+            pend = removes.get(p)
+            if pend is None:
+                pend = removes[p] = {}
+                self._wait(p)
+            pend[id(t)] = t
         for t in added:
-            p = name(t[1])
-            adds.setdefault(p, {})[id(t)] = t
-            self._waiting.add(p)
+            p = t[1]
+            pend = adds.get(p)
+            if pend is None:
+                pend = adds[p] = {}
+                self._wait(p)
+            pend[id(t)] = t
 
-    def _name(self, p: Any) -> str:
-        hit = self._names.get(id(p))
-        if hit is not None and hit[0] is p:
-            return hit[1]
-        if len(self._names) > 10_000:
-            self._names.clear()
-        s = str(p)
-        self._names[id(p)] = (p, s)
-        return s
+    def _wait(self, p: Any) -> None:
+        name = str(p)
+        self._waiting.add(name)
+        self._terms[name] = p
 
     def waiting(self) -> set[str]:
         """The predicates with a write still waiting."""
-        return set(self._waiting)
+        return {name for name in self._waiting
+                if any(pend.get(self._terms[name]) for pend in (*self._adds.values(), *self._removes.values()))}
 
     def flush(self, predicates: Iterable[str] | None = None, graph: URIRef | None = None) -> None:
-        """Write what waits: for ``predicates`` only (None: all), in ``graph`` only (None: every graph)."""
+        """Write what waits: for ``predicates`` (IRIs; None: all), in ``graph`` only (None: every graph)."""
         if not self._waiting:
             return
-        wanted = None if predicates is None else set(predicates)
+        keys = None if predicates is None else [self._terms[n] for n in predicates if n in self._terms]
         for g in [graph] if graph is not None else list(self._adds):
             adds, removes = self._adds.get(g, {}), self._removes.get(g, {})
             out_rm: list[Triple] = []
             out_add: list[Triple] = []
-            for p in list(removes) if wanted is None else [p for p in wanted if p in removes]:
+            for p in list(removes) if keys is None else [p for p in keys if p in removes]:
                 out_rm.extend(removes.pop(p).values())
-            for p in list(adds) if wanted is None else [p for p in wanted if p in adds]:
+            for p in list(adds) if keys is None else [p for p in keys if p in adds]:
                 out_add.extend(adds.pop(p).values())
             if out_rm:  # every removal before any addition: a triple removed and added again ends up present
                 self.inner.remove(g, out_rm)
             if out_add:
                 self.inner.add(g, out_add)
-        self._waiting = {p for pend in (*self._adds.values(), *self._removes.values()) for p, ts in pend.items() if ts}
-        for pend in (*self._adds.values(), *self._removes.values()):
-            for p in [p for p, ts in pend.items() if not ts]:
-                del pend[p]
+        self._rewait()
+
+    def _rewait(self) -> None:
+        self._waiting = {str(p) for pend in (*self._adds.values(), *self._removes.values()) for p in pend}
 
     def _before_query(self, query: str) -> None:
         if self._waiting:
@@ -159,7 +160,7 @@ class WriteBehindStore(Store):
     def clear(self, graph: URIRef) -> None:
         self._adds.pop(graph, None)  # what waited for the graph is moot
         self._removes.pop(graph, None)
-        self._waiting = {p for pend in (*self._adds.values(), *self._removes.values()) for p, ts in pend.items() if ts}
+        self._rewait()
         self.inner.clear(graph)
 
     def load_turtle(self, data: str, graph: URIRef) -> None:
@@ -212,7 +213,7 @@ class WriteBehindStore(Store):
         self.inner.close()
 
     def __getattr__(self, name: str) -> Any:  # the backend's own API (e.g. pyoxigraph's store): all written first
-        if name.startswith("__") or name in ("inner", "_adds", "_removes", "_waiting", "_names"):
+        if name.startswith("__") or name in ("inner", "_adds", "_removes", "_waiting", "_terms"):
             raise AttributeError(name)
         self.flush()
         return getattr(self.inner, name)
