@@ -77,17 +77,23 @@ def class_view(cls: str, knowledge: Knowledge, relevant: Iterable[str], rules: I
 
 
 def build_context(sdt: Any, instruction: str, scene: SceneState | None = None, oracle_goal: Goal | None = None,
-                  parsed_goal: Goal | None = None, examples: list[dict[str, Any]] | None = None) -> PlanningContext:
+                  parsed_goal: Goal | None = None, examples: list[dict[str, Any]] | None = None, *,
+                  views: bool = True) -> PlanningContext:
     """Build the PlanningContext of a task from the SDT's current state.
 
     The goal that selects objects is the oracle goal when given (the instruction is then not read), else the
-    instruction's parse.
+    instruction's parse. ``views=False`` leaves out the scene views (objects, rules, classes: what a language
+    model's prompt shows), for a proposer that plans from the SDT itself (see ``Proposer.reads_scene_views``).
     """
     knowledge = Knowledge.of(sdt)
     scene = scene if scene is not None else SceneState.read(sdt)
     if parsed_goal is None and oracle_goal is None:  # a given goal is not read from the words
         parsed_goal = parse_goal(instruction, knowledge, scene.goal_scene()).goal
     goal = oracle_goal or parsed_goal
+    if not views:
+        return PlanningContext(instruction=instruction, actions=knowledge.high_level_actions(), examples=list(examples or []),
+                               oracle_goal=oracle_goal, holding=scene.agent.holds, parsed_goal=parsed_goal,
+                               planner=_planner_for(sdt))
     types = relevant_types(goal, knowledge) if goal else set()
     rules = rules_for_goal(goal, knowledge) if goal else []
     ids: list[str] = [o.object_id for t in sorted(types) for o in scene.of_type(t)]

@@ -186,7 +186,8 @@ class EpisodeRunner:
     def context(self) -> PlanningContext:
         with self.stage("context"):
             ctx = build_context(self.sdt, self.instruction, self.scene(), self.oracle_goal,
-                                self.ep_parsed, examples=self.examples)
+                                self.ep_parsed, examples=self.examples,
+                                views=getattr(self.proposer, "reads_scene_views", True))
         ctx.planner = self.planner
         return ctx
 

@@ -144,3 +144,22 @@ def test_world_api_edits_show_in_metadata(emu):
     assert "WineBottle|+9|+9|+9" in emu.last_event.get_object("CounterTop|-00.08|+01.15|00.00")["receptacleObjectIds"]
     with pytest.raises(KeyError):
         emu.set_object_state(WINE, notAField=1)
+
+
+def test_the_one_object_visibility_test_agrees_with_the_whole_scenes_at_every_pose() -> None:
+    import random
+
+    from sim.emulator import Emulator
+
+    emu = Emulator()
+    ev = emu.reset("FloorPlan1")
+    rng = random.Random(3)
+    ids = [o["objectId"] for o in ev.metadata["objects"]]
+    for _ in range(12):
+        try:
+            ev = emu.step(dict(action="GoToObject", objectId=rng.choice(ids)))
+        except ValueError:
+            continue
+        w = emu.world
+        visible, _ = emu.visibility.compute(w)
+        assert {oid: emu.visibility.sees(w, oid) for oid in w.objects} == visible

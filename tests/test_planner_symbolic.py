@@ -181,3 +181,17 @@ def test_planning_again_from_an_unchanged_state_gives_the_same_plan_without_a_se
     sdt.load_scene(load_scene_metadata("FloorPlan2"), graph="again")  # another state: searched again
     planner.plan(Goal("Apple", ["Cold"], "CounterTop"))
     assert len(calls) == 2
+
+
+def test_the_offline_proposer_plans_the_same_without_the_scene_views_a_prompt_needs():
+    from sdt_kg import SDT
+
+    sdt = SDT.load()
+    sdt.load_scene(load_scene_metadata("FloorPlan17"), graph="views")
+    instruction = "Put a chilled apple on the table"
+    full, bare = _context(sdt, instruction), _context(sdt, instruction, views=False)
+    assert full.objects and full.classes and not bare.objects and not bare.classes  # nothing a prompt would show
+    assert bare.parsed_goal == full.parsed_goal and bare.holding == full.holding
+    assert not SymbolicProposer.reads_scene_views
+    plans = [[t.to_list() for t in SymbolicProposer().propose(c).triplets] for c in (full, bare)]
+    assert plans[0] == plans[1] and plans[0]

@@ -18,6 +18,9 @@ class Proposer(ABC):
     """Proposes triplets and a goal, repairs rejected triplets, replans unmet goals, ranks fixes."""
 
     name: str = "abstract"
+    #: whether the proposer reads the context's scene views (objects, rules, classes: what a language model's
+    #: prompt shows); one that plans from the SDT itself is given a context without them
+    reads_scene_views: bool = True
 
     def __init__(self) -> None:
         self.usage = Usage()  # summed over every call this proposer made

@@ -21,6 +21,7 @@ class SymbolicProposer(Proposer):
 
     name = "symbolic"
     plans_from_state = True  # its repairs and replans are whole plans from the current state
+    reads_scene_views = False  # it plans with the context's planner alone
 
     def __init__(self) -> None:
         super().__init__()

@@ -871,7 +871,7 @@ class Emulator:
             w.agent_position = vec(pose["x"], pose["y"], pose["z"])
             w.agent_yaw, w.horizon, w.standing = pose["rotation"], pose["horizon"], pose["standing"]
             held_saved = w.held
-            vis = self.visibility.compute(w)[0].get(oid, False)
+            vis = self.visibility.sees(w, oid) if oid in w.objects else False
             w.held = held_saved
             return bool(vis) or (w.is_occluded_when_standing(oid) and w.enclosing_closed(oid) is None)
         finally:

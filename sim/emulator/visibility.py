@@ -40,6 +40,7 @@ class VisibilityModel:
         self.fov_deg = fov_deg
         self._key: tuple[int, int] | None = None
         self._ids: list[str] = []
+        self._index: dict[str, int] = {}
         self._c = np.zeros((0, 3))
         self._h = np.zeros((0, 3))
 
@@ -48,6 +49,7 @@ class VisibilityModel:
         if key == self._key and len(self._ids) == len(world.objects):
             return
         self._ids = list(world.objects)
+        self._index = {oid: i for i, oid in enumerate(self._ids)}
         c = np.empty((len(self._ids), 3))
         h = np.empty((len(self._ids), 3))
         for i, oid in enumerate(self._ids):
@@ -57,14 +59,12 @@ class VisibilityModel:
             h[i] = (ss["x"] / 2, ss["y"] / 2, ss["z"] / 2)
         self._c, self._h, self._key = c, h, key
 
-    def compute(self, world: World) -> tuple[dict[str, bool], dict[str, float]]:
-        """Return (visible by id, distance by id); distance is 3-D agent→object position (§4.2)."""
-        self._arrays(world)
+    def _in_view(self, world: World, c: np.ndarray, h: np.ndarray) -> list[bool]:
+        """Rule 3 for the boxes (centres ``c``, half sizes ``h``): a visibility point within reach and in the frustum."""
         cam_d = world.camera_position()
         cam = np.array([cam_d["x"], cam_d["y"], cam_d["z"]])
         yaw, hor = math.radians(world.agent_yaw), math.radians(world.horizon)
         fwd = np.array([math.sin(yaw) * math.cos(hor), -math.sin(hor), math.cos(yaw) * math.cos(hor)])
-        c, h = self._c, self._h
         lo, hi = c - h, c + h
         pts = np.concatenate([
             c[:, None, :],
@@ -83,24 +83,37 @@ class VisibilityModel:
         yu = lz * sh + d[..., 1] * ch
         t = math.tan(math.radians(self.fov_deg / 2)) + 1e-6
         ok = (horiz <= self.visibility_distance) & (zf > 1e-3) & (np.abs(lx) <= zf * t) & (np.abs(yu) <= zf * t)
-        seen = ok.any(axis=1).tolist()  # Python bools: indexing a numpy array element by element is slower
+        return ok.any(axis=1).tolist()  # Python bools: indexing a numpy array element by element is slower
+
+    @staticmethod
+    def _visible(world: World, oid: str, in_view: bool) -> bool:
+        """Rules 1 and 2 and the held object, given rule 3's answer for ``oid``."""
+        if oid == world.held:
+            return True
+        if world.objects[oid]["isSliced"]:  # §2.5: the deactivated source of its pieces
+            return False
+        if not in_view or (world.standing and world.is_occluded_when_standing(oid)):
+            return False
+        return world.enclosing_closed(oid) is None
+
+    def sees(self, world: World, oid: str) -> bool:
+        """Whether ``oid`` is visible: :meth:`compute`'s answer for one object, without computing the others'."""
+        self._arrays(world)
+        i = self._index[oid]
+        return self._visible(world, oid, self._in_view(world, self._c[i:i + 1], self._h[i:i + 1])[0])
+
+    def compute(self, world: World) -> tuple[dict[str, bool], dict[str, float]]:
+        """Return (visible by id, distance by id); distance is 3-D agent→object position (§4.2)."""
+        self._arrays(world)
+        seen = self._in_view(world, self._c, self._h)
         ap = world.agent_position
         ax, ay, az = ap["x"], ap["y"], ap["z"]
         visible: dict[str, bool] = {}
         dist: dict[str, float] = {}
-        standing = world.standing
-        held = world.held
         objects = world.objects
+        vis = self._visible
         for i, oid in enumerate(self._ids):
-            o = objects[oid]
-            p = o["position"]
+            p = objects[oid]["position"]
             dist[oid] = math.sqrt((p["x"] - ax) ** 2 + (p["y"] - ay) ** 2 + (p["z"] - az) ** 2)
-            if oid == held:
-                visible[oid] = True
-            elif o["isSliced"]:  # §2.5: the deactivated source of its pieces
-                visible[oid] = False
-            elif not seen[i] or (standing and world.is_occluded_when_standing(oid)):
-                visible[oid] = False
-            else:
-                visible[oid] = world.enclosing_closed(oid) is None
+            visible[oid] = vis(world, oid, seen[i])
         return visible, dist
