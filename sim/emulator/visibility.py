@@ -21,6 +21,7 @@ long counter in front of the agent counts as seen). The held object is always vi
 """
 from __future__ import annotations
 
+import itertools
 import math
 from typing import TYPE_CHECKING
 
@@ -108,12 +109,14 @@ class VisibilityModel:
         seen = self._in_view(world, self._c, self._h)
         ap = world.agent_position
         ax, ay, az = ap["x"], ap["y"], ap["z"]
-        visible: dict[str, bool] = {}
         dist: dict[str, float] = {}
         objects = world.objects
-        vis = self._visible
-        for i, oid in enumerate(self._ids):
+        for oid in self._ids:
             p = objects[oid]["position"]
             dist[oid] = math.sqrt((p["x"] - ax) ** 2 + (p["y"] - ay) ** 2 + (p["z"] - az) ** 2)
-            visible[oid] = vis(world, oid, seen[i])
+        visible = dict.fromkeys(self._ids, False)  # out of view: not visible (rule 3), the held object aside
+        for oid in itertools.compress(self._ids, seen):
+            visible[oid] = self._visible(world, oid, True)
+        if world.held in visible:
+            visible[world.held] = True
         return visible, dist
