@@ -9,7 +9,11 @@ all in the same run:
   object recomputes all of that object's triples), on the same metadata, checked to give the
   same triples to add and remove at every step (the two run in alternating order, since the
   first pays for the step's new literals);
-* ``sdt.sync`` end to end (delta + store update) against a full ABox rebuild (``sdt.load_scene``).
+* ``sdt.sync`` end to end: on the SDT as loaded, whose embedded store writes behind (a change waits until
+  a query can see it), then followed by the C_a check the gate makes before the next step (which writes what
+  that query reads), against an SDT that writes every change at once (``SDT.write_immediately``, the store
+  before write-behind) followed by the same check; and against a full ABox rebuild (``sdt.load_scene``,
+  written at once).
 
 Navigation steps (``GoToObject``: every object's ``distance`` and many ``visible`` flags change)
 are reported apart from the interaction steps.
@@ -88,6 +92,8 @@ def run(scene: str = "FloorPlan30", cycles: int = 20) -> dict[str, Any]:
     from sim.emulator import Emulator
 
     sdt = SDT.load()
+    direct = SDT.load()
+    direct.write_immediately()
     emu = Emulator()
     ev = emu.reset(scene)
     objs = ev.metadata["objects"]
@@ -99,12 +105,16 @@ def run(scene: str = "FloorPlan30", cycles: int = 20) -> dict[str, Any]:
              dict(action="PickupObject", objectId=apple, forceAction=True), dict(action="GoToObject", objectId=counter),
              dict(action="PutObject", objectId=counter, forceAction=True)]
     sdt.load_scene(ev.metadata, graph="bench")
+    direct.load_scene(ev.metadata, graph="bench")
     field, objlevel = SceneABox("f", sdt.types_of), object_level_box("f", sdt.types_of)
     field.delta(ev.metadata)
     objlevel.delta(ev.metadata)
     t_field: dict[str, list[float]] = {"nav": [], "other": []}
     t_obj: dict[str, list[float]] = {"nav": [], "other": []}
     t_sync: dict[str, list[float]] = {"nav": [], "other": []}
+    t_gate: dict[str, list[float]] = {"nav": [], "other": []}
+    t_direct: dict[str, list[float]] = {"nav": [], "other": []}
+    t_direct_sync: list[float] = []  # sdt.sync alone, written at once: what a rebuild is compared with
     full: list[float] = []
     changed: list[int] = []
     for _ in range(cycles):
@@ -124,22 +134,36 @@ def run(scene: str = "FloorPlan30", cycles: int = 20) -> dict[str, Any]:
                 raise AssertionError(f"field-level and object-level deltas differ after {a}")
             t0 = time.perf_counter()
             st = sdt.sync(md, graph="bench")
-            t_sync[kind].append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            sdt.check("PickupObject", apple, graph="bench")  # what the gate asks before the next step
+            t2 = time.perf_counter()
+            t_sync[kind].append(t1 - t0)
+            t_gate[kind].append(t2 - t0)
             changed.append(st.added + st.removed)
             t0 = time.perf_counter()
-            sdt.load_scene(md, graph="bench-full")  # the baseline: rebuild the whole ABox
+            direct.sync(md, graph="bench")
+            t1 = time.perf_counter()
+            direct.check("PickupObject", apple, graph="bench")
+            t_direct[kind].append(time.perf_counter() - t0)
+            t_direct_sync.append(t1 - t0)
+            t0 = time.perf_counter()
+            direct.load_scene(md, graph="bench-full")  # the baseline: rebuild the whole ABox, written at once
             full.append(time.perf_counter() - t0)
-            sdt.default_graph = "bench"
+            direct.default_graph = "bench"
     out: dict[str, Any] = {"scene": scene, "objects": len(objs), "steps": len(full),
                            "median_triples_changed": statistics.median(changed), "full_rebuild": _ms(full)}
     for kind in ("nav", "other"):
         f, o, s = _ms(t_field[kind]), _ms(t_obj[kind]), _ms(t_sync[kind])
-        out[kind] = {"field_delta": f, "object_delta": o, "sync": s, "speedup_vs_object_delta": o["median_ms"] / f["median_ms"]}
+        out[kind] = {"field_delta": f, "object_delta": o, "sync": s, "sync_and_check": _ms(t_gate[kind]),
+                     "sync_written_at_once": _ms(t_direct[kind]), "speedup_vs_object_delta": o["median_ms"] / f["median_ms"]}
     allf, allo = _ms(t_field["nav"] + t_field["other"]), _ms(t_obj["nav"] + t_obj["other"])
     out["all"] = {"field_delta": allf, "object_delta": allo, "sync": _ms(t_sync["nav"] + t_sync["other"]),
+                  "sync_and_check": _ms(t_gate["nav"] + t_gate["other"]),
+                  "sync_written_at_once": _ms(t_direct["nav"] + t_direct["other"]),
                   "speedup_vs_object_delta": allo["median_ms"] / allf["median_ms"]}
-    out["sync_delta"] = out["all"]["sync"]  # the end-to-end figure run_all reports
-    out["speedup_median"] = full and _ms(full)["median_ms"] / out["all"]["sync"]["median_ms"]
+    out["sync_delta"] = out["all"]["sync"]  # the figure run_all reports: sdt.sync as an episode pays it (writes behind)
+    out["sync_written_at_once_alone"] = _ms(t_direct_sync)
+    out["speedup_median"] = full and _ms(full)["median_ms"] / out["sync_written_at_once_alone"]["median_ms"]
     return out
 
 
@@ -151,10 +175,13 @@ def report(r: dict[str, Any]) -> str:
         lines += [f"  {title}:",
                   f"    {'field-level delta (SceneABox.delta)':42s} median {k['field_delta']['median_ms']:7.3f} ms   p95 {k['field_delta']['p95_ms']:7.3f} ms",
                   f"    {'baseline: object-level delta (same run)':42s} median {k['object_delta']['median_ms']:7.3f} ms   p95 {k['object_delta']['p95_ms']:7.3f} ms",
-                  f"    {'sdt.sync end to end (delta + store)':42s} median {k['sync']['median_ms']:7.3f} ms   p95 {k['sync']['p95_ms']:7.3f} ms",
+                  f"    {'sdt.sync (delta; store writes behind)':42s} median {k['sync']['median_ms']:7.3f} ms   p95 {k['sync']['p95_ms']:7.3f} ms",
+                  f"    {'sdt.sync + the next C_a check':42s} median {k['sync_and_check']['median_ms']:7.3f} ms   p95 {k['sync_and_check']['p95_ms']:7.3f} ms",
+                  f"    {'baseline: written at once, same check':42s} median {k['sync_written_at_once']['median_ms']:7.3f} ms   p95 {k['sync_written_at_once']['p95_ms']:7.3f} ms",
                   f"    field-level delta is {k['speedup_vs_object_delta']:.1f}x faster than the object-level delta"]
     lines += [f"  {'baseline: full rebuild (load_scene)':44s} median {r['full_rebuild']['median_ms']:7.3f} ms",
-              f"  sync is {r['speedup_median']:.1f}x faster than a rebuild (medians)"]
+              f"  {'sdt.sync written at once (no check)':44s} median {r['sync_written_at_once_alone']['median_ms']:7.3f} ms",
+              f"  sync written at once is {r['speedup_median']:.1f}x faster than a rebuild written at once (medians)"]
     return "\n".join(lines)
 
 
