@@ -61,6 +61,19 @@ def test_the_head_of_a_measure_label_carries_its_number(k):
     assert parse_goal("Put a bar of soap on top of the toilet.", k, bathroom).goal.count("SoapBar") == 1
 
 
+def test_an_of_phrase_inverts_a_compound_label_and_nothing_else(k):
+    """"a bottle of cleaning spray" is a spray bottle; "a pot of water" no watering pot, "the knife of the table"
+    no table knife, and "a loaf of cold bread" stays cold."""
+    bathroom = types("FloorPlan418")
+    assert parse_goal("Place a bottle of cleaning spray on the toilet.", k, bathroom).goal.object_type == "SprayBottle"
+    assert parse_goal("Put two bottles of spray on the toilet.", k, bathroom).goal.count("SprayBottle") == 2
+    assert parse_goal("Put a roll of toilet paper on the toilet.", k, None).goal.object_type == "ToiletPaperRoll"
+    assert parse_goal("Put a clean pot of water on a shelf.", k, None).goal.object_type == "Pot"
+    assert parse_goal("Put the knife of the table in the sink.", k, None).goal.object_type == "Knife"
+    cold = parse_goal("Place a loaf of cold bread on a table.", k, None).goal
+    assert cold.object_type == "Bread" and "Cold" in cold.states
+
+
 def test_a_grocers_apostrophe_is_a_plural_and_a_possessive_is_not(k):
     assert parse_goal("put candle's into the cabinet", k, types("FloorPlan401")).goal.count("Candle") == 2
     assert parse_goal("put the candle's wick in the cabinet", k, types("FloorPlan401")).goal.count("Candle") == 1

@@ -67,6 +67,7 @@ from planner.goal.shape import Shape, ShapeModel, load_shape_model, shape_featur
 
 # English grammar, not vocabulary: these words carry no object or state meaning.
 DETERMINERS = frozenset("a an the this that these those some its it his her their your my one".split())
+CONJUNCTIONS = frozenset("and or but then while".split())
 PREPOSITIONS = frozenset("in into inside on onto to from off of by with under near at next beside behind under in onto".split())
 SOURCE_MARKERS = frozenset("from off out".split())  # "the apple from the plate": plate is where it was
 CONTAINER_MARKERS = frozenset("with containing holding holds contains".split())  # "a bowl with a spoon"
@@ -105,7 +106,60 @@ def _text(lex: Lexicon, s: str, knowledge: Any = None) -> _Text:
     if knowledge is None:
         return _Text(words(s), ms)
     toks = words(s)
-    return _Text(toks, located_compounds(compound_heads(ms, s, knowledge, lex), toks, lex))
+    return _Text(toks, located_compounds(compound_heads(of_compounds(ms, toks, lex), s, knowledge, lex), toks, lex))
+
+
+OF_COMPOUND_WORDS = 3  # words after "of" an inverted compound may take ("a roll of toilet paper")
+
+
+def of_compounds(mentions: list[Mention], toks: list[str], lex: Lexicon) -> list[Mention]:
+    """English inverts a compound with "of": "a bottle of spray" is "a spray bottle", "a roll of toilet paper"
+    "a toilet paper roll".
+
+    A class mention followed by "of" and up to :data:`OF_COMPOUND_WORDS` words (modifiers allowed before
+    them: "a bottle of cleaning spray"; no determiner, preposition or conjunction) whose last words, put before
+    the mention's last word, make a class label names that label's class. The mention then spans the whole
+    phrase; the class mentions inside it are dropped, its states kept ("a loaf of cold bread"). Where no such
+    label exists ("a head of lettuce") nothing changes.
+    """
+    out: list[Mention] = []
+    skip_to = -1
+    for m in mentions:
+        if m.start < skip_to:
+            continue
+        j = m.end
+        hit = None
+        if m.kind == "class" and j < len(toks) and toks[j] == "of":
+            head = stem(words(m.phrase)[-1])
+            k = j + 1  # no determiner: "the knife of the table" is the table's knife, no "table knife"
+            stop = next((x for x in range(k, min(k + OF_COMPOUND_WORDS, len(toks)))
+                         if toks[x] in DETERMINERS or toks[x] in PREPOSITIONS or toks[x] in CONJUNCTIONS), None)
+            last = stop if stop is not None else min(k + OF_COMPOUND_WORDS, len(toks))
+            for end in range(last, k, -1):  # the longest phrase first
+                for start in range(k, end):  # the fewest modifiers first: the label's own words
+                    key = tuple(stem(t) for t in toks[start:end]) + (head,)
+                    labs = [lab for lab in lex.index.get(key, ()) if lab.kind == "class"
+                            and all(_same_noun(t, w) for t, w in zip(toks[start:end], words(lab.phrase)))]
+                    if labs:
+                        hit = (end, labs)
+                        break
+                if hit:
+                    break
+        if hit is None:
+            out.append(m)
+            continue
+        end, labs = hit
+        names = tuple(dict.fromkeys(lab.name for lab in sorted(labs, key=lambda lab: not lab.preferred)))
+        out.append(Mention(m.start, end, labs[0].phrase, "class", names))
+        out += [x for x in mentions if x.kind == "state" and m.end <= x.start < end]  # "a loaf of cold bread" stays cold
+        skip_to = end
+    return sorted(out, key=lambda x: x.start)
+
+
+def _same_noun(tok: str, label_word: str) -> bool:
+    """``tok`` is ``label_word`` or its plural ("tissues" for "tissue"; "water" is no "watering")."""
+    return tok == label_word or tok in (label_word + "s", label_word + "es") or (
+        label_word.endswith("y") and tok == label_word[:-1] + "ies")
 
 
 LOCATING = ("on",)  # "the lamp on the table": what it stands on
