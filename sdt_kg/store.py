@@ -227,7 +227,7 @@ class Store(abc.ABC):
     #: SDT wrote, and reloading a scene may write just the difference (:meth:`SDT.load_scene`)
     private: bool = False
     #: whether the store lives in this process's memory only (nothing outlives the process)
-    in_memory: bool = True
+    in_memory: bool = False
 
     @contextlib.contextmanager
     def time_limit(self, seconds: float) -> Iterator[TimeLimit]:
@@ -335,6 +335,7 @@ class RdflibStore(Store):
 
     name = "rdflib"
     private = True
+    in_memory = True
 
     def __init__(self) -> None:
         self.ds = Dataset(default_union=True)  # union default graph, as the templates expect
@@ -484,7 +485,6 @@ class OxigraphStore(Store):
 
         self._ox = ox
         self.store = ox.Store(path) if path else ox.Store()
-        self._in_memory = not path
         self.in_memory = not path
         self._writes = 0  # quads added or removed since the in-memory store was built (see :meth:`clear`)
         self._var_cache: dict[str, object] = {}
@@ -560,7 +560,7 @@ class OxigraphStore(Store):
 
     def add(self, graph: URIRef, triples: Iterable[Triple]) -> None:
         triples = triples if isinstance(triples, (list, tuple, set, frozenset)) else list(triples)
-        if self._in_memory and len(triples) >= BULK_ADD_MIN and self._bulk_add(graph, triples):
+        if self.in_memory and len(triples) >= BULK_ADD_MIN and self._bulk_add(graph, triples):
             self._writes += len(triples)  # a removal later builds its quad (sync removes a few triples a step)
             return
         quads = self._quads(graph, triples)
@@ -589,7 +589,7 @@ class OxigraphStore(Store):
         self._written.pop(graph, None)
         g = self._ox.NamedNode(str(graph))
         if g in set(self.store.named_graphs()):
-            if self._in_memory and self._writes > REBUILD_AFTER_WRITES:
+            if self.in_memory and self._writes > REBUILD_AFTER_WRITES:
                 self._rebuild_without(g)
             else:
                 self.store.clear_graph(g)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import random
 
+import pytest
 from rdflib import Literal, URIRef
 
 from sdt_kg import SDT
@@ -75,9 +76,10 @@ def test_clearing_a_graph_drops_what_waited_for_it() -> None:
     assert len(st) == 0
 
 
-def test_the_store_answers_every_query_as_if_each_sync_were_written_at_once() -> None:
+@pytest.mark.parametrize("backend", ["oxigraph", "rdflib"])
+def test_the_store_answers_every_query_as_if_each_sync_were_written_at_once(backend: str) -> None:
     # a random walk: after each step a random query runs on the write-behind SDT and on one that writes at once
-    behind, direct = SDT.load(), SDT.load()
+    behind, direct = SDT.load(backend=backend), SDT.load(backend=backend)
     direct.write_immediately()
     assert isinstance(behind.store, WriteBehindStore) and not isinstance(direct.store, WriteBehindStore)
     emu = Emulator()
