@@ -252,7 +252,7 @@ class _Reader:
                 self.take()
         elif kind == "word" and tok.startswith("_:"):
             self.take()
-        elif tok in ("+", "-") or (kind == "other" and tok.isdigit()) or (kind == "word" and tok[:1].isdigit()):
+        elif tok in ("+", "-") or (kind == "other" and tok.isdigit()):
             self.number()
         elif tok == "[":
             self.take()
@@ -270,10 +270,11 @@ class _Reader:
     def number(self) -> None:
         if self.peek()[1] in ("+", "-"):
             self.take()
-        # digits come as 'other' characters one by one, or as words like 1e3; a '.' between digits is a decimal point
+        # the guard's tokens give digits one by one; a '.' between digits is a decimal point (an exponent, "1e3",
+        # leaves a word behind that no rule takes: unsure)
         while True:
             kind, tok = self.peek()
-            if (kind == "other" and tok.isdigit()) or (kind == "word" and tok[:1].isdigit() and ":" not in tok):
+            if kind == "other" and tok.isdigit():
                 self.take()
             elif tok == "." and (self.peek(1)[1][:1].isdigit()):
                 self.take()
@@ -321,7 +322,7 @@ class _Reader:
         self.expect("(")
         depth = 1
         while depth:
-            if self.keyword() in ("EXISTS",) or (self.keyword() == "NOT" and self.keyword(1) == "EXISTS"):
+            if self.keyword() == "EXISTS" or (self.keyword() == "NOT" and self.keyword(1) == "EXISTS"):
                 self.exists()
                 continue
             tok = self.take()[1]
