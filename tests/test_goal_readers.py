@@ -74,6 +74,15 @@ def test_an_of_phrase_inverts_a_compound_label_and_nothing_else(k):
     assert cold.object_type == "Bread" and "Cold" in cold.states
 
 
+def test_a_state_said_of_the_object_picks_a_class_its_phrase_names_that_can_be_so(k):
+    """"a rinsed towel": the scene's hand towel is never cleaned, the rag ALFRED's annotators also call a towel is."""
+    bathroom = types("FloorPlan413")
+    assert {"HandTowel", "Cloth"} <= set(bathroom)
+    g = parse_goal("Place a rinsed towel in a tub.", k, bathroom).goal
+    assert g is not None and g.object_type == "Cloth" and "Clean" in g.states
+    assert parse_goal("Place a towel in a tub.", k, bathroom).goal.object_type == "HandTowel"  # nothing said of it
+
+
 def test_a_grocers_apostrophe_is_a_plural_and_a_possessive_is_not(k):
     assert parse_goal("put candle's into the cabinet", k, types("FloorPlan401")).goal.count("Candle") == 2
     assert parse_goal("put the candle's wick in the cabinet", k, types("FloorPlan401")).goal.count("Candle") == 1

@@ -401,6 +401,12 @@ class OfflineReader:
                     states.append(s)
                     notes.append(f"state {s} read from the step instructions (the object passes through the rule's place)")
         bound = self._bound_states(main, obj, knowledge)
+        fitting = self._fitting_class(obj, bound, lex=lex, knowledge=knowledge, types=types, steps=st,
+                                      step_words=step_words, mods=mods)
+        if fitting is not None:
+            notes.append(f"object {fitting.cls} read for {obj.mention.phrase!r}: a {obj.cls} cannot be "
+                         f"{', '.join(sorted(bound))}, and this phrase names a {fitting.cls} too in ALFRED's train texts")
+            obj = fitting
         read_states = list(states)  # a later re-read of the object filters these again for its class
         states = self._affordable(states, obj.cls, knowledge, notes, keep=bound)
         places = _rule_places(states, obj.cls, knowledge)
@@ -877,6 +883,21 @@ class OfflineReader:
                 out.add(m.names[0])  # "on"/"off" before a noun are prepositions, not states
         # only a state some rule can produce is a goal; "an empty box" describes the box as it is
         return {s for s in out if knowledge.rules_producing(s)}
+
+    def _fitting_class(self, obj: _Cls, bound: set[str], *, lex: Lexicon, knowledge: Any, types: set[str] | None,
+                       steps: list[_Text], step_words: set[str], mods: dict[int, str] | None) -> _Cls | None:
+        """Another class the object's phrase may name in this scene, best ranked first, that can be in every state
+        said of the object itself, where its own class cannot ("a clean towel": a HandTowel is never cleaned, the
+        rag ALFRED's annotators call a towel is); None where the class read can, or no other one can."""
+        if types is None or not bound or obj.source_of is not None or all(_state_fits(s, obj.cls, knowledge) for s in bound):
+            return None
+        key, cands, exact = self._candidates(obj.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)
+        if len(cands) > 1:
+            cands = self._rank(key, cands, knowledge, steps, step_words, exact)
+        for c in cands:
+            if c != obj.cls and knowledge.piece_source(c) is None and all(_state_fits(s, c, knowledge) for s in bound):
+                return _Cls(obj.mention, c, None)
+        return None
 
     @staticmethod
     def _verb_state(m: Mention, toks: list[str], knowledge: Any) -> str | None:
