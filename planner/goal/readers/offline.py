@@ -891,10 +891,8 @@ class OfflineReader:
         rag ALFRED's annotators call a towel is); None where the class read can, or no other one can."""
         if types is None or not bound or obj.source_of is not None or all(_state_fits(s, obj.cls, knowledge) for s in bound):
             return None
-        key, cands, exact = self._candidates(obj.mention, lex=lex, knowledge=knowledge, types=types, mods=mods)
-        if len(cands) > 1:
-            cands = self._rank(key, cands, knowledge, steps, step_words, exact)
-        for c in cands:
+        for c in self._ranked(obj.mention, lex=lex, knowledge=knowledge, types=types, steps=steps, step_words=step_words,
+                              mods=mods):
             if c != obj.cls and knowledge.piece_source(c) is None and all(_state_fits(s, c, knowledge) for s in bound):
                 return _Cls(obj.mention, c, None)
         return None
@@ -1015,14 +1013,18 @@ class OfflineReader:
     def _resolve(self, m: Mention, *, lex: Lexicon, knowledge: Any, types: set[str] | None, steps: list[_Text],
                  step_words: set[str], mods: dict[int, str] | None = None) -> _Cls:
         if types is not None:
-            key, cands, exact_present = self._candidates(m, lex=lex, knowledge=knowledge, types=types, mods=mods)
-            if len(cands) > 1:
-                cands = self._rank(key, cands, knowledge, steps, step_words, exact_present)
+            cands = self._ranked(m, lex=lex, knowledge=knowledge, types=types, steps=steps, step_words=step_words, mods=mods)
             cls = cands[0] if cands else m.names[0]
         else:
             cls = m.names[0]
         src = knowledge.piece_source(cls)
         return _Cls(m, src if src else cls, cls if src else None)
+
+    def _ranked(self, m: Mention, *, lex: Lexicon, knowledge: Any, types: set[str], steps: list[_Text],
+                step_words: set[str], mods: dict[int, str] | None) -> list[str]:
+        """The present classes ``m`` may name, the likeliest first (:meth:`_candidates` ordered by :meth:`_rank`)."""
+        key, cands, exact_present = self._candidates(m, lex=lex, knowledge=knowledge, types=types, mods=mods)
+        return self._rank(key, cands, knowledge, steps, step_words, exact_present) if len(cands) > 1 else cands
 
     def _candidates(self, m: Mention, *, lex: Lexicon, knowledge: Any, types: set[str],
                     mods: dict[int, str] | None = None) -> tuple[str, list[str], list[str]]:
