@@ -111,10 +111,14 @@ def test_an_unreadable_goal_names_misspelt_words_and_what_the_scene_offers() -> 
     from planner.solver import default_sdt
 
     k = Knowledge.of(default_sdt())
-    p = parse_goal("Put a chilled aple on the tabel", k, {"Apple", "Mug", "DiningTable"})
+    p = parse_goal("Put a chilled aple on the tble", k, {"Apple", "Mug", "DiningTable"})
     assert p.goal is None
-    assert "'aple' (did you mean apple" in p.notes[0] and "'tabel' (did you mean table" in p.notes[0]
-    assert "pickupable types in this scene: Apple, Mug" in p.notes[0]
+    why = next(n for n in p.notes if n.startswith("no pickupable object class"))
+    assert "'aple' (did you mean apple" in why and "'tble' (did you mean table" in why
+    assert "pickupable types in this scene: Apple, Mug" in why
+    # a slip the corrector reads ("tabel": five letters, one edit from the label "table") is said, not hidden
+    p = parse_goal("Put a chilled aple on the tabel", k, {"Apple", "Mug", "DiningTable"})
+    assert p.goal is None and "'tabel' read as 'table'" in p.notes
 
 
 def test_goal_parse_accuracy_on_the_held_out_train_fold(knowledge, capsys):

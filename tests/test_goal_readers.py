@@ -655,3 +655,37 @@ def test_a_state_dropped_for_the_read_class_returns_when_the_rates_re_read_the_o
     finally:
         use_models(None)
     assert g.object_type == "Tomato" and "Sliced" in g.states
+
+
+def test_a_misspelt_object_word_is_read_as_the_label_word_one_edit_away(k):
+    """"the end tale", "credit cars": a word the train texts hardly use, one edit from a class label's word, that
+    completes a label with its neighbour (or, five letters or more, is a one-word label) is read as that word."""
+    g = parse_goal("Put one watch on the end tale.", k, types("FloorPlan222"))
+    assert g.goal is not None and g.goal.destination_type == "SideTable" and "'tale' read as 'table'" in g.notes
+    assert parse_goal("Put two credit cars on the tv stand.", k, types("FloorPlan311")).goal.count("CreditCard") == 2
+    assert parse_goal("Put the spatual in the sink.", k, types("FloorPlan4")).goal.object_type == "Spatula"
+
+
+def test_the_spelling_corrector_leaves_words_train_uses_and_short_words_alone(k):
+    from planner.goal.spelling import COMMON, RARE, correct, train_word_counts
+
+    lex, counts = Lexicon.of(k), train_word_counts()
+    assert counts and min(counts.values()) >= RARE
+    for text in ("put the plan in the sink",  # four letters, alone: "pan" is one edit away
+                 "beat the apple",  # one edit from "heat", a state's word, not a class's
+                 "put the mug on the table"):  # nothing to correct
+        assert correct(words(text), lex, counts) == (words(text), [])
+    # a slip is corrected only towards a word train uses often
+    assert correct(["the", "end", "tale"], lex, {"end": 50, "table": COMMON - 1}) == (["the", "end", "tale"], [])
+    assert correct(["the", "end", "tale"], lex, {}) == (["the", "end", "tale"], [])  # no word counts: nothing changes
+
+
+def test_the_summarys_object_is_the_object_again_when_the_shape_drops_the_container_a_step_suggested(k):
+    """A step puts the bowl "to the right of the pan": read as the pan in the bowl, the bowl became its container. The
+    shape model says the goal has no container, so the bowl the summary names is the object, not the pan."""
+    steps = ["Pick up the glass bowl from the table.",
+             "Open the refrigerator, place the bowl on the bottom shelf to the right of the pan, close the refrigerator to "
+             "allow the bowl to chill, then open the refrigerator and pick up the bowl from the bottom shelf.",
+             "Open the bottom cabinet door to the right of the sink, place the bowl in the cabinet, then close the cabinet door."]
+    p = parse_goal("Place a chilled glass bowl in the cabinet.", k, types("FloorPlan20"), steps=steps)
+    assert p.goal == Goal.build({"o": "Bowl", "r": "Cabinet"}, [State("o", "Cold"), InReceptacle("o", "r")])

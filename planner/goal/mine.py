@@ -4,7 +4,7 @@ The train split is vendored (``planner/data/alfred_train_annotations.json.gz``, 
 Its trajectories are cut into :data:`FOLDS` folds by a hash of the task name (all trials of one
 task share a fold); fold :data:`HELD_OUT` is never mined, so accuracy on it is out of sample.
 
-Four products:
+Five products:
 
 * candidate ``skos:altLabel`` phrases (:func:`mine_labels`): word sequences the ontology's labels do
   not cover that name one class of the task's ``pddl_params`` almost every time they occur. A person
@@ -20,9 +20,11 @@ Four products:
   count, container and light predicted from the words (:mod:`planner.goal.shape`).
 * destination rankers (:func:`mine_rankers`, ``alfred_train_goal_rankers.json``): the weight of
   each kind of textual evidence for a receptacle being the destination (:mod:`planner.goal.rank`).
+* word counts (:func:`mine_words`, ``alfred_train_words.json``): how often the texts use each word,
+  so that the spelling corrector (:mod:`planner.goal.spelling`) leaves the words people write alone.
 
-``python -m planner.goal.mine --labels`` prints the label candidates; ``--write-stats
---write-shapes --write-rankers`` regenerates the three files in that order (each is read by the
+``python -m planner.goal.mine --labels`` prints the label candidates; ``--write-words --write-stats
+--write-shapes --write-rankers`` regenerates the four files in that order (each is read by the
 reader the next one is fitted with). The shape threshold and the rankers' margins are chosen on
 fold 1 with models fitted to folds 2-4, never on fold 0. ``--cross-validate`` reads each of folds 1-4
 with all three products mined from the other three, the reader's accuracy on text its products never saw.
@@ -631,6 +633,33 @@ def text_words(texts: Iterable[str]) -> frozenset[str]:
     return frozenset(stem(w) for t in texts for w in words(t) if w not in GRAMMAR and len(w) > 2)
 
 
+def mine_words(items: Iterable[Mapping[str, Any]], rare: int | None = None) -> dict[str, int]:
+    """How often the texts (summaries and steps) use each word used at least ``rare`` times
+    (:data:`planner.goal.spelling.RARE`): the words the spelling corrector leaves alone.
+
+    >>> mine_words([{"task_desc": "Put the mug away.", "high_descs": ["take the mug", "put it down"]}], rare=2)
+    {'mug': 2, 'put': 2, 'the': 2}
+    """
+    from planner.goal.reader import words
+    from planner.goal.spelling import RARE
+
+    c: Counter[str] = Counter()
+    for it in items:
+        for t in (it["task_desc"], *it["high_descs"]):
+            c.update(words(t))
+    least = RARE if rare is None else rare
+    return {w: n for w, n in sorted(c.items()) if n >= least}
+
+
+def write_words(items: Sequence[Mapping[str, Any]], path: Path, excluded: Mapping[str, Any]) -> dict[str, Any]:
+    from planner.goal.spelling import RARE
+
+    out = {"source": SOURCE, "folds": sorted({i["fold"] for i in items}), "held_out_fold": HELD_OUT, "rare": RARE,
+           **excluded, "counts": mine_words(items)}
+    _write_json(path, out)
+    return out
+
+
 def load_statistics() -> dict[str, Any]:
     """The mined statistics of :func:`models_dir` (empty when the file is absent)."""
     path = models_dir() / STATS_FILE.name
@@ -641,12 +670,13 @@ def load_statistics() -> dict[str, Any]:
 
 def _clear_reader_caches() -> None:
     from planner.goal.rank import load_rankers
+    from planner.goal import spelling
     from planner.goal.readers import offline
     from planner.goal.shape import load_shape_model
 
     for f in (offline._stats, offline._rival_stats, offline._slot_rates, offline._slot_words, offline._vocab, offline._object_words, offline._place_words,
               offline.load_plurals,
-              offline._light_prior, load_rankers, load_shape_model):
+              offline._light_prior, load_rankers, load_shape_model, spelling._load):
         f.cache_clear()
 
 
@@ -736,6 +766,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--select-word-weight", action="store_true",
                     help="cross-validate how much the word model's words count against the phrase's rates (about 20 min)")
     ap.add_argument("--write-stats", action="store_true", help=f"write {STATS_FILE.name}")
+    ap.add_argument("--write-words", action="store_true", help="write the train word counts the spelling corrector reads")
     ap.add_argument("--write-rankers", action="store_true", help="fit the destination rankers and write them (last)")
     ap.add_argument("--write-shapes", action="store_true", help="fit the goal-shape models and write them "
                     "(after --write-stats when both are given)")
@@ -749,7 +780,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--exclude-scene-fold must be in 0..{FOLDS - 1}")
         if args.out is None or Path(args.out).resolve() == DATA_DIR.resolve():
             ap.error("--exclude-scene-fold needs --out DIR other than the vendored data directory")
-        args.write_stats = args.write_shapes = args.write_rankers = True  # each product is fitted with the ones before it
+        args.write_stats = args.write_shapes = args.write_rankers = args.write_words = True  # each product is fitted with the ones before it
     if args.out is not None:
         Path(args.out).mkdir(parents=True, exist_ok=True)
         use_models(args.out)  # every product is read back from where it was written
@@ -782,6 +813,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"word weight {w}, each of folds {folds} read with statistics from the others: "
                   f"{a:.2%} summary alone, {b:.2%} with steps, mean {(a + b) / 2:.2%}")
     out_dir = models_dir()
+    if args.write_words:  # first: the reader the other products are fitted with corrects spelling by them
+        from planner.goal.spelling import WORDS_FILE
+
+        path = out_dir / WORDS_FILE
+        words_out = write_words(items, path, excluded)
+        print(f"wrote {path} ({len(words_out['counts'])} words used at least {words_out['rare']} times)")
     if args.write_stats:
         stats_file = out_dir / STATS_FILE.name
         stats = write_statistics(items, k, scenes, stats_file, excluded)

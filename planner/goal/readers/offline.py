@@ -64,6 +64,7 @@ from planner.goal.reader import GoalParse, Lexicon, Mention, ReadFailure, head_s
 from planner.goal.rank import load_rankers
 from planner.goal.scene import placements_of
 from planner.goal.shape import Shape, ShapeModel, load_shape_model, shape_features
+from planner.goal.spelling import correct, train_word_counts
 
 # English grammar, not vocabulary: these words carry no object or state meaning.
 DETERMINERS = frozenset("a an the this that these those some its it his her their your my one".split())
@@ -101,11 +102,21 @@ class _Text:
     mentions: list[Mention]
 
 
-def _text(lex: Lexicon, s: str, knowledge: Any = None) -> _Text:
+def _text(lex: Lexicon, s: str, knowledge: Any = None, fixes: list[tuple[str, str]] | None = None) -> _Text:
+    raw = words(s)
+    toks, fixed = correct(raw, lex, train_word_counts())
+    if fixed:  # "the end tale": the corrected words replace the written ones where they stand, punctuation kept
+        from planner.goal.reader import _WORD
+
+        spans = [m.span() for m in _WORD.finditer(s.lower())]
+        for (a, b), old, new in reversed(list(zip(spans, raw, toks))):
+            if old != new:
+                s = s[:a] + new + s[b:]
+        if fixes is not None:
+            fixes.extend(fixed)
     ms = lex.mentions(s)
     if knowledge is None:
-        return _Text(words(s), ms)
-    toks = words(s)
+        return _Text(toks, ms)
     return _Text(toks, located_compounds(compound_heads(of_compounds(ms, toks, lex), s, knowledge, lex), toks, lex))
 
 
@@ -330,9 +341,10 @@ class OfflineReader:
         lex = Lexicon.of(knowledge)
         types = set(scene_types) if scene_types is not None else None
         placed = placements_of(scene_types)  # where the scene's instances stand (None for a plain set of types)
-        main = _text(lex, instruction, knowledge)
-        st = [_text(lex, s, knowledge) for s in steps]
-        notes: list[str] = []
+        fixes: list[tuple[str, str]] = []
+        main = _text(lex, instruction, knowledge, fixes)
+        st = [_text(lex, s, knowledge, fixes) for s in steps]
+        notes: list[str] = [f"{w!r} read as {v!r}" for w, v in dict.fromkeys(fixes)]
         step_words = {stem(w) for t in st for w in t.toks}
         mods = {id(m): w for t in [main, *st] for m in t.mentions if (w := modifier(t.toks, m, t.mentions))}
         resolve = functools.partial(self._resolve, lex=lex, knowledge=knowledge, types=types, steps=st, step_words=step_words,
@@ -368,6 +380,7 @@ class OfflineReader:
         if not obj_cands:
             return self._toggle_only(main, classes, states, knowledge, lex, instruction, types, notes)
         obj = obj_cands[0]
+        carried: _Cls | None = None  # the summary's object, read as the container of what a step put in it
         container = _container_of([c for c in obj_cands if c.mention in main.mentions], main.toks, knowledge)
         if container is not None:  # "a bowl with a spoon": the spoon is the object, the bowl holds it
             container, obj = container
@@ -387,6 +400,7 @@ class OfflineReader:
                 if inner is not None:
                     notes.append(f"object {inner.cls} in the {obj.cls} read from the step instructions")
                     container, obj = obj, inner
+                    carried = container  # the summary's object: it is the object again if the container goes
         if obj.source_of is not None:
             ts = transform_state(knowledge, obj.cls)
             if ts and ts not in states:
@@ -545,6 +559,15 @@ class OfflineReader:
                 again = self._reshape(Shape.parse(want), obj, states, count, light, mrecep, dest, main=main, st=st,
                                       resolve=resolve, knowledge=knowledge, types=types, tools=tools, places=places,
                                       activators=activators)
+                if again is not None and carried is not None and mrecep is not None and mrecep.mention is carried.mention \
+                        and again[3] is None:
+                    # no container after all: the summary's object is the object, as the summary says
+                    again = self._reshape(Shape.parse(want), carried, states, count, light, None, dest, main=main, st=st,
+                                          resolve=resolve, knowledge=knowledge, types=types, tools=tools, places=places,
+                                          activators=activators)
+                    if again is not None:
+                        obj = carried
+                        notes.append(f"object {obj.cls} again: the shape has no container")
                 if again is not None:
                     states, count, light, mrecep, dest = again
                     notes.append(f"goal shape {want} rather than {shape}: the train shape model gives it p={p:.2f} for these words")
