@@ -168,6 +168,25 @@ def test_valid_seen_items_are_read_in_their_trajectorys_initial_scene():
     assert all(isinstance(i, dict) and "scene" not in i for i in valid_seen_items(placements=False))
 
 
+def test_a_train_floor_plan_has_the_classes_alfreds_own_version_had_learned_from_the_mined_folds_only(monkeypatch):
+    """ALFRED's FloorPlan401 had a metal cart that ai2thor 5.0.0's lacks: train texts about "the metal rack" are read
+    (and mined) in a scene that has it. Only the mined folds' goals say what a floor plan had."""
+    from planner.goal import mine
+
+    assert "Cart" in mine.scene_types_of(["FloorPlan401"])["FloorPlan401"]
+    assert "Cart" not in mine.scene_types_of(["FloorPlan401"], as_alfred_had_them=False)["FloorPlan401"]
+    kept, bare = mine.scene_types_of(["FloorPlan401"])["FloorPlan401"], mine.scene_types_of(["FloorPlan401"], as_alfred_had_them=False)["FloorPlan401"]
+    assert kept.placed == bare.placed and kept.placed and kept - bare == {"Cart"}  # the placements 5.0.0 gives stay
+    held_out = [t for t in mine.load_train() if mine.fold_of(t["task"]) == mine.HELD_OUT]
+    assert any(t["pddl_params"].get("parent_target") == "Cart" for t in held_out)
+    mine.alfred_only_types.cache_clear()
+    monkeypatch.setattr(mine, "load_train", lambda: held_out)  # only the held-out fold's goals: nothing is learned
+    try:
+        assert mine.alfred_only_types() == {}
+    finally:
+        mine.alfred_only_types.cache_clear()
+
+
 def test_scene_folds_split_floor_plans_and_keep_every_trial_of_a_floor_plan_together():
     from planner.goal.mine import FOLDS, iter_annotations, load_train, scene_fold_of
 

@@ -210,8 +210,8 @@ def test_a_destination_reads_as_the_class_its_phrase_meant_in_train_among_the_ri
     """Train folds 1-4: where a CoffeeTable and a SideTable were both there, "table" meant the CoffeeTable more often."""
     from planner.goal.readers.offline import OfflineReader
 
-    scene = types("FloorPlan217")
-    assert {"CoffeeTable", "SideTable"} <= scene
+    scene = types("FloorPlan202")
+    assert scene & {"CoffeeTable", "Desk", "DiningTable", "Dresser", "SideTable"} == {"CoffeeTable", "SideTable"}
     p = parse_goal("Put a credit card down on a table.", k, scene)
     assert p.goal.destination_type == "CoffeeTable"
     assert p.slots["destination"] == ["tabl"] and any("train readings of 'table'" in n for n in p.notes)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import gzip
 import json
 import os
@@ -680,21 +681,56 @@ def _clear_reader_caches() -> None:
         f.cache_clear()
 
 
-def scene_types_of(floor_plans: Iterable[str]) -> dict[str, Any]:
+def scene_types_of(floor_plans: Iterable[str], *, as_alfred_had_them: bool = True) -> dict[str, Any]:
     """Each floor plan's types, with where its fixed objects stand (:class:`planner.goal.scene.SceneTypes`).
 
     ALFRED moves the pickupable objects of every trajectory and the train annotations keep no poses,
     so only the placements of what is never picked up (a lamp on its side table) are known here.
+    ``as_alfred_had_them`` adds the receptacles and lamps ALFRED's own version of the floor plan had
+    where the vendored (ai2thor 5.0.0) one lacks them (:func:`alfred_only_types`): FloorPlan401's cart.
     """
     from planner.goal.scene import SceneTypes
     from sim.scenes import load_scene_metadata
 
+    extra = alfred_only_types() if as_alfred_had_them else {}
     out: dict[str, Any] = {}
     for fp in set(floor_plans):
         try:
-            out[fp] = SceneTypes.of_objects(load_scene_metadata(fp)["objects"], fixed_only=True)
+            st = SceneTypes.of_objects(load_scene_metadata(fp)["objects"], fixed_only=True)
         except (KeyError, FileNotFoundError, ValueError):
-            out[fp] = SceneTypes(())
+            st = SceneTypes(())
+        more = extra.get(fp, frozenset()) - st
+        out[fp] = SceneTypes(st | more, st.placed, st.counts, st.positions) if more else st
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def alfred_only_types() -> dict[str, frozenset[str]]:
+    """Per floor plan, the classes the goals of ALFRED's train trajectories name (folds other than :data:`HELD_OUT`
+    only) that the vendored ai2thor 5.0.0 metadata of that floor plan lacks.
+
+    ALFRED recorded its trajectories in an earlier ai2thor, whose floor plans held a few objects 5.0.0 renamed or
+    removed (the metal cart of FloorPlan401 and FloorPlan430, a dresser where 5.0.0 has a side table, glass
+    bottles in the kitchens). A goal
+    that puts something on the cart proves the cart was in that floor plan; without it a reader of train
+    texts could never read "the metal rack", nor could mining learn what people call it.
+    """
+    from sim.scenes import load_scene_metadata
+
+    seen: dict[str, set[str]] = defaultdict(set)
+    for t in load_train():
+        if fold_of(t["task"]) == HELD_OUT:
+            continue
+        p = t["pddl_params"]
+        seen[t["scene"]].update(str(p[k]) for k in ("object_target", "mrecep_target", "parent_target", "toggle_target") if p.get(k))
+    out: dict[str, frozenset[str]] = {}
+    for fp, classes in seen.items():
+        try:
+            have = {o["objectType"] for o in load_scene_metadata(fp)["objects"]}
+        except (KeyError, FileNotFoundError, ValueError):
+            have = set()
+        if classes - have:
+            out[fp] = frozenset(classes - have)
     return out
 
 
