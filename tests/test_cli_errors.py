@@ -108,3 +108,10 @@ def test_a_missing_api_key_is_reported_before_the_sdk_or_the_sdt_loads(argv: lis
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120, cwd=ROOT)
     assert p.stdout.split() == ["2", "False", "False", "False"], (p.stdout, p.stderr)
     assert p.stderr.count("\n") == 1 and "ANTHROPIC_API_KEY is not set" in p.stderr
+
+
+def test_a_goal_of_two_classes_read_from_words_is_planned_and_checked(capsys) -> None:
+    """The planner searches the SDT's action model for any goal the reader builds, not a fixed plan shape."""
+    assert main(["plan", "Put a knife and a fork in the sink", "--scene", "FloorPlan1"]) == 0
+    out = capsys.readouterr().out
+    assert "satisfied 2/2" in out and "Fork|" in out and "Knife|" in out

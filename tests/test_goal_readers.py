@@ -689,3 +689,15 @@ def test_the_summarys_object_is_the_object_again_when_the_shape_drops_the_contai
              "Open the bottom cabinet door to the right of the sink, place the bowl in the cabinet, then close the cabinet door."]
     p = parse_goal("Place a chilled glass bowl in the cabinet.", k, types("FloorPlan20"), steps=steps)
     assert p.goal == Goal.build({"o": "Bowl", "r": "Cabinet"}, [State("o", "Cold"), InReceptacle("o", "r")])
+
+
+def test_two_classes_joined_by_and_are_both_objects_of_the_goal(k):
+    """"an apple and a tomato in the fridge": both go there, in the states said of them that their rules produce. A
+    container and what it holds ("a bowl and spoon") stay the container's goal, and ALFRED's readings are unchanged."""
+    kitchen = types("FloorPlan1")
+    g = parse_goal("Put an apple and a tomato in the fridge", k, kitchen).goal
+    assert g == Goal.build({"o": "Apple", "o2": "Tomato", "r": "Fridge"}, [InReceptacle("o", "r"), InReceptacle("o2", "r")])
+    g = parse_goal("chill an apple and a tomato, then put them on the counter", k, kitchen).goal
+    assert {v.type: g.states_of(v.name) for v in g.variables if v.type != "CounterTop"} == {"Apple": ["Cold"], "Tomato": ["Cold"]}
+    g = parse_goal("put a bowl and spoon on the counter", k, kitchen).goal
+    assert (g.object_type, g.var("m").type, g.destination_type) == ("Spoon", "Bowl", "CounterTop")

@@ -604,9 +604,13 @@ class OfflineReader:
                 obj = again
                 states = self._affordable(read_states, obj.cls, knowledge, [], keep=bound)
 
+        also = self._joined_object(main, obj, resolve, knowledge, types, tools, states) \
+            if mrecep is None and light is None and dest is not None and count == 1 else None
+        if also is not None:
+            notes.append(f"a second object, {also[0]}, joined to the {obj.cls} by 'and'")
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
-                               mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge)
+                               mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge, also=also)
         except GoalError as exc:
             return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION, slots=slots,
                              candidates=candidates)
@@ -1253,13 +1257,17 @@ class OfflineReader:
 
     @staticmethod
     def _build(obj: str, states: list[str], count: int, light: str | None, mrecep: str | None, dest: str | None,
-               knowledge: Any) -> Goal:
+               knowledge: Any, also: tuple[str, list[str]] | None = None) -> Goal:
         objects: dict[str, str] = {}
         conds: list[Condition] = []
         names = [f"o{i + 1}" for i in range(count)] if count > 1 else ["o"]
         for n in names:
             objects[n] = obj
             conds += [State(n, s) for s in states]
+        if also is not None:  # "a knife and a fork in the sink": a second class goes where the first does
+            names.append("o2" if count == 1 else f"o{count + 1}")
+            objects[names[-1]] = also[0]
+            conds += [State(names[-1], s) for s in also[1]]
         if light is not None:
             on = knowledge.state_named("isToggled", True)
             objects["l"] = light
@@ -1276,6 +1284,29 @@ class OfflineReader:
             objects["r"] = dest
             conds += [InReceptacle(n, "r") for n in names]
         return Goal.build(objects, conds)
+
+    @staticmethod
+    def _joined_object(main: _Text, obj: _Cls, resolve: Any, knowledge: Any, types: set[str] | None, tools: set[str],
+                       states: list[str]) -> tuple[str, list[str]] | None:
+        """A second pickupable class the summary joins to the object by "and" right after it ("a knife and a fork"),
+        with the object's states that its rules produce for it, or None. A container for the object, or a thing it
+        holds, is no second object ("a cup and a knife" is the knife in the cup), nor a tool ("an apple and a knife")."""
+        m = obj.mention
+        if m not in main.mentions:
+            return None
+        nxt = next((x for x in main.mentions if x.start >= m.end), None)
+        if nxt is None or nxt.kind != "class":
+            return None
+        between = main.toks[m.end:nxt.start]
+        if "and" not in between or any(w != "and" and w not in DETERMINERS for w in between):
+            return None
+        other = resolve(nxt).cls
+        if other == obj.cls or other in tools or "Pickupable" not in knowledge.affords(other) or knowledge.piece_source(other) \
+                or (types is not None and other not in types):
+            return None
+        if knowledge.accepts(other, obj.cls) or knowledge.accepts(obj.cls, other):
+            return None
+        return other, [s for s in states if OfflineReader._producible(s, other, knowledge)]
 
     def _toggle_only(self, main: _Text, classes: list[_Cls], states: list[str], knowledge: Any, lex: Lexicon,
                      instruction: str, types: set[str] | None, notes: list[str]) -> GoalParse:
