@@ -701,3 +701,13 @@ def test_two_classes_joined_by_and_are_both_objects_of_the_goal(k):
     assert {v.type: g.states_of(v.name) for v in g.variables if v.type != "CounterTop"} == {"Apple": ["Cold"], "Tomato": ["Cold"]}
     g = parse_goal("put a bowl and spoon on the counter", k, kitchen).goal
     assert (g.object_type, g.var("m").type, g.destination_type) == ("Spoon", "Bowl", "CounterTop")
+
+
+def test_on_and_off_before_a_determiner_are_prepositions_unless_a_switching_verb_says_them(k):
+    """"a tube on the toilet paper holder" states nothing: read as the On state, the word kept the reader from the train
+    word for the object it names. "turn on the lamp" and "turn the lamp on" still switch the lamp."""
+    p = parse_goal("Put a tube on the toilet paper holder.", k, types("FloorPlan401"))
+    assert p.goal == Goal.build({"o": "ToiletPaper", "r": "ToiletPaperHanger"}, [InReceptacle("o", "r")])
+    assert not any("state On" in n for n in parse_goal("Put the mug on the counter.", k, types("FloorPlan1")).notes)
+    for text, state in (("turn on the desk lamp", "On"), ("turn the desk lamp on", "On"), ("switch off the desk lamp", "Off")):
+        assert parse_goal(text, k, types("FloorPlan301")).goal == Goal.build({"o": "DeskLamp"}, [State("o", state)]), text

@@ -886,6 +886,8 @@ class OfflineReader:
     def _states(self, t: _Text, knowledge: Any) -> list[str]:
         out: list[str] = []
         for m in t.mentions:
+            if m.kind == "state" and _a_preposition(t.toks, m):
+                continue
             if m.kind == "state":
                 s = m.names[0]
             elif m.kind == "class":
@@ -1820,6 +1822,23 @@ def _goes_to(toks: list[str], m: Mention) -> bool:
         det = det or toks[i] in DETERMINERS
         i -= 1
     return i >= 0 and toks[i] in GOING_TO and det
+
+
+SWITCH_VERBS = frozenset("turn turns turned turning switch switches switched switching flip flick power".split())
+
+
+def _a_preposition(toks: Sequence[str], m: Mention) -> bool:
+    """Whether a state word that is also a preposition ("on", "off") is one here: a determiner follows it and no
+    switching verb comes right before it ("the mug on the table", "off the counter"; not "turn on the lamp").
+
+    >>> _a_preposition("put the mug on the table".split(), Mention(3, 4, "on", "state", ("On",)))
+    True
+    >>> _a_preposition("turn on the lamp".split(), Mention(1, 2, "on", "state", ("On",)))
+    False
+    """
+    if m.phrase not in PREPOSITIONS or m.end >= len(toks) or toks[m.end] not in DETERMINERS:
+        return False
+    return not (m.start >= 1 and toks[m.start - 1] in SWITCH_VERBS)
 
 
 def _present_first(cands: list[_Cls], types: set[str] | None) -> list[_Cls]:
