@@ -708,6 +708,8 @@ def test_on_and_off_before_a_determiner_are_prepositions_unless_a_switching_verb
     word for the object it names. "turn on the lamp" and "turn the lamp on" still switch the lamp."""
     p = parse_goal("Put a tube on the toilet paper holder.", k, types("FloorPlan401"))
     assert p.goal == Goal.build({"o": "ToiletPaper", "r": "ToiletPaperHanger"}, [InReceptacle("o", "r")])
-    assert not any("state On" in n for n in parse_goal("Put the mug on the counter.", k, types("FloorPlan1")).notes)
+    for text in ("Put the mug on the counter.", "Put the mug on top of the counter.", "put the mug on to the counter",
+                 "Put the mug on counter."):
+        assert not any("state On" in n for n in parse_goal(text, k, types("FloorPlan1")).notes), text
     for text, state in (("turn on the desk lamp", "On"), ("turn the desk lamp on", "On"), ("switch off the desk lamp", "Off")):
         assert parse_goal(text, k, types("FloorPlan301")).goal == Goal.build({"o": "DeskLamp"}, [State("o", state)]), text

@@ -886,7 +886,7 @@ class OfflineReader:
     def _states(self, t: _Text, knowledge: Any) -> list[str]:
         out: list[str] = []
         for m in t.mentions:
-            if m.kind == "state" and _a_preposition(t.toks, m):
+            if m.kind == "state" and _a_preposition(t.toks, m, t.mentions):
                 continue
             if m.kind == "state":
                 s = m.names[0]
@@ -1827,16 +1827,22 @@ def _goes_to(toks: list[str], m: Mention) -> bool:
 SWITCH_VERBS = frozenset("turn turns turned turning switch switches switched switching flip flick power".split())
 
 
-def _a_preposition(toks: Sequence[str], m: Mention) -> bool:
-    """Whether a state word that is also a preposition ("on", "off") is one here: a determiner follows it and no
-    switching verb comes right before it ("the mug on the table", "off the counter"; not "turn on the lamp").
+PLACE_PHRASE_STARTS = DETERMINERS | frozenset(NUMBERS) | frozenset("top to of".split())  # "on top of", "on to", "off of"
+
+
+def _a_preposition(toks: Sequence[str], m: Mention, mentions: Sequence[Mention] = ()) -> bool:
+    """Whether a state word that is also a preposition ("on", "off") is one here: a place follows it (a determiner,
+    "top of", "to", or a class) and no switching verb comes right before it ("the mug on the table", "on top of
+    the toilet", "off the counter", "on counter"; not "turn on the lamp" nor "turn the lamp on").
 
     >>> _a_preposition("put the mug on the table".split(), Mention(3, 4, "on", "state", ("On",)))
     True
     >>> _a_preposition("turn on the lamp".split(), Mention(1, 2, "on", "state", ("On",)))
     False
     """
-    if m.phrase not in PREPOSITIONS or m.end >= len(toks) or toks[m.end] not in DETERMINERS:
+    if m.phrase not in PREPOSITIONS or m.end >= len(toks):
+        return False
+    if toks[m.end] not in PLACE_PHRASE_STARTS and not any(x.start == m.end and x.kind == "class" for x in mentions):
         return False
     return not (m.start >= 1 and toks[m.start - 1] in SWITCH_VERBS)
 
