@@ -713,3 +713,12 @@ def test_on_and_off_before_a_determiner_are_prepositions_unless_a_switching_verb
         assert not any("state On" in n for n in parse_goal(text, k, types("FloorPlan1")).notes), text
     for text, state in (("turn on the desk lamp", "On"), ("turn the desk lamp on", "On"), ("switch off the desk lamp", "Off")):
         assert parse_goal(text, k, types("FloorPlan301")).goal == Goal.build({"o": "DeskLamp"}, [State("o", state)]), text
+
+
+def test_switch_said_as_a_verb_is_no_light_switch(k):
+    """"switch the lamp on" switches the desk lamp; "the light switch" still names the light switch."""
+    bedroom = types("FloorPlan301")
+    assert "LightSwitch" in bedroom
+    g = parse_goal("While holding a CD, switch the lamp on", k, bedroom).goal
+    assert g == Goal.build({"o": "CD", "l": "DeskLamp"}, [Held("o"), State("l", "On"), Near("l")])
+    assert parse_goal("turn on the light switch", k, bedroom).goal == Goal.build({"o": "LightSwitch"}, [State("o", "On")])

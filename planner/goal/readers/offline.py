@@ -114,7 +114,7 @@ def _text(lex: Lexicon, s: str, knowledge: Any = None, fixes: list[tuple[str, st
                 s = s[:a] + new + s[b:]
         if fixes is not None:
             fixes.extend(fixed)
-    ms = lex.mentions(s)
+    ms = [m for m in lex.mentions(s) if not _a_switching_verb(toks, m)]
     if knowledge is None:
         return _Text(toks, ms)
     return _Text(toks, located_compounds(compound_heads(of_compounds(ms, toks, lex), s, knowledge, lex), toks, lex))
@@ -1825,6 +1825,22 @@ def _goes_to(toks: list[str], m: Mention) -> bool:
 
 
 SWITCH_VERBS = frozenset("turn turns turned turning switch switches switched switching flip flick power".split())
+
+
+def _a_switching_verb(toks: Sequence[str], m: Mention) -> bool:
+    """Whether a class mention is a switching verb ("switch the lamp on", "switch off the light"), not the light switch:
+    one word of :data:`SWITCH_VERBS`, no determiner before it, and a determiner, "on" or "off" after it.
+
+    >>> _a_switching_verb("switch the lamp on".split(), Mention(0, 1, "switch", "class", ("LightSwitch",)))
+    True
+    >>> _a_switching_verb("flip the switch on the wall".split(), Mention(2, 3, "switch", "class", ("LightSwitch",)))
+    False
+    """
+    if m.kind != "class" or m.end - m.start != 1 or toks[m.start] not in SWITCH_VERBS or m.end >= len(toks):
+        return False
+    if m.start >= 1 and toks[m.start - 1] in DETERMINERS:
+        return False
+    return toks[m.end] in DETERMINERS or toks[m.end] in ("on", "off")
 
 
 PLACE_PHRASE_STARTS = DETERMINERS | frozenset(NUMBERS) | frozenset("top to of".split())  # "on top of", "on to", "off of"
