@@ -710,8 +710,8 @@ def alfred_only_types() -> dict[str, frozenset[str]]:
     only) that the vendored ai2thor 5.0.0 metadata of that floor plan lacks.
 
     ALFRED recorded its trajectories in an earlier ai2thor, whose floor plans held a few objects 5.0.0 renamed or
-    removed (the metal cart of FloorPlan401 and FloorPlan430, a dresser where 5.0.0 has a side table, glass
-    bottles in the kitchens). A goal
+    removed (the metal cart of FloorPlan401 and FloorPlan430, the dressers and dining tables of a few bedrooms and
+    living rooms, glass bottles in the kitchens). A goal
     that puts something on the cart proves the cart was in that floor plan; without it a reader of train
     texts could never read "the metal rack", nor could mining learn what people call it.
     """
