@@ -722,3 +722,18 @@ def test_switch_said_as_a_verb_is_no_light_switch(k):
     g = parse_goal("While holding a CD, switch the lamp on", k, bedroom).goal
     assert g == Goal.build({"o": "CD", "l": "DeskLamp"}, [Held("o"), State("l", "On"), Near("l")])
     assert parse_goal("turn on the light switch", k, bedroom).goal == Goal.build({"o": "LightSwitch"}, [State("o", "On")])
+
+
+def test_a_holding_verb_with_nowhere_to_put_the_object_is_holding_it(k):
+    """"pick up the apple" is a goal (the apple held); "move an alarm clock", with no place, is still refused."""
+    kitchen = types("FloorPlan1")
+    assert parse_goal("Pick up the apple", k, kitchen).goal == Goal.build({"o": "Apple"}, [Held("o")])
+    assert parse_goal("bring me a cold apple", k, kitchen).goal == Goal.build({"o": "Apple"}, [State("o", "Cold"), Held("o")])
+    refused = parse_goal("Move an alarm clock", k, types("FloorPlan301"))
+    assert refused.goal is None and refused.failure is ReadFailure.NO_CONDITION
+
+
+def test_state_words_may_stand_between_two_joined_objects(k):
+    g = parse_goal("Put a chilled apple and a chilled tomato on the counter", k, types("FloorPlan1")).goal
+    assert sorted((v.type, tuple(g.states_of(v.name))) for v in g.variables) == [
+        ("Apple", ("Cold",)), ("CounterTop", ()), ("Tomato", ("Cold",))]

@@ -608,9 +608,13 @@ class OfflineReader:
             if mrecep is None and light is None and dest is not None and count == 1 else None
         if also is not None:
             notes.append(f"a second object, {also[0]}, joined to the {obj.cls} by 'and'")
+        # "pick up the apple", "hold a washed tomato": a holding verb and nowhere to put it is holding it
+        held = dest is None and light is None and mrecep is None and _holds(main.toks)
+        if held:
+            notes.append(f"the {obj.cls} held: a holding verb and no place to put it")
         try:
             goal = self._build(obj.cls, states, count, light.cls if light else None,
-                               mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge, also=also)
+                               mrecep.cls if mrecep else None, dest.cls if dest else None, knowledge, also=also, held=held)
         except GoalError as exc:
             return GoalParse(None, main.mentions, notes + [str(exc)], failure=ReadFailure.NO_CONDITION, slots=slots,
                              candidates=candidates)
@@ -1259,7 +1263,7 @@ class OfflineReader:
 
     @staticmethod
     def _build(obj: str, states: list[str], count: int, light: str | None, mrecep: str | None, dest: str | None,
-               knowledge: Any, also: tuple[str, list[str]] | None = None) -> Goal:
+               knowledge: Any, also: tuple[str, list[str]] | None = None, held: bool = False) -> Goal:
         objects: dict[str, str] = {}
         conds: list[Condition] = []
         names = [f"o{i + 1}" for i in range(count)] if count > 1 else ["o"]
@@ -1285,6 +1289,8 @@ class OfflineReader:
         if dest is not None:
             objects["r"] = dest
             conds += [InReceptacle(n, "r") for n in names]
+        elif held:
+            conds.append(Held(names[0]))  # the agent holds one object at a time
         return Goal.build(objects, conds)
 
     @staticmethod
@@ -1296,10 +1302,11 @@ class OfflineReader:
         m = obj.mention
         if m not in main.mentions:
             return None
-        nxt = next((x for x in main.mentions if x.start >= m.end), None)
-        if nxt is None or nxt.kind != "class":
+        nxt = next((x for x in main.mentions if x.start >= m.end and x.kind == "class"), None)
+        if nxt is None:
             return None
-        between = main.toks[m.end:nxt.start]
+        said = {i for x in main.mentions if x.kind == "state" and m.end <= x.start < nxt.start for i in range(x.start, x.end)}
+        between = [w for i, w in enumerate(main.toks[m.end:nxt.start], m.end) if i not in said]  # "and a chilled tomato"
         if "and" not in between or any(w != "and" and w not in DETERMINERS for w in between):
             return None
         other = resolve(nxt).cls
@@ -1825,6 +1832,19 @@ def _goes_to(toks: list[str], m: Mention) -> bool:
 
 
 SWITCH_VERBS = frozenset("turn turns turned turning switch switches switched switching flip flick power".split())
+
+
+HOLD_VERBS = frozenset("pick picks picking grab grabs hold holds holding carry carries take takes get fetch bring lift".split())
+PUTTING = PLACE_VERBS | frozenset("move moves moving".split())
+
+
+def _holds(toks: Sequence[str]) -> bool:
+    """Whether the words say to hold something and not to put it anywhere ("pick up the apple", "bring me a mug").
+
+    >>> _holds("pick up the apple".split()), _holds("pick up the apple and put it down".split())
+    (True, False)
+    """
+    return any(w in HOLD_VERBS for w in toks) and not any(w in PUTTING for w in toks)
 
 
 def _a_switching_verb(toks: Sequence[str], m: Mention) -> bool:
