@@ -737,3 +737,14 @@ def test_state_words_may_stand_between_two_joined_objects(k):
     g = parse_goal("Put a chilled apple and a chilled tomato on the counter", k, types("FloorPlan1")).goal
     assert sorted((v.type, tuple(g.states_of(v.name))) for v in g.variables) == [
         ("Apple", ("Cold",)), ("CounterTop", ()), ("Tomato", ("Cold",))]
+
+
+def test_a_state_that_contradicts_one_said_first_is_dropped(k):
+    """"microwave the cold potato" asks for a hot potato: Hot and Cold at once is no goal any world can reach."""
+    p = parse_goal("microwave the cold potato", k, types("FloorPlan1"))
+    assert p.goal.states == ["Hot"] and any("Cold dropped: it contradicts Hot" in n for n in p.notes)
+    assert parse_goal("chill the heated potato in the fridge", k, types("FloorPlan1")).goal.states == ["Cold"]
+
+
+def test_a_couple_counts_two(k):
+    assert parse_goal("put a couple of eggs in the fridge", k, types("FloorPlan1")).goal.count("Egg") == 2

@@ -77,7 +77,7 @@ PLACE_VERBS = frozenset("put place set drop insert leave toss throw".split())  #
 PLACING = frozenset("in into inside on onto to".split())  # "a spoon in a bowl": the bowl holds it
 _GRAMMAR_WORDS = "and then".split()
 LANDMARK_MARKERS = frozenset("next near beside besides by side front left right under below underneath beneath behind above between".split())
-NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "three": 3, "3": 3}
+NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "couple": 2, "three": 3, "3": 3}
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
 PICK_VERBS = frozenset("pick take grab get remove retrieve lift collect".split())  # a step that picks something up
 JOINING = frozenset("and plus along".split())  # what joins two noun phrases: "X and Y", "X plus Y", "X along with Y"
@@ -604,6 +604,7 @@ class OfflineReader:
                 obj = again
                 states = self._affordable(read_states, obj.cls, knowledge, [], keep=bound)
 
+        states = _consistent(states, main, knowledge, notes)
         also = self._joined_object(main, obj, resolve, knowledge, types, tools, states) \
             if mrecep is None and light is None and dest is not None and count == 1 else None
         if also is not None:
@@ -1832,6 +1833,26 @@ def _goes_to(toks: list[str], m: Mention) -> bool:
 
 
 SWITCH_VERBS = frozenset("turn turns turned turning switch switches switched switching flip flick power".split())
+
+
+def _consistent(states: list[str], main: _Text, knowledge: Any, notes: list[str]) -> list[str]:
+    """The states without those that contradict one said before them in the summary: two values of one property
+    ("microwave the cold potato": Hot, not Hot and Cold, which no object can be at once). The first said is the
+    action asked for; a later adjective describes the object as it is."""
+    sem = knowledge.state_semantics()
+    first: dict[str, float] = {}
+    for m in main.mentions:  # a verb's state ("microwave" names the Microwave, whose rule heats) counts where it stands
+        said = m.names[0] if m.kind == "state" else OfflineReader._verb_state(m, main.toks, knowledge)
+        if said:
+            first.setdefault(said, m.start)
+    kept: list[str] = []
+    for s in sorted(states, key=lambda s: first.get(s, math.inf)):
+        rival = next((k for k in kept if k in sem and s in sem and sem[k].prop == sem[s].prop and sem[k].value != sem[s].value), None)
+        if rival is None:
+            kept.append(s)
+        else:
+            notes.append(f"state {s} dropped: it contradicts {rival}, said first")
+    return [s for s in states if s in kept]
 
 
 HOLD_VERBS = frozenset("pick picks picking grab grabs hold holds holding carry carries take takes get fetch bring lift".split())
