@@ -701,6 +701,10 @@ def test_two_classes_joined_by_and_are_both_objects_of_the_goal(k):
     assert {v.type: g.states_of(v.name) for v in g.variables if v.type != "CounterTop"} == {"Apple": ["Cold"], "Tomato": ["Cold"]}
     g = parse_goal("put a bowl and spoon on the counter", k, kitchen).goal
     assert (g.object_type, g.var("m").type, g.destination_type) == ("Spoon", "Bowl", "CounterTop")
+    g = parse_goal("Put a knife and two forks in the sink", k, kitchen).goal  # each noun keeps its number
+    assert sorted(v.type for v in g.variables) == ["ButterKnife", "Fork", "Fork", "SinkBasin"]
+    g = parse_goal("Put two pens and a pencil in the drawer", k, types("FloorPlan301")).goal
+    assert sorted(v.type for v in g.variables) == ["Drawer", "Pen", "Pen", "Pencil"]
 
 
 def test_on_and_off_before_a_determiner_are_prepositions_unless_a_switching_verb_says_them(k):

@@ -606,7 +606,7 @@ class OfflineReader:
 
         states = _consistent(states, main, knowledge, notes)
         also = self._joined_object(main, obj, resolve, knowledge, types, tools, states) \
-            if mrecep is None and light is None and dest is not None and count == 1 else None
+            if mrecep is None and light is None and dest is not None else None
         if also is not None:
             notes.append(f"a second object, {also[0]}, joined to the {obj.cls} by 'and'")
         # "pick up the apple", "hold a washed tomato": a holding verb and nowhere to put it is holding it
@@ -1264,7 +1264,7 @@ class OfflineReader:
 
     @staticmethod
     def _build(obj: str, states: list[str], count: int, light: str | None, mrecep: str | None, dest: str | None,
-               knowledge: Any, also: tuple[str, list[str]] | None = None, held: bool = False) -> Goal:
+               knowledge: Any, also: tuple[str, list[str], int] | None = None, held: bool = False) -> Goal:
         objects: dict[str, str] = {}
         conds: list[Condition] = []
         names = [f"o{i + 1}" for i in range(count)] if count > 1 else ["o"]
@@ -1272,9 +1272,10 @@ class OfflineReader:
             objects[n] = obj
             conds += [State(n, s) for s in states]
         if also is not None:  # "a knife and a fork in the sink": a second class goes where the first does
-            names.append("o2" if count == 1 else f"o{count + 1}")
-            objects[names[-1]] = also[0]
-            conds += [State(names[-1], s) for s in also[1]]
+            for _ in range(also[2]):
+                names.append(f"o{len(names) + 1}")
+                objects[names[-1]] = also[0]
+                conds += [State(names[-1], s) for s in also[1]]
         if light is not None:
             on = knowledge.state_named("isToggled", True)
             objects["l"] = light
@@ -1296,7 +1297,7 @@ class OfflineReader:
 
     @staticmethod
     def _joined_object(main: _Text, obj: _Cls, resolve: Any, knowledge: Any, types: set[str] | None, tools: set[str],
-                       states: list[str]) -> tuple[str, list[str]] | None:
+                       states: list[str]) -> tuple[str, list[str], int] | None:
         """A second pickupable class the summary joins to the object by "and" right after it ("a knife and a fork"),
         with the object's states that its rules produce for it, or None. A container for the object, or a thing it
         holds, is no second object ("a cup and a knife" is the knife in the cup), nor a tool ("an apple and a knife")."""
@@ -1308,15 +1309,16 @@ class OfflineReader:
             return None
         said = {i for x in main.mentions if x.kind == "state" and m.end <= x.start < nxt.start for i in range(x.start, x.end)}
         between = [w for i, w in enumerate(main.toks[m.end:nxt.start], m.end) if i not in said]  # "and a chilled tomato"
-        if "and" not in between or any(w != "and" and w not in DETERMINERS for w in between):
+        if "and" not in between or any(w != "and" and w not in DETERMINERS and w not in NUMBERS for w in between):
             return None
+        n = max([NUMBERS[w] for w in between[between.index("and"):] if w in NUMBERS] or [1])  # "a knife and two forks"
         other = resolve(nxt).cls
         if other == obj.cls or other in tools or "Pickupable" not in knowledge.affords(other) or knowledge.piece_source(other) \
                 or (types is not None and other not in types):
             return None
         if knowledge.accepts(other, obj.cls) or knowledge.accepts(obj.cls, other):
             return None
-        return other, [s for s in states if OfflineReader._producible(s, other, knowledge)]
+        return other, [s for s in states if OfflineReader._producible(s, other, knowledge)], n
 
     def _toggle_only(self, main: _Text, classes: list[_Cls], states: list[str], knowledge: Any, lex: Lexicon,
                      instruction: str, types: set[str] | None, notes: list[str]) -> GoalParse:
