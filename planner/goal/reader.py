@@ -118,6 +118,7 @@ class Lexicon:
             if key:
                 self.index.setdefault(key, []).append(lab)
         self.max_len = max((len(k) for k in self.index), default=1)
+        self.stems = frozenset(w for key in self.index for w in key)  # every stemmed word of a label
         # a label's words written together, stemmed ("laptop", "baseballbat"): the text may split them ("lap top")
         self.joined: dict[str, list[Label]] = {}
         for labs in self.index.values():

@@ -79,11 +79,10 @@ def correct(toks: Sequence[str], lex: "Lexicon", counts: Mapping[str, int]) -> t
     if not counts:
         return list(toks), []
     every, of_class = _label_words(lex)
-    known = {w for key in lex.index for w in key}
     out = list(toks)
     fixes: list[tuple[str, str]] = []
     for i, t in enumerate(toks):
-        if len(t) < 4 or not t.isalpha() or counts.get(t, 0) >= RARE or t in every or stem(t) in known:
+        if len(t) < 4 or not t.isalpha() or counts.get(t, 0) >= RARE or t in every or stem(t) in lex.stems:
             continue
         best: tuple[int, str] | None = None
         for v in edits1(t):

@@ -1916,8 +1916,7 @@ def _present_first(cands: list[_Cls], types: set[str] | None) -> list[_Cls]:
 
 def _no_object_note(instruction: str, lex: Lexicon, knowledge: Any, types: set[str] | None) -> str:
     """Which words the ontology did not know, their closest labels, and what the scene offers."""
-    known = {w for key in lex.index for w in key}
-    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in known and w not in _GRAMMAR]
+    unknown = [w for w in dict.fromkeys(words(instruction)) if len(w) > 2 and stem(w) not in lex.stems and w not in _GRAMMAR]
     label_words = sorted({lab.phrase for labs in lex.index.values() for lab in labs if lab.kind == "class"})
     hints = []
     for w in unknown:  # only misspellings are worth naming; most unknown words are verbs and articles
