@@ -130,7 +130,7 @@ class EpisodeRunner:
                  oracle_goal: Goal | None = None, max_resolver_iterations: int = 4, max_replans: int = 3,
                  max_repairs: int = 3, max_steps: int = 120, examples: list[dict[str, Any]] | None = None,
                  episode: Episode | None = None, produced_states: Any = None, engine: str = "gbfs",
-                 steps: Any = ()) -> None:
+                 steps: Any = (), reader: Any = None) -> None:
         if setup not in SETUPS:
             raise ValueError(f"unknown setup {setup!r}: choose one of {', '.join(SETUPS)}")
         self.sdt = sdt
@@ -147,6 +147,7 @@ class EpisodeRunner:
         from planner.model.planner import SearchPlanner
 
         self.steps = list(steps)  # step-by-step descriptions the goal reader may use (ALFRED's high_descs)
+        self.reader = reader  # the goal reader (a registered name or an instance); None: the default, offline
         self.produced_states = produced_states  # None: the goal's own states must be brought about (see run)
         self.planner = SearchPlanner(sdt, engine=engine)
         self.executor = Executor(backend, sdt, self.knowledge)
@@ -287,7 +288,8 @@ class EpisodeRunner:
         self._parse_notes = []
         if self.oracle_goal is None:  # a given goal is not read from the words again
             with self.stage("goal"):
-                parsed = parse_goal(self.instruction, self.knowledge, self.scene().goal_scene(), steps=self.steps)
+                parsed = parse_goal(self.instruction, self.knowledge, self.scene().goal_scene(), steps=self.steps,
+                                    reader=self.reader)
             self._parse_notes = parsed.notes
             self.ep_parsed = parsed.goal
             ep.parsed_goal = parsed.goal.to_dict() if parsed.goal else None

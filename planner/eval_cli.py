@@ -55,6 +55,9 @@ def register(subparsers: Any, context: Any) -> None:
                    help="nl: the proposer sees only the instruction; oracle: it also gets ALFRED's pddl_params goal")
     p.add_argument("--no-steps", dest="steps", action="store_false",
                    help="with --goal nl, read only the instruction, not ALFRED's step-by-step descriptions (high_descs)")
+    p.add_argument("--reader", default="offline",
+                   help="with --goal nl, the goal reader: offline (default; ALFRED's train annotations as the prior on what "
+                        "a text means) | offline-open (a user's own words, no ALFRED task prior) | claude | a registered name")
     p.add_argument("--faults", default="none",
                    help="none | paper (the per-task preset of sim/data/alfred/PAPER_FAULTS.md) | all | a comma list")
     p.add_argument("--seed", type=int, default=0, help="seed of faults and noise (default 0)")
@@ -97,7 +100,7 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
     return make_config(suite=args.suite, types=args.types, goal=args.goal, faults=args.faults, seed=args.seed,
                        proposer=proposer, setups=args.setups, noise=noise, workers=args.workers,
                        limit=args.limit, max_resolver_iterations=args.max_resolver_iterations,
-                       max_replans=args.max_replans, steps=args.steps)
+                       max_replans=args.max_replans, steps=args.steps, reader=args.reader)
 
 
 def check_output_path(path: str | None, option: str) -> None:

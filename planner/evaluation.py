@@ -76,6 +76,7 @@ class EvalConfig:
     max_resolver_iterations: int = 4
     max_replans: int = 3
     steps: bool = True  # --goal nl also reads ALFRED's step-by-step high_descs
+    reader: str = "offline"  # --goal nl: the registered goal reader (planner.goal.readers)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -191,6 +192,12 @@ def make_config(**kw: Any) -> EvalConfig:
         cfg["proposer"] = str(kw["proposer"])
     if kw.get("steps") is not None:
         cfg["steps"] = bool(kw["steps"])
+    if kw.get("reader") is not None:
+        from planner.goal.readers import reader_names
+
+        if str(kw["reader"]) not in reader_names():
+            raise EvalError(f"unknown goal reader {kw['reader']!r}: choose one of {', '.join(reader_names())}")
+        cfg["reader"] = str(kw["reader"])
     if cfg.get("workers", 1) < 1:
         raise EvalError("--workers must be at least 1")
     if cfg.get("limit") is not None and cfg["limit"] < 1:
@@ -372,7 +379,8 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
         with collection_deferred(collected):
             ep_obj = solve_fn(item, proposer=proposer, faults=config.faults, setup=job.setup, goal=config.goal,
                               seed=config.seed, max_resolver_iterations=config.max_resolver_iterations,
-                              max_replans=config.max_replans, steps=config.steps)
+                              max_replans=config.max_replans, steps=config.steps,
+                              **({"reader": config.reader} if config.reader != EvalConfig.reader else {}))
         ep = ep_obj.to_dict() if hasattr(ep_obj, "to_dict") else dict(ep_obj)
         if "wall_time" in ep:  # the episode's garbage, collected after it, is still the episode's time
             ep["wall_time"] = float(ep["wall_time"]) + collected.get("seconds", 0.0)

@@ -28,6 +28,9 @@ def register(subparsers: Any, context: Any) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--goal", choices=("nl", "oracle"), default="nl", help="oracle: give the proposer ALFRED's pddl_params goal")
     p.add_argument("--setup", choices=SETUPS, default="replanner")
+    p.add_argument("--reader", default=None,
+                   help="with --goal nl, the goal reader: offline (default; ALFRED's train annotations as the prior on "
+                        "what a text means) | offline-open (your own words, read as the SDT's labels say) | claude")
     p.add_argument("--max-resolver-iterations", type=int, default=4)
     p.add_argument("--max-replans", type=int, default=3)
     p.add_argument("--json", action="store_true", help="print the Episode as JSON instead of the trace")
@@ -71,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         task = _task(args) if args.alfred else args.instruction
         ep = solve(task, proposer=proposer, faults=args.faults, seed=args.seed, goal=args.goal, setup=args.setup,
                    max_resolver_iterations=args.max_resolver_iterations, max_replans=args.max_replans,
-                   scene=None if args.alfred else args.scene)
+                   scene=None if args.alfred else args.scene, reader=args.reader)
     except (ProposerError, ValueError, LookupError, FileNotFoundError) as exc:
         return _fail(exc)
     if args.json:

@@ -121,14 +121,15 @@ def _planned_destination(runner: EpisodeRunner, destination_type: str | None) ->
 def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic", faults: str | Iterable[str] | None = None,
           max_resolver_iterations: int = 4, max_replans: int = 3, setup: str = "replanner", *, scene: str | Mapping[str, Any] | None = None,
           goal: str = "nl", seed: int = 0, sdt: Any = None, ann: int | None = None, examples: list[dict[str, Any]] | None = None,
-          max_steps: int = 120, fault_context: Any = None, steps: bool = True) -> Episode:
+          max_steps: int = 120, fault_context: Any = None, steps: bool = True, reader: Any = None) -> Episode:
     """Solve a task and return its Episode.
 
     ``task``: a natural-language instruction (then ``scene`` names the FloorPlan or gives a
     metadata dict), an ALFRED instruction (``sim.alfred.AlfredInstruction``), or an ALFRED task
     (``AlfredTask``, with ``ann`` the annotation index). ``goal="oracle"`` gives the proposer the
     ALFRED ``pddl_params`` goal; ``steps`` lets the goal reader use an ALFRED annotation's step-by-step
-    descriptions too. ``faults``: names, a comma list, ``"paper"`` (the preset of a
+    descriptions too. ``reader``: the goal reader for ``goal="nl"`` (a registered name such as ``offline-open``
+    or an instance; None for the default ``offline``, see :mod:`planner.goal.readers`). ``faults``: names, a comma list, ``"paper"`` (the preset of a
     paper task) or None. ``setup``: ``planner`` (triplets only), ``resolver`` (+ failure
     resolver) or ``replanner`` (+ failure resolver and replanner).
     """
@@ -182,7 +183,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
         return EpisodeRunner(sdt, env, proposer_, instruction, setup=setup, oracle_goal=oracle,
                              max_resolver_iterations=max_resolver_iterations, max_replans=max_replans,
                              examples=examples, max_steps=max_steps, episode=episode,
-                             produced_states="goal" if alfred is not None else None, steps=steps_told)
+                             produced_states="goal" if alfred is not None else None, steps=steps_told, reader=reader)
 
     if fault_context is not None:  # aim the faults at given instances (e.g. the drawer a test expects)
         fctx = fault_context
@@ -201,7 +202,7 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
             from planner.goal import parse_goal
             from planner.knowledge import SceneState
 
-            g = parse_goal(instruction, knowledge, SceneState.read(sdt).goal_scene()).goal
+            g = parse_goal(instruction, knowledge, SceneState.read(sdt).goal_scene(), reader=reader).goal
             fctx = FaultContext(target_type=g.object_type if g else None, destination_type=g.destination_type if g else None)
         records = apply_faults(emu, names, fctx, seed=seed)
         ep.faults = [r.to_dict() for r in records]

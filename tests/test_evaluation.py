@@ -81,6 +81,13 @@ def test_unknown_setup_is_rejected_and_setups_follow_the_paper_order() -> None:
     assert ev.parse_setups("replanner,planner") == ("planner", "replanner")
 
 
+def test_the_goal_reader_is_an_option_checked_against_the_registered_readers() -> None:
+    assert ev.make_config(reader="offline-open").reader == "offline-open"
+    assert ev.make_config().to_dict()["reader"] == "offline"
+    with pytest.raises(EvalError, match=r"unknown goal reader 'ofline'.*offline, claude, offline-open"):
+        ev.make_config(reader="ofline")
+
+
 def test_unknown_fault_is_rejected_naming_the_valid_faults() -> None:
     with pytest.raises(EvalError, match=r"unknown fault.*'mud'.*dirty"):
         ev.parse_fault_spec("dirty,mud")

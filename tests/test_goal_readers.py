@@ -318,6 +318,51 @@ def test_readers_are_registered_by_name(k):
         get_reader("ofline")
 
 
+# -- whose goals: ALFRED's task prior, or a user's own words ------------------------------------------
+def test_a_class_named_by_its_own_precise_label_is_never_re_read_as_another(k):
+    """ALFRED's annotators called the pepper shaker "salt shaker" often enough for the train rates to prefer
+    it; a text that says "salt shaker" in a scene with a salt shaker still means that one."""
+    scene = types("FloorPlan1")
+    assert {"SaltShaker", "PepperShaker"} <= scene
+    assert parse_goal("Put the salt shaker next to the stove.", k, scene).goal.object_type == "SaltShaker"
+    assert parse_goal("Put the pepper shaker in the drawer.", k, scene).goal.object_type == "PepperShaker"
+
+
+def test_a_handful_of_train_readings_does_not_outweigh_the_label_of_a_class_alfred_never_meant(k):
+    """No ALFRED goal has a paper towel roll: two noisy train readings of the phrase (a WineBottle, a Pot) are
+    no habit, and the SDT's label decides."""
+    scene = types("FloorPlan1")
+    for text in ("Put the paper towel roll on the counter top.", "put the roll of paper towels on the counter"):
+        assert parse_goal(text, k, scene).goal.object_type == "PaperTowelRoll", text
+    assert parse_goal("Put the bread knife in the sink.", k, types("FloorPlan29")).goal.object_type == "Knife"
+
+
+@pytest.mark.parametrize("scene,text,alfred,open_", [
+    # ALFRED's annotators said "microwave" for the side table it stands on here; the user means the oven
+    ("FloorPlan21", "Put the apple in the microwave.", "a Apple in a SideTable", "a Apple in a Microwave"),
+    # no ALFRED goal is in a toaster or a plate left where it is
+    ("FloorPlan1", "Put a slice of bread in the toaster.", "a Hot Sliced Bread in a CounterTop", "a Sliced Bread in a Toaster"),
+    ("FloorPlan1", "Put the apple on the plate.", "a Apple in a Plate and a Plate in a Shelf", "a Apple in a Plate"),
+    # ALFRED's seven task types have no state beside a container; a user's goal keeps the cold it asks for
+    ("FloorPlan1", "put a cold slice of tomato in a bowl and put the bowl on the counter",
+     "a Sliced Tomato in a Bowl and a Bowl in a CounterTop", "a Cold Sliced Tomato in a Bowl and a Bowl in a CounterTop"),
+])
+def test_the_open_reader_reads_a_users_words_where_the_alfred_prior_reads_an_annotators(k, scene, text, alfred, open_):
+    assert parse_goal(text, k, types(scene)).goal.describe() == alfred
+    assert parse_goal(text, k, types(scene), reader="offline-open").goal.describe() == open_
+
+
+def test_the_open_reader_still_chooses_among_the_classes_a_word_may_name(k):
+    """"a table" in a room with a coffee table and a side table is one of the two, by the train rates."""
+    from planner.goal.readers.offline import OfflineReader
+
+    scene = types("FloorPlan202")
+    assert parse_goal("Put a credit card down on a table.", k, scene, reader="offline-open").goal.destination_type == "CoffeeTable"
+    assert get_reader("offline-open").name == "offline-open" and OfflineReader(prior="open").open
+    with pytest.raises(ValueError, match="unknown goal prior 'users'.*alfred, open"):
+        OfflineReader(prior="users")
+
+
 # -- miss classes, each on an annotation of valid_seen ------------------------------------------------
 @pytest.mark.parametrize("text,task_type,params,scene,cls", [
     # the annotation never says the apple was cooled
@@ -752,3 +797,45 @@ def test_a_state_that_contradicts_one_said_first_is_dropped(k):
 
 def test_a_couple_counts_two(k):
     assert parse_goal("put a couple of eggs in the fridge", k, types("FloorPlan1")).goal.count("Egg") == 2
+
+
+def test_an_episode_reads_its_goal_with_the_reader_it_is_given():
+    from planner.solver import solve
+
+    ep = solve("Put the apple in the microwave.", scene="FloorPlan21", reader="offline-open")
+    assert ep.success and ep.parsed_goal is not None
+    assert "Microwave" in str(ep.parsed_goal) and "SideTable" not in str(ep.parsed_goal)
+    with pytest.raises(ValueError, match="unknown goal reader 'nope'"):
+        solve("Put the apple in the microwave.", scene="FloorPlan21", reader="nope")
+
+
+def test_the_open_reader_reads_every_unambiguous_label_of_a_present_class_as_that_class(k):
+    """Every label of every pickupable class of every eighth vendored scene, in "Put the <label> in the <receptacle>.":
+    where no other class of the scene has a label ending with it, the open reader reads that class."""
+    from sim.scenes import list_scenes
+
+    lex = Lexicon.of(k)
+    labels: dict[str, list[str]] = {}
+    for lab in k.labels():
+        if lab.kind == "class":
+            labels.setdefault(lab.name, []).append(lab.phrase)
+    wrong, n = [], 0
+    for fp in list_scenes()[::8]:
+        scene = types(fp)
+        recs = sorted(r for r in scene if "Receptacle" in k.affords(r) and r != "Floor" and labels.get(r))
+        for cls in sorted(c for c in scene if "Pickupable" in k.affords(c)):
+            dest = next((r for r in recs if k.accepts(r, cls)), None)
+            if dest is None:
+                continue
+            for phrase in labels[cls]:
+                if set(lex.head_matches(phrase, scene, k)) - {cls} and len(words(phrase)) == 1:
+                    continue  # "knife" beside a butter knife: a head word names either
+                key = [w for w in words(phrase)]
+                if any(lab.name != cls and lab.name in scene and words(lab.phrase)[-len(key):] == key
+                       for lab in k.labels() if lab.kind == "class"):
+                    continue  # "towel" is the end of "hand towel": either class
+                n += 1
+                g = parse_goal(f"Put the {phrase} in the {labels[dest][0]}.", k, scene, reader="offline-open").goal
+                if g is None or g.object_type != cls:
+                    wrong.append((fp, phrase, cls, g.object_type if g else None))
+    assert n > 300 and not wrong, wrong[:10]

@@ -191,6 +191,26 @@ class Lexicon:
         return sorted(dict.fromkeys(out))
 
 
+    def names_precisely(self, phrase: str, cls: str, present: Iterable[str]) -> bool:
+        """Whether ``phrase`` is a preferred label of ``cls`` of two words or more that no label of another
+        ``present`` class ends with: the class's own name with its distinguishing word ("salt shaker" beside a
+        pepper shaker), not a generic head ("table") or an alternative name ("kitchen island").
+
+        >>> lex = Lexicon([Label("salt shaker", "class", "SaltShaker", True), Label("pepper shaker", "class", "PepperShaker", True),
+        ...                Label("kitchen island", "class", "CounterTop", False), Label("table", "class", "DiningTable", True)])
+        >>> lex.names_precisely("salt shaker", "SaltShaker", {"SaltShaker", "PepperShaker"})
+        True
+        >>> lex.names_precisely("kitchen island", "CounterTop", {"CounterTop"}), lex.names_precisely("table", "DiningTable", {"DiningTable"})
+        (False, False)
+        """
+        key = tuple(stem(w) for w in words(phrase))
+        if len(key) < 2 or not any(lab.preferred and lab.kind == "class" and lab.name == cls for lab in self.index.get(key, ())):
+            return False
+        present = set(present)
+        return not any(lab.kind == "class" and lab.name != cls and lab.name in present
+                       for k, labs in self.index.items() if len(k) >= len(key) and k[-len(key):] == key for lab in labs)
+
+
 def transform_state(knowledge: Knowledge, cls: str) -> str | None:
     """The state whose rule turns ``cls`` into pieces (e.g. Sliced for Apple), from the rules."""
     if knowledge.slices_into(cls) is None:

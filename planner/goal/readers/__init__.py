@@ -1,6 +1,9 @@
 """Goal readers by name, behind one interface: ``read(instruction, knowledge, scene_types, steps) -> GoalParse``.
 
-* ``offline`` (default): :class:`planner.goal.readers.offline.OfflineReader`, the SDT's labels and rules.
+* ``offline`` (default): :class:`planner.goal.readers.offline.OfflineReader`, the SDT's labels and rules, with
+  ALFRED's train annotations as the prior on what a text means (ALFRED's tasks, its annotators' words).
+* ``offline-open``: the same reader with no ALFRED task prior (``prior="open"``): a user's own goal, read as the
+  SDT's words say ("the salt shaker", "in the toaster", "a cold slice of tomato in a bowl").
 * ``claude``: :class:`planner.goal.readers.claude.ClaudeGoalReader`, Claude through forced tool use.
 * your own: ``register_reader("mine", "my.module", "MyReader")`` or pass an instance.
 
@@ -13,7 +16,7 @@ instances stand in (``scene_types.held_in("Knife")``). A reader that only needs 
 treat it as a plain set.
 
 >>> sorted(reader_names())
-['claude', 'offline']
+['claude', 'offline', 'offline-open']
 >>> get_reader().name
 'offline'
 """
@@ -27,6 +30,7 @@ DEFAULT_READER = "offline"
 READERS: dict[str, tuple[str, str]] = {
     "offline": ("planner.goal.readers.offline", "OfflineReader"),
     "claude": ("planner.goal.readers.claude", "ClaudeGoalReader"),
+    "offline-open": ("planner.goal.readers.offline", "OpenOfflineReader"),
 }
 _INSTANCES: dict[str, Any] = {}
 

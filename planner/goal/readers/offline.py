@@ -293,6 +293,7 @@ WORD_SLOTS = ("object", "light", "destination")
 # Naive Bayes over every word of a text is overconfident: its ranking helps, its certainty does not
 WORD_WEIGHT = 0.15
 SHAPE_THRESHOLD = 0.5  # the confidence a shape model without a vendored threshold needs to re-shape a reading
+PRIORS = ("alfred", "open")  # whose goals the texts describe (OfflineReader's ``prior``)
 SLOT_MIN_SUPPORT = 5  # a (phrase, class) rate counts only when the class was present this often with the phrase
 
 
@@ -318,6 +319,16 @@ class OfflineReader:
     whose class is re-read last, from how often the slot's phrase meant each class present in the
     scene in train and, where several were there together, for ``word_slots`` from the words of
     the text as well (naive Bayes).
+
+    ``prior`` says whose goals the texts describe. ``"alfred"`` (the default, and what every figure on
+    ALFRED's annotations is measured with): ALFRED's tasks, as its annotators worded them. The train
+    statistics may then re-read a phrase as any class ALFRED's annotators meant by it ("spoon" for the
+    Ladle, "microwave" for the side table it stands on), and the shape model may drop a state said of the
+    object where ALFRED's seven task types have no such goal ("a cold slice of tomato in a bowl").
+    ``"open"`` (the registered reader ``offline-open``): a user's own goal, read as the SDT's words say.
+    The statistics only choose among the classes the phrase itself may name ("the table" among the tables
+    present, "a knife" between Knife and ButterKnife), and the goal keeps every state the text says of the
+    object, adding none that it does not.
     """
 
     name = "offline"
@@ -325,7 +336,13 @@ class OfflineReader:
     def __init__(self, use_statistics: bool = True, learned_slots: Sequence[str] = LEARNED_SLOTS,
                  word_slots: Sequence[str] = WORD_SLOTS, use_shape: bool = True,
                  shape_models: Mapping[bool, ShapeModel] | None = None, shape_threshold: float | None = None,
-                 rankers: Mapping[str, Any] | None = None, word_weight: float | None = None) -> None:
+                 rankers: Mapping[str, Any] | None = None, word_weight: float | None = None, prior: str = "alfred") -> None:
+        if prior not in PRIORS:
+            raise ValueError(f"unknown goal prior {prior!r}: use one of {', '.join(PRIORS)}")
+        self.prior = prior
+        self.open = prior == "open"
+        if self.open:
+            self.name = "offline-open"
         self.rankers = rankers  # {"destination:steps": Ranker, ..., "prior": {...}}; None reads the vendored ones
         self.use_statistics = use_statistics
         self.use_shape = use_shape
@@ -429,6 +446,7 @@ class OfflineReader:
         # light: a toggleable class that is no receptacle and no rule's activator
         # a lamp named by its own label ("the table lamp") before one a generic word stood for ("the light")
         lights = [c for c in classes if c is not obj and _is_light(c.cls, knowledge, activators)]
+        lights = _light_of(lights, main.toks)
         light = next((c for c in lights if c.cls in c.mention.names), lights[0] if lights else None)
         if light is None and st:
             light = next((resolve(m) for t in st for m in t.mentions if m.kind == "class"
@@ -555,7 +573,8 @@ class OfflineReader:
             want, p = model.predict(shape_features(instruction, steps, shape))
             threshold = self.shape_threshold if self.shape_threshold is not None else \
                 (model.threshold if model.threshold is not None else SHAPE_THRESHOLD)
-            if want != shape and p >= threshold:
+            if want != shape and p >= threshold and not (self.open and set(Shape.parse(want).states) - set(states)):
+                # a user's goal gets no state its words do not give it: ALFRED's task types are no prior on them
                 again = self._reshape(Shape.parse(want), obj, states, count, light, mrecep, dest, main=main, st=st,
                                       resolve=resolve, knowledge=knowledge, types=types, tools=tools, places=places,
                                       activators=activators)
@@ -568,6 +587,10 @@ class OfflineReader:
                     if again is not None:
                         obj = carried
                         notes.append(f"object {obj.cls} again: the shape has no container")
+                lost = set(states) - set(again[0]) if again is not None else set()
+                if lost and self.open and not (light is None and again[2] is not None
+                                               and all(self._producible(x, again[2].cls, knowledge) for x in lost)):
+                    again = None  # nor loses one, unless the light it now switches on takes it ("turn on the lamp with a book")
                 if again is not None:
                     states, count, light, mrecep, dest = again
                     notes.append(f"goal shape {want} rather than {shape}: the train shape model gives it p={p:.2f} for these words")
@@ -585,6 +608,10 @@ class OfflineReader:
             if ranker is not None and (len(cands) > 1 or absent and cands):
                 best, p = ranker.choose(cands, dest.cls) if not absent else \
                     max(ranker.probabilities(cands).items(), key=lambda kv: (kv[1], kv[0]))
+                if best != dest.cls and self.open and not absent and best not in \
+                        {*dest.mention.names, *lex.head_matches(dest.mention.phrase, types, knowledge),
+                         *(resolve(m).cls for t in [main, *st] for m in t.mentions if m.kind == "class")}:
+                    best = dest.cls  # a user's words: no receptacle the texts do not name
                 if best != dest.cls:
                     why = f"the scene has no {dest.cls}, and " if absent else ""
                     notes.append(f"destination {best} rather than {dest.cls}: {why}the train ranker gives it p={p:.2f} on the texts' evidence")
@@ -644,9 +671,13 @@ class OfflineReader:
         rate than the read class (0 when that is absent) that ``fits`` the rest of the reading (the
         SDT produces its states: "a clean glass" is no Bottle, which nothing cleans), and never when
         a text names the read class more precisely than the slot's phrase ("the butter knife" beside
-        "a knife").
+        "a knife") or the phrase is the read class's own precise name (:meth:`Lexicon.names_precisely`:
+        "the salt shaker" stays the SaltShaker, however often ALFRED's annotators so called a pepper shaker).
         """
         if not self.use_statistics or types is None:
+            return c
+        if c.source_of is None and c.cls in c.mention.names and c.cls in types \
+                and Lexicon.of(knowledge).names_precisely(c.mention.phrase, c.cls, types):
             return c
         head = head_stem(c.mention.phrase)
         size = len(words(c.mention.phrase))
@@ -680,6 +711,9 @@ class OfflineReader:
                 kn = rates.get(n)
                 return (kn[0] + 0.5) / (kn[1] + 1) if kn and kn[1] >= SLOT_MIN_SUPPORT and here(n) else 0.0
 
+        if self.open and not landmark:  # a user's words: only the classes the phrase itself may name compete
+            named = {*c.mention.names, *Lexicon.of(knowledge).head_matches(c.mention.phrase, types, knowledge)}
+            there = [n for n in there if n in named or knowledge.piece_source(n) in named]
         best = max((n for n in there if fits is None or n == c.cls or fits(n)), key=lambda n: (rate(n), n == c.cls), default=None)
         if best is None or best == c.cls or rate(best) <= rate(c.cls):
             return c
@@ -729,7 +763,7 @@ class OfflineReader:
 
     def _slot_rivals(self, slot: str, keys: list[str], types: set[str]) -> list[str]:
         """The scene's classes that train readings of the slot's phrase meant at least SLOT_MIN_SUPPORT times in this company."""
-        if not self.use_statistics:
+        if not self.use_statistics or self.open:
             return []
         table = _slot_rates().get(slot, {})
         entry = next((table[k] for k in keys if k in table), None)
@@ -1074,8 +1108,12 @@ class OfflineReader:
         key = f"{mods[id(m)]} {m.phrase}" if mods and id(m) in mods and f"{mods[id(m)]} {m.phrase}" in _stats() else m.phrase
         stats = _stats().get(key, {}) if self.use_statistics else {}
         total = sum(stats.values()) or 1
-        # a class ALFRED meant by this phrase, of the same kind (pickupable or not) as the label's own class
-        meant = [n for n, c in stats.items() if here(n) and c / total >= 0.1 and ("Pickupable" in knowledge.affords(n)) == pick]
+        # a class ALFRED meant by this phrase, of the same kind (pickupable or not) as the label's own class; where
+        # train never meant the label's own class by it (no ALFRED task has a paper towel roll), a handful of
+        # readings is noise, not a habit: "paper towel roll" meant a WineBottle twice
+        own = any(n in stats for n in names)
+        meant = [n for n, c in stats.items() if here(n) and c / total >= 0.1 and ("Pickupable" in knowledge.affords(n)) == pick
+                 and (own or n in names or c >= SLOT_MIN_SUPPORT)] if not self.open else []
         pieces_src = {knowledge.piece_source(n) for n in exact_present}
         return key, [c for c in dict.fromkeys([*exact_present, *heads, *meant]) if c not in pieces_src], exact_present
 
@@ -1144,6 +1182,8 @@ class OfflineReader:
         # furniture words ("table") keep the overall counts: per-rival counts mix rooms with different tables
         small = all("Pickupable" in knowledge.affords(c) or "Receptacle" not in knowledge.affords(c) for c in cands)
         stats = ((_rival_stats().get(phrase) if small else None) or _stats().get(phrase, {})) if self.use_statistics else {}
+        if not any(stats.get(c) for c in exact):  # train never meant the phrase's own class by it: a few readings are noise
+            stats = {c: n for c, n in stats.items() if n >= SLOT_MIN_SUPPORT}
         comments = knowledge.classes()
 
         def overlap(c: str) -> int:
@@ -1350,6 +1390,24 @@ def _coordinated_twice(text: _Text, m: Mention, obj: _Cls, resolve: Any) -> bool
             continue
         return True
     return False
+
+
+def _light_of(lights: list[_Cls], toks: list[str]) -> list[_Cls]:
+    """The lights read, the source of "the light of the lamp" first: the light a thing gives is the thing's.
+
+    Where a light's phrase is followed by "of" and, after its determiners, another light's, the latter is
+    what is switched on ("by the light of a lamp" is the lamp, not a light switch).
+    """
+    for c in lights:
+        i = c.mention.end
+        if i < len(toks) and toks[i] == "of":
+            i += 1
+            while i < len(toks) and toks[i] in DETERMINERS:
+                i += 1
+            src = next((d for d in lights if d is not c and d.mention.start == i), None)
+            if src is not None:
+                return [src, *(d for d in lights if d is not src)]
+    return lights
 
 
 def _standing_in(slot: str, c: _Cls, cands: Iterable[str], where: set[str], placed: Mapping[str, frozenset[str]],
@@ -1932,3 +1990,13 @@ def _no_object_note(instruction: str, lex: Lexicon, knowledge: Any, types: set[s
             more = f" and {len(here) - 12} more" if len(here) > 12 else ""  # say the list is cut
             msg += "; pickupable types in this scene: " + ", ".join(here[:12]) + more
     return msg
+
+
+class OpenOfflineReader(OfflineReader):
+    """The offline reader with no ALFRED task prior (``OfflineReader(prior="open")``), registered as ``offline-open``."""
+
+    name = "offline-open"
+
+    def __init__(self, **kwargs: Any) -> None:
+        kwargs.setdefault("prior", "open")
+        super().__init__(**kwargs)
