@@ -163,3 +163,20 @@ def test_the_one_object_visibility_test_agrees_with_the_whole_scenes_at_every_po
         w = emu.world
         visible, _ = emu.visibility.compute(w)
         assert {oid: emu.visibility.sees(w, oid) for oid in w.objects} == visible
+
+
+def test_a_json_copy_is_equal_and_shares_nothing_whichever_way_it_is_made():
+    """Plain JSON data goes through marshal's C round trip; anything else (a dict subclass) is walked."""
+    import doctest
+    from collections import OrderedDict
+
+    import sim.scenes
+    from sim.scenes import json_copy, load_scene_metadata
+
+    assert doctest.testmod(sim.scenes).failed == 0
+    md = load_scene_metadata("FloorPlan1")
+    c = json_copy(md)
+    assert c == md and c["objects"][0] is not md["objects"][0] and c["objects"][0]["position"] is not md["objects"][0]["position"]
+    odd = {"objects": [OrderedDict(a={"b": [1, 2]})]}
+    c = json_copy(odd)
+    assert c == odd and c["objects"][0]["a"] is not odd["objects"][0]["a"]
