@@ -318,6 +318,26 @@ def test_readers_are_registered_by_name(k):
         get_reader("ofline")
 
 
+def test_a_clause_saying_where_the_object_stands_names_no_destination(k):
+    scene = types("FloorPlan1")
+    for text in ("Put the apple that is in the fridge on the counter.", "Put the apple that's in the fridge on the counter."):
+        assert parse_goal(text, k, scene).goal.destination_type == "CounterTop", text
+    assert parse_goal("Put the mug sitting on the counter in the sink.", k, scene).goal.destination_type == "SinkBasin"
+    # a grocer's apostrophe is no "that's"
+    assert parse_goal("Put two CD's in the drawer.", k, types("FloorPlan301")).goal.destination_type == "Drawer"
+
+
+def test_handing_something_over_is_holding_it(k):
+    assert parse_goal("Hand me the remote.", k, types("FloorPlan201")).goal == Goal.build({"o": "RemoteControl"}, [Held("o")])
+    assert parse_goal("Give me a mug.", k, types("FloorPlan1")).goal == Goal.build({"o": "Mug"}, [Held("o")])
+
+
+def test_a_number_before_the_pieces_counts_them(k):
+    g = parse_goal("Slice an apple and put two slices in the fridge.", k, types("FloorPlan1")).goal
+    assert g.count("Apple") == 2 and "Sliced" in g.states
+    assert parse_goal("Slice an apple and put a slice in the fridge.", k, types("FloorPlan1")).goal.count("Apple") == 1
+
+
 # -- whose goals: ALFRED's task prior, or a user's own words ------------------------------------------
 def test_a_class_named_by_its_own_precise_label_is_never_re_read_as_another(k):
     """ALFRED's annotators called the pepper shaker "salt shaker" often enough for the train rates to prefer

@@ -458,7 +458,8 @@ class OfflineReader:
         toks = main.toks
         recs = [c for c in classes if c is not obj and c.cls != obj.cls and "Receptacle" in knowledge.affords(c.cls)
                 and c.cls not in tools and c is not light]
-        sources = [c for c in recs if _marked(toks, c.mention, SOURCE_MARKERS)]
+        sources = [c for c in recs if _marked(toks, c.mention, SOURCE_MARKERS)
+                   or obj.mention in main.mentions and _describes_where(toks, obj.mention, c.mention)]
         # movable receptacle: a pickupable receptacle that is no source and is not where a rule acts
         mrecep = container if container is not None and (container in recs or container.mention not in main.mentions) else None
         dest_pool = [c for c in recs if c not in sources and (mrecep is None or c.cls != mrecep.cls) and c.cls not in places]
@@ -1272,6 +1273,11 @@ class OfflineReader:
             for i in range(max(0, m.start - 3), m.start):  # "two pencils", "both of the pencils", "2 yellow knives"
                 if toks[i] in NUMBERS:
                     return NUMBERS[toks[i]]
+            cut = transform_state(knowledge, obj.source_of or obj.cls)
+            for x in main.mentions:  # "slice an apple and put two slices in the fridge": the pieces' number
+                if x.kind == "state" and cut in x.names and x.start > m.start and x.start >= 1 and toks[x.start - 1] in NUMBERS \
+                        and is_plural(toks[x.end - 1]):
+                    return NUMBERS[toks[x.start - 1]]
             raw = toks[m.end - 1]
             if m.end - m.start > 2 and toks[m.start + 1] == "of":
                 raw = toks[m.start]  # "bars of soap", "heads of lettuce": the head before "of" carries the number
@@ -1860,6 +1866,19 @@ def _container_of(cands: list[_Cls], toks: list[str], knowledge: Any) -> tuple[_
     return None
 
 
+WHERE_CLAUSE = frozenset("that which is was s sits sat sitting lying resting standing currently now".split())
+
+
+def _describes_where(toks: list[str], thing: Mention, place: Mention) -> bool:
+    """Whether ``place`` comes in a clause that says where ``thing`` stands: "the apple that is in the fridge",
+    "the mug sitting on the table" (a place to take it from, not to put it)."""
+    between = toks[thing.end:place.start]
+    if not between or not any(w in WHERE_CLAUSE and w != "s" for w in between):  # "CD's in the drawer" is a plural
+        return False
+    preps = [w for w in between if w in STANDING_IN]
+    return len(preps) == 1 and all(w in WHERE_CLAUSE or w in STANDING_IN or w in DETERMINERS for w in between)
+
+
 def _marked(toks: list[str], m: Mention, markers: frozenset[str]) -> bool:
     """Whether one of ``markers`` stands before the mention, skipping determiners and modifiers ("from the bottom left cupboard")."""
     stop = PREPOSITIONS | PUT_MARKERS | SOURCE_MARKERS | CONTAINER_MARKERS
@@ -1924,8 +1943,11 @@ def _holds(toks: Sequence[str]) -> bool:
 
     >>> _holds("pick up the apple".split()), _holds("pick up the apple and put it down".split())
     (True, False)
+    >>> _holds("hand me the remote".split()), _holds("give me a mug".split()), _holds("with a bat in hand".split())
+    (True, True, False)
     """
-    return any(w in HOLD_VERBS for w in toks) and not any(w in PUTTING for w in toks)
+    handing = any(w in ("hand", "give", "pass") and nxt in ("me", "over") for w, nxt in zip(toks, toks[1:]))
+    return (handing or any(w in HOLD_VERBS for w in toks)) and not any(w in PUTTING for w in toks)
 
 
 def _a_switching_verb(toks: Sequence[str], m: Mention) -> bool:
