@@ -114,7 +114,8 @@ def test_shape_of_a_frame_counts_two_or_more_as_two():
 
 @pytest.mark.parametrize("name", ["planner.goal.shape", "planner.goal.mine", "planner.goal.oracle", "planner.goal.reader",
                                   "planner.goal.rank", "planner.goal.scene", "planner.goal.spelling",
-                                  "planner.goal.readers.offline", "planner.goal.readers"])
+                                  "planner.goal.readers.offline", "planner.goal.readers",
+                                  "planner.goal.paraphrase"])
 def test_goal_docstring_examples_run(name: str) -> None:
     import doctest
     import importlib

@@ -611,8 +611,9 @@ class OfflineReader:
                     max(ranker.probabilities(cands).items(), key=lambda kv: (kv[1], kv[0]))
                 if best != dest.cls and self.open and not absent and best not in \
                         {*dest.mention.names, *lex.head_matches(dest.mention.phrase, types, knowledge),
-                         *(resolve(m).cls for t in [main, *st] for m in t.mentions if m.kind == "class")}:
-                    best = dest.cls  # a user's words: no receptacle the texts do not name
+                         *(resolve(m).cls for t in [main, *st] for m in t.mentions
+                           if m.kind == "class" and self._verb_state(m, t.toks, knowledge) is None)}:
+                    best = dest.cls  # a user's words: no receptacle the texts do not name ("microwave the pot" names none)
                 if best != dest.cls:
                     why = f"the scene has no {dest.cls}, and " if absent else ""
                     notes.append(f"destination {best} rather than {dest.cls}: {why}the train ranker gives it p={p:.2f} on the texts' evidence")
