@@ -27,7 +27,8 @@ from typing import Any, Sequence
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-NOTEBOOKS: tuple[str, ...] = ("01_query_the_sdt.ipynb", "02_plan_a_task.ipynb", "03_extend_the_ontology.ipynb")
+NOTEBOOKS: tuple[str, ...] = ("01_query_the_sdt.ipynb", "02_plan_a_task.ipynb", "03_extend_the_ontology.ipynb",
+                             "04_read_goals_in_words.ipynb")
 TIMEOUT_S = 300  # per cell; each notebook runs in well under a minute
 
 # Volatile text, each replaced by a placeholder before two runs are compared.

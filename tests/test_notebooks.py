@@ -25,7 +25,7 @@ def _execute_module():  # type: ignore[no-untyped-def]
 nbexec = _execute_module()
 
 
-def test_all_three_notebooks_are_there() -> None:
+def test_all_four_notebooks_are_there() -> None:
     assert [p.name for p in NOTEBOOKS] == list(nbexec.NOTEBOOKS)
 
 
