@@ -32,3 +32,12 @@ def test_the_open_reader_reads_templated_wording_at_least_as_well_as_the_alfred_
     default, open_ = measure(k, cases), measure(k, cases, reader="offline-open")
     assert default["exact"] >= 0.9 * default["n"]
     assert open_["exact"] >= 0.95 * open_["n"] and open_["exact"] >= default["exact"]
+
+
+@pytest.mark.parametrize("module", ["planner.goal.paraphrase", "planner.goal.accuracy"])
+def test_an_unknown_reader_is_a_usage_error_naming_the_registered_ones(module, capsys):
+    import importlib
+
+    with pytest.raises(SystemExit) as e:
+        importlib.import_module(module).main(["--reader", "ofline"])
+    assert e.value.code == 2 and "unknown goal reader 'ofline'" in capsys.readouterr().err
