@@ -859,3 +859,12 @@ def test_the_open_reader_reads_every_unambiguous_label_of_a_present_class_as_tha
                 if g is None or g.object_type != cls:
                     wrong.append((fp, phrase, cls, g.object_type if g else None))
     assert n > 300 and not wrong, wrong[:10]
+
+
+def test_a_shelf_put_on_after_opening_a_receptacle_is_inside_it(k):
+    scene = types("FloorPlan1")
+    steps = ["Pick up the apple on the counter.", "Open the fridge and put the apple on the top shelf."]
+    assert parse_goal("Put an apple away.", k, scene, steps=steps).goal.destination_type == "Fridge"
+    # opened to take something out: the put's place is where it says
+    steps = ["Open the cabinet, take out the plate and put it on the counter."]
+    assert parse_goal("Move a plate.", k, scene, steps=steps).goal.destination_type == "CounterTop"

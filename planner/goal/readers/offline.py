@@ -800,7 +800,9 @@ class OfflineReader:
         if k_put is not None:
             t_put = st[k_put]
             at = _last_place_verb(t_put.toks)
-            final = [(resolve(m).cls, _landmark(t_put.toks, m)) for m in t_put.mentions if m.kind == "class" and m.start > at]
+            # "open the fridge and put the bowl on the shelf": the place put on is the opened fridge's
+            final = [((_opened_before(t_put, at, resolve(m), resolve, knowledge) or resolve(m)).cls, _landmark(t_put.toks, m))
+                     for m in t_put.mentions if m.kind == "class" and m.start > at]
             before = [st[k_put - 1]] if k_put > 0 else []
             gone = [resolve(m).cls for t in before for m in t.mentions if m.kind == "class" and _goes_to(t.toks, m)]
             went = gone[-1] if gone else None
@@ -1227,7 +1229,7 @@ class OfflineReader:
                 for m in t.mentions:
                     if m.kind == "class" and m.start >= last_put and usable(c := resolve(m)) \
                             and not _marked(t.toks, m, SOURCE_MARKERS):
-                        return c
+                        return _opened_before(t, last_put, c, resolve, knowledge) or c
             if k == last_place:
                 went = self._went_for(st, k, usable, resolve)
                 if went is not None:
@@ -1415,6 +1417,25 @@ def _light_of(lights: list[_Cls], toks: list[str]) -> list[_Cls]:
             if src is not None:
                 return [src, *(d for d in lights if d is not src)]
     return lights
+
+
+def _opened_before(t: _Text, put: int, c: _Cls, resolve: Any, knowledge: Any) -> _Cls | None:
+    """The receptacle a step opens before its put, where the put's place cannot be opened and so lies inside it:
+    "open the fridge and put the bowl on the shelf" is the fridge's shelf (train steps so worded meant the
+    Fridge 125 times in 131)."""
+    if "Openable" in knowledge.affords(c.cls):
+        return None
+    for m in t.mentions:
+        if m.kind != "class" or m.end > put or m.start < 1 or t.toks[m.start - 1] not in ("open", "opening") and \
+                not (m.start >= 2 and t.toks[m.start - 2] in ("open", "opening") and t.toks[m.start - 1] in DETERMINERS):
+            continue
+        if any(w in SOURCE_MARKERS or w in PICK_VERBS for w in t.toks[m.end:put]):
+            continue  # "open the cabinet, take out the plate and put it on the counter": opened to take from
+        r = resolve(m)
+        if r.cls != c.cls and "Openable" in knowledge.affords(r.cls) and "Receptacle" in knowledge.affords(r.cls) \
+                and "Pickupable" not in knowledge.affords(r.cls):
+            return r
+    return None
 
 
 def _standing_in(slot: str, c: _Cls, cands: Iterable[str], where: set[str], placed: Mapping[str, frozenset[str]],
