@@ -29,8 +29,9 @@ def register(subparsers: Any, context: Any) -> None:
     p.add_argument("--goal", choices=("nl", "oracle"), default="nl", help="oracle: give the proposer ALFRED's pddl_params goal")
     p.add_argument("--setup", choices=SETUPS, default="replanner")
     p.add_argument("--reader", default=None,
-                   help="with --goal nl, the goal reader: offline (default; ALFRED's train annotations as the prior on "
-                        "what a text means) | offline-open (your own words, read as the SDT's labels say) | claude")
+                   help="with --goal nl, the goal reader: offline (ALFRED's train annotations as the prior on what a "
+                        "text means; the default for --alfred) | offline-open (your own words, read as the SDT's labels "
+                        "say; the default for an instruction) | claude")
     p.add_argument("--max-resolver-iterations", type=int, default=4)
     p.add_argument("--max-replans", type=int, default=3)
     p.add_argument("--json", action="store_true", help="print the Episode as JSON instead of the trace")

@@ -31,6 +31,8 @@ class PlanRequest(BaseModel):
     faults: str | list[str] | None = Field(None, description="fault names, a comma list, 'paper' or null")
     setup: str = Field("replanner", description="planner | resolver | replanner (the paper's ablation)")
     goal: str = Field("nl", description="nl (parse the instruction) | oracle (ALFRED pddl_params)")
+    reader: str | None = Field(None, description="the goal reader for goal nl: offline | offline-open | claude | a registered "
+                                                 "name; null reads an ALFRED task with offline and an instruction with offline-open")
     seed: int = 0
     max_steps: int = Field(120, ge=1, le=1000)
 
@@ -81,6 +83,11 @@ def _task(req: PlanRequest) -> tuple[Any, dict[str, Any]]:
         raise ValueError(f"unknown setup {req.setup!r}: use one of {', '.join(SETUPS)}")
     if req.goal not in ("nl", "oracle"):
         raise ValueError(f"unknown goal mode {req.goal!r}: use nl or oracle")
+    if req.reader is not None:
+        from planner.goal.readers import reader_names
+
+        if req.reader not in reader_names():
+            raise ValueError(f"unknown goal reader {req.reader!r}: use one of {', '.join(reader_names())}")
     given = [x for x in (req.instruction, req.paper_task, req.alfred_task) if x is not None]
     if len(given) != 1:
         raise ValueError("give exactly one of 'instruction' (with 'scene'), 'paper_task' or 'alfred_task'")
@@ -139,7 +146,7 @@ def plan_router(context: Any = None) -> APIRouter:
             try:
                 ep = solve(task, proposer=proposer, faults=req.faults, setup=req.setup, goal=req.goal, seed=req.seed,
                            sdt=planning_sdt(request.app.state.sdt), max_steps=req.max_steps, ann=req.repeat_idx,
-                           **kwargs)
+                           reader=req.reader, **kwargs)
             except (ValueError, KeyError) as exc:  # e.g. an unknown fault name
                 raise ServiceError(422, str(exc).strip("'\"")) from exc
             except ProposerError as exc:

@@ -128,8 +128,9 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
     metadata dict), an ALFRED instruction (``sim.alfred.AlfredInstruction``), or an ALFRED task
     (``AlfredTask``, with ``ann`` the annotation index). ``goal="oracle"`` gives the proposer the
     ALFRED ``pddl_params`` goal; ``steps`` lets the goal reader use an ALFRED annotation's step-by-step
-    descriptions too. ``reader``: the goal reader for ``goal="nl"`` (a registered name such as ``offline-open``
-    or an instance; None for the default ``offline``, see :mod:`planner.goal.readers`). ``faults``: names, a comma list, ``"paper"`` (the preset of a
+    descriptions too. ``reader``: the goal reader for ``goal="nl"`` (a registered name or an instance, see
+    :mod:`planner.goal.readers`); None reads an ALFRED task's words with ``offline`` (ALFRED's annotators wrote
+    them) and a free-text instruction with ``offline-open`` (a user's words, read as the SDT's labels say). ``faults``: names, a comma list, ``"paper"`` (the preset of a
     paper task) or None. ``setup``: ``planner`` (triplets only), ``resolver`` (+ failure
     resolver) or ``replanner`` (+ failure resolver and replanner).
     """
@@ -173,6 +174,8 @@ def solve(task: Any, backend: Any = None, proposer: str | Proposer = "symbolic",
         key = instruction
         oracle = None
         fctx = None
+    if reader is None:  # whose words: ALFRED's annotators', or a user's
+        reader = "offline" if alfred is not None else "offline-open"
     ep = Episode(key, instruction, scene_name, prop.name, setup)
     if alfred is not None and getattr(alfred, "paper", None):
         ep.paper = dict(alfred.paper)

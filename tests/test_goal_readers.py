@@ -825,6 +825,10 @@ def test_an_episode_reads_its_goal_with_the_reader_it_is_given():
     ep = solve("Put the apple in the microwave.", scene="FloorPlan21", reader="offline-open")
     assert ep.success and ep.parsed_goal is not None
     assert "Microwave" in str(ep.parsed_goal) and "SideTable" not in str(ep.parsed_goal)
+    # a free-text instruction is a user's words: the open reader unless told otherwise
+    assert solve("Put the apple in the microwave.", scene="FloorPlan21", setup="planner").parsed_goal == ep.parsed_goal
+    alfred = solve("Put the apple in the microwave.", scene="FloorPlan21", setup="planner", reader="offline")
+    assert "SideTable" in str(alfred.parsed_goal)
     with pytest.raises(ValueError, match="unknown goal reader 'nope'"):
         solve("Put the apple in the microwave.", scene="FloorPlan21", reader="nope")
 

@@ -313,11 +313,21 @@ def test_plan_returns_the_episode_json(client: TestClient) -> None:
     assert client.get("/scenes").json()["default"] == "FloorPlan1"  # planning left the served default alone
 
 
+def test_plan_reads_an_instruction_with_the_reader_asked_for(client: TestClient) -> None:
+    """An instruction is a user's words (offline-open by default); the ALFRED prior is one field away."""
+    body = {"instruction": "Put a slice of bread in the toaster", "scene": "FloorPlan1", "setup": "planner"}
+    user = client.post("/plan", json=body).json()
+    alfred = client.post("/plan", json={**body, "reader": "offline"}).json()
+    assert user["parsed_goal"]["destination_type"] == "Toaster"
+    assert alfred["parsed_goal"]["destination_type"] == "CounterTop"
+
+
 @pytest.mark.parametrize("body,words", [({"paper_task": 99}, "1-14"), ({"instruction": "chill wine"}, "scene"),
                                         ({"instruction": "x", "scene": "FloorPlan1", "setup": "magic"}, "setup"),
                                         ({"instruction": "x", "scene": "Kitchen9"}, "unknown scene"),
                                         ({"paper_task": 1, "faults": "gremlins"}, "gremlins"),
-                                        ({"paper_task": 1, "proposer": "oracle9"}, "proposer")])
+                                        ({"paper_task": 1, "proposer": "oracle9"}, "proposer"),
+                                        ({"paper_task": 1, "reader": "ofline"}, "unknown goal reader 'ofline'")])
 def test_plan_errors_are_422_with_a_message(client: TestClient, body: dict[str, Any], words: str) -> None:
     r = client.post("/plan", json=body)
     assert r.status_code == 422, r.text

@@ -3,7 +3,8 @@
 * ``offline`` (default): :class:`planner.goal.readers.offline.OfflineReader`, the SDT's labels and rules, with
   ALFRED's train annotations as the prior on what a text means (ALFRED's tasks, its annotators' words).
 * ``offline-open``: the same reader with no ALFRED task prior (``prior="open"``): a user's own goal, read as the
-  SDT's words say ("the salt shaker", "in the toaster", "a cold slice of tomato in a bowl").
+  SDT's words say ("the salt shaker", "in the toaster", "a cold slice of tomato in a bowl"). An episode reads a
+  free-text instruction with it, and an ALFRED task with ``offline``.
 * ``claude``: :class:`planner.goal.readers.claude.ClaudeGoalReader`, Claude through forced tool use.
 * your own: ``register_reader("mine", "my.module", "MyReader")`` or pass an instance.
 
