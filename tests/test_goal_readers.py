@@ -872,3 +872,11 @@ def test_a_shelf_put_on_after_opening_a_receptacle_is_inside_it(k):
     # opened to take something out: the put's place is where it says
     steps = ["Open the cabinet, take out the plate and put it on the counter."]
     assert parse_goal("Move a plate.", k, scene, steps=steps).goal.destination_type == "CounterTop"
+
+
+def test_a_gerund_before_its_noun_says_what_the_thing_is_for_not_its_state(k):
+    """"the cleaning spray" is a spray bottle, not one to clean (which the SDT would refuse); "cooking potatoes" is a verb."""
+    g = parse_goal("To put the cleaning spray on the toilet.", k, types("FloorPlan405")).goal
+    assert g is not None and g.object_type == "SprayBottle" and g.states == []
+    assert parse_goal("Put a cooking pot on the stove.", k, types("FloorPlan1")).goal.states == []
+    assert parse_goal("Cook a potato and put it on the stove.", k, types("FloorPlan1")).goal.states == ["Hot"]

@@ -929,7 +929,7 @@ class OfflineReader:
     def _states(self, t: _Text, knowledge: Any) -> list[str]:
         out: list[str] = []
         for m in t.mentions:
-            if m.kind == "state" and _a_preposition(t.toks, m, t.mentions):
+            if m.kind == "state" and (_a_preposition(t.toks, m, t.mentions) or _a_purpose(t.toks, m, t.mentions)):
                 continue
             if m.kind == "state":
                 s = m.names[0]
@@ -951,7 +951,8 @@ class OfflineReader:
             if m.kind != "state" or m.end > obj.mention.start:
                 continue
             between = t.toks[m.end:obj.mention.start]
-            if len(between) <= 1 and all(w in DETERMINERS for w in between) and m.phrase not in PREPOSITIONS | SOURCE_MARKERS:
+            if len(between) <= 1 and all(w in DETERMINERS for w in between) and m.phrase not in PREPOSITIONS | SOURCE_MARKERS \
+                    and not _a_purpose(t.toks, m, t.mentions):
                 out.add(m.names[0])  # "on"/"off" before a noun are prepositions, not states
         # only a state some rule can produce is a goal; "an empty box" describes the box as it is
         return {s for s in out if knowledge.rules_producing(s)}
@@ -1970,6 +1971,21 @@ def _holds(toks: Sequence[str]) -> bool:
     """
     handing = any(w in ("hand", "give", "pass") and nxt in ("me", "over") for w, nxt in zip(toks, toks[1:]))
     return (handing or any(w in HOLD_VERBS for w in toks)) and not any(w in PUTTING for w in toks)
+
+
+def _a_purpose(toks: Sequence[str], m: Mention, mentions: Sequence[Mention]) -> bool:
+    """Whether a state word is a gerund naming what a thing is for, between a determiner and its noun: "the
+    cleaning spray", "a cooking pot" (a spray for cleaning, not one to be cleaned); "cooking potatoes" is a verb.
+
+    >>> ms = [Mention(2, 3, "cleaning", "state", ("Clean",)), Mention(3, 4, "spray", "class", ("SprayBottle",))]
+    >>> _a_purpose("put the cleaning spray away".split(), ms[0], ms)
+    True
+    >>> ms = [Mention(0, 1, "cooking", "state", ("Hot",)), Mention(1, 2, "potatoes", "class", ("Potato",))]
+    >>> _a_purpose("cooking potatoes in the microwave".split(), ms[0], ms)
+    False
+    """
+    return toks[m.end - 1].endswith("ing") and m.start >= 1 and toks[m.start - 1] in DETERMINERS \
+        and any(x.kind == "class" and x.start == m.end for x in mentions)
 
 
 def _a_switching_verb(toks: Sequence[str], m: Mention) -> bool:
