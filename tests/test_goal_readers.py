@@ -880,3 +880,10 @@ def test_a_gerund_before_its_noun_says_what_the_thing_is_for_not_its_state(k):
     assert g is not None and g.object_type == "SprayBottle" and g.states == []
     assert parse_goal("Put a cooking pot on the stove.", k, types("FloorPlan1")).goal.states == []
     assert parse_goal("Cook a potato and put it on the stove.", k, types("FloorPlan1")).goal.states == ["Hot"]
+
+
+def test_putting_away_shuts_the_object_in_a_receptacle_that_opens_and_is_no_rules_place(k):
+    g = parse_goal("Cool a plate and put it away", k, types("FloorPlan1")).goal
+    assert (g.destination_type, g.states) == ("Cabinet", ["Cold"])  # not the fridge: it is the cooling rule's place
+    assert parse_goal("Put the two pepper shakers away.", k, types("FloorPlan8")).goal.count("PepperShaker") == 2
+    assert parse_goal("Throw the apple away.", k, types("FloorPlan1")).goal.destination_type == "GarbageCan"

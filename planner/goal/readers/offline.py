@@ -496,6 +496,12 @@ class OfflineReader:
             if found is not None:
                 dest = found[0]
                 notes.append(found[1])
+        if dest is None and light is None and types is not None and _puts_away(toks):
+            store = _storage(obj, types, knowledge, _place_words().get("prior", {}))
+            if store is not None:  # "put away the pepper shakers": shut in where things are kept
+                dest = _named_or_bare(store, [])
+                notes.append(f"destination {store}: 'put away' names no place; the {obj.cls} is shut in the receptacle "
+                             "of the scene that accepts it and is no rule's place, the likeliest destination in train first")
         count = self._count(main, st, obj, knowledge, self.use_statistics, resolve)
         if count == 1 and st and dest is not None and mrecep is None and light is None and not states:
             count = self._placements(st, obj, dest, resolve)
@@ -1536,6 +1542,28 @@ def _puts_back(toks: Sequence[str]) -> bool:
         if w in ("return", "returns", "returning") or w == "back" and any(x in PUT_MARKERS for x in toks[max(0, i - 3):i]):
             return True
     return False
+
+
+def _puts_away(toks: Sequence[str]) -> bool:
+    """Whether the text puts the object away, somewhere it is kept ("put away the bowl", "put the bowl away"), not
+    in the trash ("throw it away").
+
+    >>> _puts_away("put away the brown bowl".split()), _puts_away("throw the apple away".split())
+    (True, False)
+    """
+    for i, w in enumerate(toks):
+        if w == "away" and any(x in PUT_MARKERS and x not in ("throw", "toss") for x in toks[max(0, i - 6):i]):
+            return True
+    return False
+
+
+def _storage(obj: _Cls, types: Iterable[str], knowledge: Any, prior: Mapping[str, float]) -> str | None:
+    """The receptacle class of the scene a thing put away is shut in: one that opens, is no pickupable container and
+    no rule's place (a fridge chills what is put away in it), and accepts the object; the likeliest in ``prior`` first."""
+    places = {p for r in knowledge.rules() for p in r.placed_in}
+    cands = [r for r in sorted(types) if "Receptacle" in knowledge.affords(r) and "Openable" in knowledge.affords(r)
+             and "Pickupable" not in knowledge.affords(r) and r not in places and knowledge.accepts(r, obj.source_of or obj.cls)]
+    return max(cands, key=lambda r: (prior.get(r, 0), r), default=None)
 
 
 def _headed(m: Mention, head: str) -> bool:
