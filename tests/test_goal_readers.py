@@ -887,3 +887,13 @@ def test_putting_away_shuts_the_object_in_a_receptacle_that_opens_and_is_no_rule
     assert (g.destination_type, g.states) == ("Cabinet", ["Cold"])  # not the fridge: it is the cooling rule's place
     assert parse_goal("Put the two pepper shakers away.", k, types("FloorPlan8")).goal.count("PepperShaker") == 2
     assert parse_goal("Throw the apple away.", k, types("FloorPlan1")).goal.destination_type == "GarbageCan"
+
+
+def test_beside_a_thing_that_is_no_receptacle_is_where_that_thing_stands(k):
+    """"next to the alarm clock" names no receptacle; the episode's scene says the clock stands on the dresser."""
+    from planner.goal.scene import SceneTypes
+
+    scene = SceneTypes.of_objects(load_scene_metadata("FloorPlan301")["objects"])
+    p = parse_goal("Place the CD next to the alarm clock.", k, scene)
+    assert p.goal.destination_type == "Dresser" and "stands in a Dresser" in p.notes[-1]
+    assert parse_goal("Place the CD next to the alarm clock.", k, types("FloorPlan301")).goal is None  # no placements: no place

@@ -496,6 +496,12 @@ class OfflineReader:
             if found is not None:
                 dest = found[0]
                 notes.append(found[1])
+        if dest is None and light is None and mrecep is None and placed is not None:
+            beside = _beside_landmark(main, obj, resolve, placed, knowledge)
+            if beside is not None:  # "place the CD next to the alarm clock": where the alarm clock stands
+                dest = _named_or_bare(beside[1], [])
+                notes.append(f"destination {beside[1]}: the text names no place, only the {beside[0]} it goes beside, "
+                             f"and the scene's {beside[0]} stands in a {beside[1]}")
         if dest is None and light is None and types is not None and _puts_away(toks):
             store = _storage(obj, types, knowledge, _place_words().get("prior", {}))
             if store is not None:  # "put away the pepper shakers": shut in where things are kept
@@ -1542,6 +1548,24 @@ def _puts_back(toks: Sequence[str]) -> bool:
         if w in ("return", "returns", "returning") or w == "back" and any(x in PUT_MARKERS for x in toks[max(0, i - 3):i]):
             return True
     return False
+
+
+BESIDE_MARKERS = frozenset("next near beside besides by left right behind front".split())  # beside it, on its level
+
+
+def _beside_landmark(t: _Text, obj: _Cls, resolve: Any, placed: Mapping[str, frozenset[str]],
+                     knowledge: Any) -> tuple[str, str] | None:
+    """(landmark class, receptacle class) where the text puts the object beside a thing it names (no receptacle) and
+    every instance of that thing stands in one receptacle class that accepts the object."""
+    for m in t.mentions:
+        if m.kind != "class" or m is obj.mention or _landmark_marker(t.toks, m) not in BESIDE_MARKERS:
+            continue
+        lm = resolve(m).cls
+        where = {r for r in placed.get(lm, frozenset()) if "Receptacle" in knowledge.affords(r)
+                 and "Pickupable" not in knowledge.affords(r) and knowledge.accepts(r, obj.source_of or obj.cls)}
+        if len(where) == 1:
+            return lm, next(iter(where))
+    return None
 
 
 def _puts_away(toks: Sequence[str]) -> bool:
