@@ -897,3 +897,11 @@ def test_beside_a_thing_that_is_no_receptacle_is_where_that_thing_stands(k):
     p = parse_goal("Place the CD next to the alarm clock.", k, scene)
     assert p.goal.destination_type == "Dresser" and "stands in a Dresser" in p.notes[-1]
     assert parse_goal("Place the CD next to the alarm clock.", k, types("FloorPlan301")).goal is None  # no placements: no place
+
+
+def test_a_carrying_verbs_place_is_the_one_it_goes_to(k):
+    """"move the candle from the back of the toilet to the dresser": the toilet is where it was (train fold 0: 16 so read)."""
+    assert parse_goal("move the candle from the back of the toilet to the dresser", k, types("FloorPlan301") | {"Toilet", "Candle"}) \
+        .goal.destination_type == "Dresser"
+    assert parse_goal("Move the mug on the counter to the sink.", k, types("FloorPlan1")).goal.destination_type == "SinkBasin"
+    assert parse_goal("Put the mug on the counter.", k, types("FloorPlan1")).goal.destination_type == "CounterTop"

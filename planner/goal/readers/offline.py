@@ -1218,6 +1218,11 @@ class OfflineReader:
             return None
         last_put = max((i for i, w in enumerate(toks) if w in PUT_MARKERS), default=-1)
         after = [c for c in pool if c.mention.start > last_put]
+        # "move the pan on the stove to the table": a carrying verb's place is the one it goes to
+        if last_put >= 0 and toks[last_put] in CARRY_VERBS:
+            to = [c for c in after if _goes_into(toks, c.mention)]
+            if to and len(to) < len(after):
+                after = to
         order = _present_first(after or pool, types)
         return order[0]
 
@@ -1548,6 +1553,19 @@ def _puts_back(toks: Sequence[str]) -> bool:
         if w in ("return", "returns", "returning") or w == "back" and any(x in PUT_MARKERS for x in toks[max(0, i - 3):i]):
             return True
     return False
+
+
+CARRY_VERBS = frozenset("move moves moving bring brings bringing carry carries carrying take takes taking".split())
+
+
+def _goes_into(toks: Sequence[str], m: Mention) -> bool:
+    """Whether "to", "into" or "onto" stands right before the mention, past its determiners and up to two modifiers."""
+    i = m.start - 1
+    skipped = 0
+    while i >= 0 and toks[i] not in ("to", "into", "onto") and (toks[i] in DETERMINERS or skipped < 2) and toks[i] not in PREPOSITIONS:
+        skipped += toks[i] not in DETERMINERS
+        i -= 1
+    return i >= 0 and toks[i] in ("to", "into", "onto")
 
 
 BESIDE_MARKERS = frozenset("next near beside besides by left right behind front".split())  # beside it, on its level
