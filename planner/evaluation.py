@@ -380,6 +380,7 @@ def run_job(config: EvalConfig, item: Any, job: Job, solve_fn: SolveFn | None = 
             ep_obj = solve_fn(item, proposer=proposer, faults=config.faults, setup=job.setup, goal=config.goal,
                               seed=config.seed, max_resolver_iterations=config.max_resolver_iterations,
                               max_replans=config.max_replans, steps=config.steps,
+                              # the default reader is solve()'s own: a solve_fn that predates the option still runs
                               **({"reader": config.reader} if config.reader != EvalConfig.reader else {}))
         ep = ep_obj.to_dict() if hasattr(ep_obj, "to_dict") else dict(ep_obj)
         if "wall_time" in ep:  # the episode's garbage, collected after it, is still the episode's time

@@ -715,7 +715,7 @@ def alfred_only_types() -> dict[str, frozenset[str]]:
     that puts something on the cart proves the cart was in that floor plan; without it a reader of train
     texts could never read "the metal rack", nor could mining learn what people call it.
     """
-    from sim.scenes import load_scene_metadata
+    from sim.scenes import normalize_scene_name, scene_objects_raw
 
     seen: dict[str, set[str]] = defaultdict(set)
     for t in load_train():
@@ -725,8 +725,8 @@ def alfred_only_types() -> dict[str, frozenset[str]]:
         seen[t["scene"]].update(str(p[k]) for k in ("object_target", "mrecep_target", "parent_target", "toggle_target") if p.get(k))
     out: dict[str, frozenset[str]] = {}
     for fp, classes in seen.items():
-        try:
-            have = {o["objectType"] for o in load_scene_metadata(fp)["objects"]}
+        try:  # the shared read-only objects: only their types are read
+            have = {o["objectType"] for o in scene_objects_raw(normalize_scene_name(fp))}
         except (KeyError, FileNotFoundError, ValueError):
             have = set()
         if classes - have:

@@ -48,10 +48,8 @@ class Case:
 
 
 def _preposition(knowledge: Any, cls: str) -> str:
-    """"in" for a receptacle one opens or fills (the SDT's MustBeOpen classes, basins, bins), else "on"."""
-    enclosed = {"Fridge", "Drawer", "Cabinet", "SinkBasin", "GarbageCan", "Microwave", "BathtubBasin", "Box", "Bowl",
-                "Pot", "Mug", "Cup", "Safe", "Toilet"}
-    return "in" if cls in enclosed or "Openable" in knowledge.affords(cls) else "on"
+    """"in" for a receptacle the SDT says opens or is carried (a fridge, a drawer, a bowl), else "on"."""
+    return "in" if {"Openable", "Pickupable"} & set(knowledge.affords(cls)) else "on"
 
 
 def template_cases(knowledge: Any, scenes: Iterable[str], seed: int = 0) -> list[Case]:

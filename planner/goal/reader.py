@@ -207,8 +207,9 @@ class Lexicon:
         if len(key) < 2 or not any(lab.preferred and lab.kind == "class" and lab.name == cls for lab in self.index.get(key, ())):
             return False
         present = set(present)
+        # a label ending with the phrase ends with its last word: by_head holds every such label
         return not any(lab.kind == "class" and lab.name != cls and lab.name in present
-                       for k, labs in self.index.items() if len(k) >= len(key) and k[-len(key):] == key for lab in labs)
+                       and tuple(stem(w) for w in words(lab.phrase))[-len(key):] == key for lab in self.by_head.get(key[-1], ()))
 
 
 def transform_state(knowledge: Knowledge, cls: str) -> str | None:
