@@ -28,6 +28,7 @@ the SDT from it, so the packaged data is never modified:
 Traceback (most recent call last):
 ...
 sdt_kg.errors.EditRefused: unknown disposition 'Flyable'. Did you mean: ...? Valid: Breakable, ...
+>>> shutil.rmtree(Path(d).parent)  # the copy is yours to remove
 """
 from __future__ import annotations
 

@@ -29,6 +29,7 @@ reader never sees half an edit and an installed read-only copy can still be read
 ['sdt-notes.ttl', 'sdt.owl']
 >>> owl_source_digest(d) == turtle_digest(d)
 True
+>>> shutil.rmtree(os.path.dirname(d))
 """
 from __future__ import annotations
 
