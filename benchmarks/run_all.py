@@ -19,6 +19,10 @@ bench_throughput.py    episodes/s over the 345 instructions       1 worker (vs 2
 bench_memory.py        peak RSS and tracemalloc peak              the interpreter with imports only
 bench_planning.py      planning step per task, gbfs and FD        the old template planner; its episodes
 =====================  =========================================  =====================================
+
+Not run here: ``bench_episode_instructions.py`` counts the instructions an episode executes under
+valgrind (about 6 minutes, and valgrind must be installed), against a baseline git revision: the
+episode ratio on a machine too busy for wall times to mean anything.
 """
 from __future__ import annotations
 
