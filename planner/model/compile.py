@@ -267,6 +267,10 @@ def _is_a(knowledge: Knowledge, cls: str, of: str) -> bool:
     return cls == of or of in knowledge.supers(cls)
 
 
+_eq = str.__eq__  # an IRI against an IRI's text, in C: these loops read every triple of the scene
+_CONTROLS, _IN_RECEPTACLE = SDT_NS + "controls", SDT_NS + "inReceptacle"
+
+
 def relevant_objects(goal: Goal, box: Any, knowledge: Knowledge, extra: Iterable[str] = ()) -> set[str]:
     """objectIds the task needs: goal candidates, the places, activators and tools of the rules that
     produce the goal's states, slicing tools, and every receptacle holding one of them."""
@@ -302,7 +306,7 @@ def relevant_objects(goal: Goal, box: Any, knowledge: Knowledge, extra: Iterable
     # activators linked to a wanted place (a knob for a burner, a faucet over a basin)
     for oid, triples in box.object_triples.items():
         for _, p, o in triples:
-            if local(p) == "controls" and _oid(box, o) in want and any(_is_a(knowledge, types[oid], c) for c in rule_classes):
+            if _eq(p, _CONTROLS) and _oid(box, o) in want and any(_is_a(knowledge, types[oid], c) for c in rule_classes):
                 want.add(oid)
     for s, p, o in getattr(box, "derived", ()):
         if local(p) == "flowsInto" and _oid(box, o) in want:
@@ -312,7 +316,7 @@ def relevant_objects(goal: Goal, box: Any, knowledge: Knowledge, extra: Iterable
     while frontier:
         oid = frontier.pop()
         for _, p, o in box.object_triples.get(oid, ()):
-            if local(p) == "inReceptacle":
+            if _eq(p, _IN_RECEPTACLE):
                 c = _oid(box, o)
                 if c and c not in want:
                     want.add(c)

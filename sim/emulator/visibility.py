@@ -51,14 +51,13 @@ class VisibilityModel:
             return
         self._ids = list(world.objects)
         self._index = {oid: i for i, oid in enumerate(self._ids)}
-        c = np.empty((len(self._ids), 3))
-        h = np.empty((len(self._ids), 3))
-        for i, oid in enumerate(self._ids):
+        rows = []  # one array from a list: assigning numpy rows one by one took twice as long
+        for oid in self._ids:
             bb = world.objects[oid]["axisAlignedBoundingBox"]
             cc, ss = bb["center"], bb["size"]
-            c[i] = (cc["x"], cc["y"], cc["z"])
-            h[i] = (ss["x"] / 2, ss["y"] / 2, ss["z"] / 2)
-        self._c, self._h, self._key = c, h, key
+            rows.append((cc["x"], cc["y"], cc["z"], ss["x"], ss["y"], ss["z"]))
+        m = np.array(rows, dtype=float).reshape(-1, 6)
+        self._c, self._h, self._key = m[:, :3].copy(), m[:, 3:] / 2, key
 
     def _in_view(self, world: World, c: np.ndarray, h: np.ndarray) -> list[bool]:
         """Rule 3 for the boxes (centres ``c``, half sizes ``h``): a visibility point within reach and in the frustum."""
