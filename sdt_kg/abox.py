@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 import itertools
 import logging
+import math
 import operator
 import re
 from dataclasses import dataclass
@@ -72,9 +73,37 @@ _PIECE = re.compile(r"^(?P<src>.+)\|(?P<type>[A-Za-z]+)_(?P<n>\d+)$")
 _ROUND = 4  # metres/degrees: drop physics jitter below 0.1 mm so sync does not churn
 
 
+def _double_built(v: float) -> Literal:
+    """``Literal(v, datatype=XSD.double)`` for a finite float, set up as rdflib's constructor sets it up: its
+    lexical form is ``str(v)`` and its value ``v``. The constructor's generic path took ten times as long,
+    and a walk makes a new distance for every object at every step."""
+    inst = str.__new__(Literal, str(v))
+    inst._language, inst._datatype, inst._value, inst._ill_typed = None, _DOUBLE, v, None
+    return inst
+
+
+def _double_rdflib(v: float) -> Literal:
+    return Literal(v, datatype=_DOUBLE)
+
+
+def _same_literal(a: Literal, b: Literal) -> bool:
+    return (str(a), a.language, a.datatype, type(a.value), a.value, getattr(a, "ill_typed", None)) == \
+        (str(b), b.language, b.datatype, type(b.value), b.value, getattr(b, "ill_typed", None))
+
+
+def _pick_double() -> Callable[[float], Literal]:
+    """The direct build where it makes what this rdflib's constructor makes (checked once, here), else the constructor."""
+    try:
+        if all(_same_literal(_double_built(v), _double_rdflib(v)) for v in (0.0, -0.0, 1.0, -2.5, 0.1234, 1e-05, 123456.7891)):
+            return _double_built
+    except (AttributeError, TypeError):  # another rdflib's Literal without these slots
+        pass
+    return _double_rdflib
+
+
 @functools.lru_cache(maxsize=65536)
 def _num_cached(v: float) -> Literal:
-    return Literal(v, datatype=_DOUBLE)
+    return _double(v) if math.isfinite(v) else _double_rdflib(v)
 
 
 def _num(v: Any) -> Literal:
@@ -85,6 +114,7 @@ def _num(v: Any) -> Literal:
 _TRUE, _FALSE = Literal(True), Literal(False)
 # rdflib Namespace attribute access builds a new URIRef each time: the hot path uses these constants
 _DOUBLE = XSD.double
+_double = _pick_double()
 _P_ID, _P_TYPE, _P_OBJTYPE, _P_SLICE = SDT.objectId, RDF.type, SDT.objectType, SDT.sliceOf
 _P_OPENNESS, _P_DISTANCE, _P_HOLDS = SDT.openness, SDT.distance, SDT.holds
 _P_POS = (("x", SDT.posX), ("y", SDT.posY), ("z", SDT.posZ))
@@ -280,21 +310,36 @@ _MISSING = itertools.repeat(_ABSENT)
 
 
 _KEY_VALUES = operator.itemgetter(*OBJECT_KEYS)
+#: the values of every key but the agent-relative ones (a walk's objects differ from their snapshot in those only)
+_PLACE_VALUES = operator.itemgetter(*(i for i in _INDEXES if i not in _AGENT_RELATIVE))
 
 
-def _snapshot(obj: Mapping[str, Any]) -> list[Any]:
-    """The values of :data:`OBJECT_KEYS`, containers copied (a caller may edit lists in place)."""
+def _values(obj: Mapping[str, Any]) -> tuple[Any, ...]:
+    """The values of :data:`OBJECT_KEYS`, as the caller's objects (compared with a snapshot before anything is copied)."""
     try:  # C-level, and runs for every object at every step: ai2thor metadata has every key
-        out = list(_KEY_VALUES(obj))
+        return _KEY_VALUES(obj)
     except KeyError:
-        out = list(map(obj.get, OBJECT_KEYS, _MISSING))
+        return tuple(map(obj.get, OBJECT_KEYS, _MISSING))
+
+
+def _snapshot(values: tuple[Any, ...], prev: tuple[Any, ...] | None = None) -> tuple[Any, ...]:
+    """``values`` with their containers copied (a caller may edit lists in place). A copy keeps its type, so
+    the caller's next values compare equal to it, in C, without a copy of their own; a container equal to the
+    one in ``prev`` (the last snapshot) reuses that copy (a walk moves no object)."""
+    out = list(values)
     for i in _CONTAINERS:
         v = out[i]
-        if type(v) is list:
-            out[i] = tuple(v)
-        elif type(v) is dict or (v is not _ABSENT and v is not None and isinstance(v, Mapping)):
-            out[i] = tuple(v.items())
-    return out
+        if prev is not None and v == prev[i]:
+            out[i] = prev[i]
+        elif type(v) is list:
+            out[i] = v.copy()
+        elif type(v) is dict:
+            out[i] = v.copy()
+        elif v is not _ABSENT and v is not None and isinstance(v, Mapping):
+            out[i] = dict(v.items())
+        elif isinstance(v, list):
+            out[i] = list(v)
+    return tuple(out)
 
 
 class SceneABox:
@@ -309,7 +354,7 @@ class SceneABox:
         self.graph_name = graph_name
         self.types_of = types_of
         self.object_triples: dict[str, set[Triple]] = {}
-        self.snapshots: dict[str, list[Any]] = {}  # objectId → its OBJECT_KEYS values when last synced
+        self.snapshots: dict[str, tuple[Any, ...]] = {}  # objectId → its OBJECT_KEYS values when last synced
         self._parts: dict[str, list[frozenset[Triple]]] = {}  # objectId → triples per OBJECT_FIELDS group
         self.types: dict[str, str] = {}  # objectId → objectType
         self.agent: set[Triple] = set()
@@ -320,7 +365,7 @@ class SceneABox:
 
     def copy(self) -> "SceneABox":
         """An independent ABox in the same state (what :meth:`delta` and :meth:`retype` change is copied;
-        the field groups' frozensets, the snapshots' lists and the IRIs are replaced, never edited, so shared)."""
+        the field groups' frozensets, the snapshots and the IRIs are replaced, never edited, so shared)."""
         new = SceneABox.__new__(SceneABox)
         new.graph_name, new.types_of, new.agent_uri = self.graph_name, self.types_of, self.agent_uri
         new.object_triples = {k: set(v) for k, v in self.object_triples.items()}
@@ -369,10 +414,11 @@ class SceneABox:
             if oid in seen:
                 raise SDTError(f"duplicate objectId {oid!r} in metadata")
             seen.add(oid)
-            snap = _snapshot(o)
+            values = _values(o)
             prev = self.snapshots.get(oid)
-            if prev == snap:
-                continue  # unchanged object: nothing to touch
+            if prev == values:
+                continue  # unchanged object: nothing to touch (and nothing copied)
+            snap = _snapshot(values, prev)
             s = iri(oid)
             parts = self._parts.get(oid)
             if prev is None or parts is None:  # a new object: every group
@@ -388,10 +434,7 @@ class SceneABox:
                 self.object_triples[oid] = new
             else:
                 ts = self.object_triples[oid]
-                probe = snap.copy()  # a walk changes the agent-relative keys alone: test that before comparing all
-                for i in _AGENT_RELATIVE:
-                    probe[i] = prev[i]
-                if probe == prev:
+                if _PLACE_VALUES(snap) == _PLACE_VALUES(prev):  # a walk changes the agent-relative keys alone
                     changed = tuple(i for i in _AGENT_RELATIVE if snap[i] != prev[i])
                 else:
                     changed = tuple(itertools.compress(_INDEXES, map(operator.ne, snap, prev)))
