@@ -905,3 +905,13 @@ def test_a_carrying_verbs_place_is_the_one_it_goes_to(k):
         .goal.destination_type == "Dresser"
     assert parse_goal("Move the mug on the counter to the sink.", k, types("FloorPlan1")).goal.destination_type == "SinkBasin"
     assert parse_goal("Put the mug on the counter.", k, types("FloorPlan1")).goal.destination_type == "CounterTop"
+
+
+def test_an_ordinals_from_tells_a_position_not_where_the_object_was(k):
+    """"the second from the bottom shelf" is the destination; "from the second shelf" is still the source."""
+    for reader in ("offline", "offline-open"):
+        g = parse_goal("Put a wine bottle on the second from the bottom shelf, in the kitchen.", k, types("FloorPlan7"),
+                       reader=reader).goal
+        assert g is not None and (g.object_type, g.destination_type) == ("WineBottle", "Shelf"), reader
+        g = parse_goal("Take the mug from the second shelf and put it in the sink.", k, types("FloorPlan7"), reader=reader).goal
+        assert (g.object_type, g.destination_type) == ("Mug", "SinkBasin"), reader

@@ -78,6 +78,7 @@ PLACING = frozenset("in into inside on onto to".split())  # "a spoon in a bowl":
 _GRAMMAR_WORDS = "and then".split()
 LANDMARK_MARKERS = frozenset("next near beside besides by side front left right under below underneath beneath behind above between".split())
 NUMBERS = {"two": 2, "2": 2, "both": 2, "pair": 2, "couple": 2, "three": 3, "3": 3}
+ORDINALS = frozenset("first second third fourth fifth sixth last 1st 2nd 3rd 4th 5th 6th".split())
 REPEAT_MARKERS = frozenset("another second other".split())  # "pick up the other pencil" in a step
 PICK_VERBS = frozenset("pick take grab get remove retrieve lift collect".split())  # a step that picks something up
 JOINING = frozenset("and plus along".split())  # what joins two noun phrases: "X and Y", "X plus Y", "X along with Y"
@@ -1973,16 +1974,32 @@ def _describes_where(toks: list[str], thing: Mention, place: Mention) -> bool:
 
 
 def _marked(toks: list[str], m: Mention, markers: frozenset[str]) -> bool:
-    """Whether one of ``markers`` stands before the mention, skipping determiners and modifiers ("from the bottom left cupboard")."""
+    """Whether one of ``markers`` stands before the mention, skipping determiners and modifiers ("from the bottom left
+    cupboard"). An ordinal's "from" tells a position, not a source: "on the second from the bottom shelf".
+
+    >>> toks = "put the bottle on the second from the bottom shelf".split()
+    >>> _marked(toks, Mention(9, 10, "shelf", "class", ("Shelf",)), SOURCE_MARKERS)
+    False
+    >>> _marked("take the bottle from the bottom shelf".split(), Mention(6, 7, "shelf", "class", ("Shelf",)), SOURCE_MARKERS)
+    True
+    """
     stop = PREPOSITIONS | PUT_MARKERS | SOURCE_MARKERS | CONTAINER_MARKERS
     i = m.start - 1
     skipped = 0
-    while i >= 0 and toks[i] not in stop and toks[i] not in markers and skipped < 4:
+    while i >= 0 and skipped < 4 and (toks[i] not in stop and toks[i] not in markers or _ordinal_from(toks, i)):
         i -= 1
         skipped += 1
     if i >= 0 and toks[i] == "of" and i >= 1 and toks[i - 1] in markers:  # "out of the fridge"
         return True
     return i >= 0 and toks[i] in markers
+
+
+def _ordinal_from(toks: list[str], i: int) -> bool:
+    """``toks[i]`` is the "from" of "the second from the left", "the third one from the top"."""
+    if toks[i] != "from" or i < 1:
+        return False
+    j = i - 2 if toks[i - 1] == "one" and i >= 2 else i - 1
+    return toks[j] in ORDINALS
 
 
 GOING_TO = frozenset("to toward towards face facing reach approach".split())
