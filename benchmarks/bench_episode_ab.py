@@ -131,10 +131,10 @@ def report(r: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def episode_arguments(description: str) -> argparse.ArgumentParser:
+    """The options of an episode benchmark against a baseline: which revision, which evaluation, where the figures go."""
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--baseline", default=BASELINE, help="a git revision of this repository")
-    ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--suite", default="paper-table1")
     ap.add_argument("--goal", default="oracle")
     ap.add_argument("--faults", default="paper")
@@ -142,6 +142,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--hash-seed", default="0")
     ap.add_argument("--json", default=None)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = episode_arguments(__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args(argv)
     return finish(run(a.baseline, a.rounds, a.suite, a.goal, a.faults, a.setups, a.limit, a.hash_seed), report, a.json)
 

@@ -14,7 +14,6 @@ where wall time cannot be trusted, beside, not instead of, ``bench_episode_ab.py
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import re
@@ -30,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import finish  # noqa: E402
-from bench_episode_ab import BASELINE, _export  # noqa: E402
+from bench_episode_ab import BASELINE, _export, episode_arguments  # noqa: E402
 
 # run inside one tree: "preload" stops before the first episode, "all" runs the evaluation
 _RUNNER = r"""
@@ -101,16 +100,8 @@ def report(r: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", default=BASELINE, help="a git revision of this repository")
-    ap.add_argument("--suite", default="paper-table1")
-    ap.add_argument("--goal", default="oracle")
-    ap.add_argument("--faults", default="paper")
-    ap.add_argument("--setups", default="replanner")
+    ap = episode_arguments(__doc__.splitlines()[0])
     ap.add_argument("--ours", default=None, help="a git revision to measure instead of this checkout")
-    ap.add_argument("--limit", type=int, default=None)
-    ap.add_argument("--hash-seed", default="0")
-    ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     return finish(run(a.baseline, a.suite, a.goal, a.faults, a.setups, a.limit, a.hash_seed, a.ours), report, a.json)
 
