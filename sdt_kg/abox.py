@@ -331,9 +331,7 @@ def _snapshot(values: tuple[Any, ...], prev: tuple[Any, ...] | None = None) -> t
         v = out[i]
         if prev is not None and v == prev[i]:
             out[i] = prev[i]
-        elif type(v) is list:
-            out[i] = v.copy()
-        elif type(v) is dict:
+        elif type(v) is list or type(v) is dict:
             out[i] = v.copy()
         elif v is not _ABSENT and v is not None and isinstance(v, Mapping):
             out[i] = dict(v.items())
