@@ -193,11 +193,12 @@ def make_config(**kw: Any) -> EvalConfig:
     if kw.get("steps") is not None:
         cfg["steps"] = bool(kw["steps"])
     if kw.get("reader") is not None:
-        from planner.goal.readers import reader_names
+        from planner.goal.readers import require_reader
 
-        if str(kw["reader"]) not in reader_names():
-            raise EvalError(f"unknown goal reader {kw['reader']!r}: choose one of {', '.join(reader_names())}")
-        cfg["reader"] = str(kw["reader"])
+        try:
+            cfg["reader"] = require_reader(str(kw["reader"]))
+        except ValueError as exc:
+            raise EvalError(str(exc)) from None
     if cfg.get("workers", 1) < 1:
         raise EvalError("--workers must be at least 1")
     if cfg.get("limit") is not None and cfg["limit"] < 1:

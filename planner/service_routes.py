@@ -84,10 +84,9 @@ def _task(req: PlanRequest) -> tuple[Any, dict[str, Any]]:
     if req.goal not in ("nl", "oracle"):
         raise ValueError(f"unknown goal mode {req.goal!r}: use nl or oracle")
     if req.reader is not None:
-        from planner.goal.readers import reader_names
+        from planner.goal.readers import require_reader
 
-        if req.reader not in reader_names():
-            raise ValueError(f"unknown goal reader {req.reader!r}: use one of {', '.join(reader_names())}")
+        require_reader(req.reader)
     given = [x for x in (req.instruction, req.paper_task, req.alfred_task) if x is not None]
     if len(given) != 1:
         raise ValueError("give exactly one of 'instruction' (with 'scene'), 'paper_task' or 'alfred_task'")

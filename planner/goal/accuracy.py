@@ -86,11 +86,12 @@ def main(argv: Iterable[str] | None = None) -> int:
     ap.add_argument("--models", default=None, metavar="DIR",
                     help="read the mined products from DIR (python -m planner.goal.mine --exclude-scene-fold K --out DIR)")
     args = ap.parse_args(list(argv) if argv is not None else None)
-    from planner.goal.readers import get_reader
+    from planner.goal.readers import require_reader
 
     try:
-        get_reader(args.reader)
-    except (ValueError, TypeError) as exc:
+        if args.reader is not None:
+            require_reader(args.reader)
+    except ValueError as exc:
         ap.error(str(exc))
     if args.split == "train" and not 0 <= args.fold < FOLDS:
         ap.error(f"--fold must be in 0..{FOLDS - 1}")

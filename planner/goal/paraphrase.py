@@ -146,11 +146,12 @@ def main(argv: Iterable[str] | None = None) -> int:
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.every < 1:
         ap.error("--every must be at least 1")
-    from planner.goal.readers import get_reader
+    from planner.goal.readers import require_reader
 
     try:
-        get_reader(args.reader)
-    except (ValueError, TypeError) as exc:
+        if args.reader is not None:
+            require_reader(args.reader)
+    except ValueError as exc:
         ap.error(str(exc))
     k = Knowledge.of(default_sdt())
     scenes = list_scenes()[::args.every]

@@ -56,6 +56,15 @@ def reader_names() -> list[str]:
     return list(READERS)
 
 
+def require_reader(name: str) -> str:
+    """``name`` when a reader is registered under it, else a ValueError naming the registered ones (nothing imported)."""
+    if name not in READERS:
+        close = difflib.get_close_matches(name, list(READERS), n=3)
+        raise ValueError(f"unknown goal reader {name!r}: use one of {', '.join(READERS)}"
+                         + (f" (did you mean {', '.join(close)}?)" if close else ""))
+    return name
+
+
 def get_reader(spec: "str | GoalReader | None" = None, **kwargs: Any) -> GoalReader:
     """A reader from a registered name (the offline one for None) or the instance itself.
 
@@ -67,10 +76,7 @@ def get_reader(spec: "str | GoalReader | None" = None, **kwargs: Any) -> GoalRea
         if not callable(getattr(spec, "read", None)):
             raise TypeError(f"a goal reader needs a read(instruction, knowledge, scene_types, steps) method; got {spec!r}")
         return spec
-    if spec not in READERS:
-        close = difflib.get_close_matches(spec, list(READERS), n=3)
-        raise ValueError(f"unknown goal reader {spec!r}: use one of {', '.join(READERS)}"
-                         + (f" (did you mean {', '.join(close)}?)" if close else ""))
+    require_reader(spec)
     if not kwargs and spec in _INSTANCES:
         return _INSTANCES[spec]
     module, cls = READERS[spec]
